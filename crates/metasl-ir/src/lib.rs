@@ -1,1 +1,34 @@
-//! placeholder: replaced in this change
+//! Typed intermediate representation of MetaSL programs.
+//!
+//! The contract between sema (the only producer), the reference interpreter and codegen; its shape
+//! is documented in `docs/ir-design.md`. A module that passes [`validate`] may be indexed and
+//! unwrapped freely by every consumer: ids are in range, types agree, builtin calls match the
+//! [`builtins`] table, places are well formed and there is no recursion.
+
+pub mod builtins;
+pub mod dump;
+pub mod expr;
+pub mod ids;
+pub mod module;
+pub mod state;
+pub mod types;
+pub mod validate;
+
+pub use builtins::{Builtin, Signature};
+pub use dump::dump;
+pub use expr::{
+    Arg, Axis, BinaryOp, Block, Expr, ExprNode, Literal, Place, PlaceRoot, Projection, Stmt,
+    SwitchCase, UnaryOp,
+};
+pub use ids::{EnumId, ExprId, FunctionId, GlobalId, LocalId, ShaderId, ShaderVarId, StructId};
+pub use module::{
+    Annotation, ConstValue, EnumDef, Field, Function, FunctionKind, GlobalConst, Local, Module,
+    Param, ParamMode, Shader, ShaderKind, ShaderVar, StructDef, VarRole,
+};
+pub use state::{
+    MAX_TEXTURE_SPACES, SPECTRUM_SAMPLES, StateVar, WAVELENGTH_MAX, WAVELENGTH_MIN, bsdf,
+};
+pub use types::{Scalar, TextureKind, Type};
+pub use validate::{ValidationError, validate};
+
+pub use metasl_diagnostics::Span;

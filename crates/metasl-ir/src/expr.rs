@@ -239,6 +239,49 @@ pub enum Expr {
     },
 }
 
+impl Expr {
+    /// Every operand node this expression reads, in evaluation order (place index expressions
+    /// included).
+    pub fn operands(&self) -> Vec<ExprId> {
+        fn place(p: &Place, out: &mut Vec<ExprId>) {
+            for proj in &p.path {
+                if let Projection::Index(e) = proj {
+                    out.push(*e);
+                }
+            }
+        }
+        fn args(a: &[Arg], out: &mut Vec<ExprId>) {
+            for arg in a {
+                match arg {
+                    Arg::Value(e) => out.push(*e),
+                    Arg::Place(p) => place(p, out),
+                }
+            }
+        }
+        let mut out = Vec::new();
+        match self {
+            Expr::Literal(_) | Expr::State(_) => {}
+            Expr::Load(p) | Expr::IncDec { place: p, .. } => place(p, &mut out),
+            Expr::Unary { arg, .. } | Expr::Convert { arg } | Expr::Derivative { arg, .. } => {
+                out.push(*arg)
+            }
+            Expr::Binary { lhs, rhs, .. } => out.extend([*lhs, *rhs]),
+            Expr::Select { cond, then, else_ } => out.extend([*cond, *then, *else_]),
+            Expr::Construct { args } => out.extend(args.iter().copied()),
+            Expr::Swizzle { base, .. } | Expr::Field { base, .. } => out.push(*base),
+            Expr::Index { base, index } => out.extend([*base, *index]),
+            Expr::Call { args: a, .. } | Expr::Builtin { args: a, .. } => args(a, &mut out),
+            Expr::Assign {
+                place: p, value, ..
+            } => {
+                place(p, &mut out);
+                out.push(*value);
+            }
+        }
+        out
+    }
+}
+
 /// An argument: a value for `in` parameters, a place for `out`/`inout` ones.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Arg {

@@ -1,0 +1,587 @@
+//! Hand-built modules: one valid baseline, then one defect at a time, each of which must be rejected.
+
+use super::*;
+use crate::expr::{Axis, ExprNode, SwitchCase};
+use crate::ids::{LocalId, ShaderVarId};
+use crate::module::{Local, Param, Shader, ShaderKind, ShaderVar, StructDef, VarRole};
+use crate::state::StateVar;
+use metasl_diagnostics::Span;
+
+/// A function under construction.
+struct F {
+    f: Function,
+}
+
+impl F {
+    fn new(name: &str, ret: Type) -> F {
+        F {
+            f: Function {
+                name: name.into(),
+                kind: FunctionKind::Global,
+                params: vec![],
+                ret,
+                locals: vec![],
+                exprs: vec![],
+                body: vec![],
+                span: Span::default(),
+            },
+        }
+    }
+    fn param(&mut self, ty: Type, mode: ParamMode) -> LocalId {
+        let l = self.local(ty.clone());
+        self.f.params.push(Param {
+            name: format!("p{}", l.0),
+            ty,
+            mode,
+            local: l,
+        });
+        l
+    }
+    fn local(&mut self, ty: Type) -> LocalId {
+        self.f.locals.push(Local {
+            name: format!("v{}", self.f.locals.len()),
+            ty,
+        });
+        LocalId(self.f.locals.len() as u32 - 1)
+    }
+    fn e(&mut self, kind: Expr, ty: Type) -> ExprId {
+        self.f.exprs.push(ExprNode {
+            kind,
+            ty,
+            span: Span::default(),
+        });
+        ExprId(self.f.exprs.len() as u32 - 1)
+    }
+    fn float(&mut self, x: f32) -> ExprId {
+        self.e(Expr::Literal(Literal::Float(x)), Type::FLOAT)
+    }
+    fn int(&mut self, x: i32) -> ExprId {
+        self.e(Expr::Literal(Literal::Int(x)), Type::INT)
+    }
+    fn load(&mut self, l: LocalId, ty: Type) -> ExprId {
+        self.e(Expr::Load(Place::local(l)), ty)
+    }
+}
+
+fn module(fs: Vec<Function>) -> Module {
+    Module {
+        functions: fs,
+        ..Module::default()
+    }
+}
+
+/// `float f(float x) { float3 v; v.xy = float2(x); return sin(x) + v.y; }`
+fn baseline() -> F {
+    let mut f = F::new("f", Type::FLOAT);
+    let x = f.param(Type::FLOAT, ParamMode::In);
+    let v = f.local(Type::FLOAT3);
+    let lx = f.load(x, Type::FLOAT);
+    let splat = f.e(Expr::Convert { arg: lx }, Type::FLOAT2);
+    let assign = f.e(
+        Expr::Assign {
+            place: Place {
+                root: PlaceRoot::Local(v),
+                path: vec![Projection::Swizzle(vec![0, 1])],
+            },
+            op: None,
+            value: splat,
+        },
+        Type::FLOAT2,
+    );
+    let lx2 = f.load(x, Type::FLOAT);
+    let s = f.e(
+        Expr::Builtin {
+            func: Builtin::Sin,
+            args: vec![Arg::Value(lx2)],
+        },
+        Type::FLOAT,
+    );
+    let lv = f.load(v, Type::FLOAT3);
+    let y = f.e(
+        Expr::Swizzle {
+            base: lv,
+            lanes: vec![1],
+        },
+        Type::FLOAT,
+    );
+    let sum = f.e(
+        Expr::Binary {
+            op: BinaryOp::Add,
+            lhs: s,
+            rhs: y,
+        },
+        Type::FLOAT,
+    );
+    f.f.body = vec![
+        Stmt::Init {
+            local: v,
+            value: None,
+        },
+        Stmt::Expr(assign),
+        Stmt::Return(Some(sum)),
+    ];
+    f
+}
+
+fn rejects(m: &Module, needle: &str) {
+    let err = validate(m).expect_err("module must be rejected");
+    assert!(
+        err.to_string().contains(needle),
+        "error `{err}` does not mention `{needle}`"
+    );
+}
+
+#[test]
+fn baseline_is_valid() {
+    validate(&module(vec![baseline().f])).unwrap();
+}
+
+#[test]
+fn out_of_range_ids() {
+    let mut f = baseline();
+    f.f.body.push(Stmt::Expr(ExprId(999)));
+    rejects(&module(vec![f.f]), "out of range");
+
+    let mut f = baseline();
+    f.f.exprs[0].kind = Expr::Load(Place::local(LocalId(77)));
+    rejects(&module(vec![f.f]), "local id 77");
+
+    let mut f = baseline();
+    f.f.exprs[0].ty = Type::Struct(crate::ids::StructId(3));
+    rejects(&module(vec![f.f]), "struct id 3");
+}
+
+#[test]
+fn operand_type_mismatches() {
+    // float + int without a conversion.
+    let mut f = baseline();
+    let a = f.float(1.0);
+    let b = f.int(2);
+    let bad = f.e(
+        Expr::Binary {
+            op: BinaryOp::Add,
+            lhs: a,
+            rhs: b,
+        },
+        Type::FLOAT,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "`+` on float and int");
+
+    // Comparison of float3 must yield bool3, not bool.
+    let mut f = baseline();
+    let v = f.load(LocalId(1), Type::FLOAT3);
+    let bad = f.e(
+        Expr::Binary {
+            op: BinaryOp::Lt,
+            lhs: v,
+            rhs: v,
+        },
+        Type::BOOL,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "`<`");
+
+    // A swizzle lane beyond the vector.
+    let mut f = baseline();
+    let v = f.load(LocalId(1), Type::FLOAT3);
+    let bad = f.e(
+        Expr::Swizzle {
+            base: v,
+            lanes: vec![3],
+        },
+        Type::FLOAT,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "lane 3");
+
+    // Constructing float3 from four lanes.
+    let mut f = baseline();
+    let a = f.float(1.0);
+    let bad = f.e(
+        Expr::Construct {
+            args: vec![a, a, a, a],
+        },
+        Type::FLOAT3,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "4 lanes");
+
+    // The returned value must have the function's type.
+    let mut f = baseline();
+    let i = f.int(0);
+    f.f.body.push(Stmt::Return(Some(i)));
+    rejects(&module(vec![f.f]), "returned value");
+}
+
+#[test]
+fn builtin_calls_must_match_an_overload() {
+    let mut f = baseline();
+    let i = f.int(1);
+    let bad = f.e(
+        Expr::Builtin {
+            func: Builtin::Sin,
+            args: vec![Arg::Value(i)],
+        },
+        Type::INT,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "no overload of `sin`");
+
+    // modf's second argument is an out place, not a value.
+    let mut f = baseline();
+    let a = f.float(1.5);
+    let bad = f.e(
+        Expr::Builtin {
+            func: Builtin::Modf,
+            args: vec![Arg::Value(a), Arg::Value(a)],
+        },
+        Type::FLOAT,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "no overload of `modf`");
+
+    // Right overload, wrong result type.
+    let mut f = baseline();
+    let a = f.float(1.5);
+    let bad = f.e(
+        Expr::Builtin {
+            func: Builtin::Sin,
+            args: vec![Arg::Value(a)],
+        },
+        Type::FLOAT2,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "builtin `sin`");
+
+    // ddx must be an Expr::Derivative.
+    let mut f = baseline();
+    let s = f.e(Expr::State(StateVar::Normal), Type::FLOAT3);
+    let bad = f.e(
+        Expr::Builtin {
+            func: Builtin::Ddx,
+            args: vec![Arg::Value(s)],
+        },
+        Type::FLOAT3,
+    );
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "Expr::Derivative");
+
+    // ... which is accepted.
+    let mut f = baseline();
+    let s = f.e(Expr::State(StateVar::Normal), Type::FLOAT3);
+    let d = f.e(
+        Expr::Derivative {
+            axis: Axis::X,
+            arg: s,
+        },
+        Type::FLOAT3,
+    );
+    f.f.body.insert(0, Stmt::Expr(d));
+    validate(&module(vec![f.f])).unwrap();
+}
+
+#[test]
+fn places_must_be_well_formed() {
+    // Writing a swizzle with a repeated lane.
+    let mut f = baseline();
+    let a = f.float(1.0);
+    let two = f.e(Expr::Convert { arg: a }, Type::FLOAT2);
+    let bad = f.e(
+        Expr::Assign {
+            place: Place {
+                root: PlaceRoot::Local(LocalId(1)),
+                path: vec![Projection::Swizzle(vec![0, 0])],
+            },
+            op: None,
+            value: two,
+        },
+        Type::FLOAT2,
+    );
+    f.f.body.insert(1, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "repeats a lane");
+
+    // A swizzle that is not the last projection.
+    let mut f = baseline();
+    let i = f.int(0);
+    let bad = f.e(
+        Expr::Load(Place {
+            root: PlaceRoot::Local(LocalId(1)),
+            path: vec![Projection::Swizzle(vec![0, 1]), Projection::Index(i)],
+        }),
+        Type::FLOAT,
+    );
+    f.f.body.insert(1, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "not the last projection");
+
+    // A shader variable outside a method.
+    let mut f = baseline();
+    let bad = f.e(Expr::Load(Place::shader_var(ShaderVarId(0))), Type::FLOAT);
+    f.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![f.f]), "outside a method");
+}
+
+#[test]
+fn calls_must_go_backwards_and_pass_places_for_out() {
+    // g(out float r) { r = 1; }  then f calls g with a value, which is wrong.
+    let mut g = F::new("g", Type::Void);
+    let r = g.param(Type::FLOAT, ParamMode::Out);
+    let one = g.float(1.0);
+    let st = g.e(
+        Expr::Assign {
+            place: Place::local(r),
+            op: None,
+            value: one,
+        },
+        Type::FLOAT,
+    );
+    g.f.body = vec![Stmt::Expr(st)];
+
+    let mut f = baseline();
+    let call = f.e(
+        Expr::Call {
+            func: FunctionId(0),
+            args: vec![Arg::Place(Place::local(LocalId(0)))],
+        },
+        Type::Void,
+    );
+    f.f.body.insert(0, Stmt::Expr(call));
+    validate(&module(vec![g.f.clone(), f.f.clone()])).unwrap();
+
+    let mut bad = f.f.clone();
+    let v = bad.exprs.len() as u32;
+    bad.exprs.push(ExprNode {
+        kind: Expr::Literal(Literal::Float(0.0)),
+        ty: Type::FLOAT,
+        span: Span::default(),
+    });
+    bad.exprs.push(ExprNode {
+        kind: Expr::Call {
+            func: FunctionId(0),
+            args: vec![Arg::Value(ExprId(v))],
+        },
+        ty: Type::Void,
+        span: Span::default(),
+    });
+    bad.body.insert(0, Stmt::Expr(ExprId(v + 1)));
+    rejects(
+        &module(vec![g.f.clone(), bad]),
+        "does not match its out parameter",
+    );
+
+    // Callee after caller (this is how recursion would look).
+    rejects(
+        &module(vec![f.f.clone(), g.f.clone()]),
+        "does not come before",
+    );
+
+    // Self call.
+    let mut s = F::new("s", Type::Void);
+    let c = s.e(
+        Expr::Call {
+            func: FunctionId(0),
+            args: vec![],
+        },
+        Type::Void,
+    );
+    s.f.body = vec![Stmt::Expr(c)];
+    rejects(&module(vec![s.f]), "does not come before");
+}
+
+#[test]
+fn control_flow() {
+    let mut f = baseline();
+    f.f.body.insert(0, Stmt::Break);
+    rejects(&module(vec![f.f]), "break outside");
+
+    // continue inside a switch but outside any loop.
+    let mut f = baseline();
+    let sel = f.int(1);
+    f.f.body.insert(
+        0,
+        Stmt::Switch {
+            selector: sel,
+            cases: vec![SwitchCase {
+                values: vec![1],
+                default: false,
+                body: vec![Stmt::Continue],
+            }],
+        },
+    );
+    rejects(&module(vec![f.f]), "continue outside");
+
+    // break in a loop's continuing block.
+    let mut f = baseline();
+    f.f.body.insert(
+        0,
+        Stmt::Loop {
+            body: vec![Stmt::Break],
+            continuing: vec![Stmt::Break],
+        },
+    );
+    rejects(&module(vec![f.f]), "break outside");
+
+    // A valid loop with a switch that breaks and continues.
+    let mut f = baseline();
+    let sel = f.int(1);
+    f.f.body.insert(
+        0,
+        Stmt::Loop {
+            body: vec![
+                Stmt::Switch {
+                    selector: sel,
+                    cases: vec![
+                        SwitchCase {
+                            values: vec![1],
+                            default: false,
+                            body: vec![Stmt::Continue],
+                        },
+                        SwitchCase {
+                            values: vec![],
+                            default: true,
+                            body: vec![Stmt::Break],
+                        },
+                    ],
+                },
+                Stmt::Break,
+            ],
+            continuing: vec![],
+        },
+    );
+    validate(&module(vec![f.f.clone()])).unwrap();
+
+    // Duplicate case labels.
+    let mut dup = f.f.clone();
+    if let Stmt::Loop { body, .. } = &mut dup.body[0]
+        && let Stmt::Switch { cases, .. } = &mut body[0]
+    {
+        cases[1].values.push(1);
+    }
+    rejects(&module(vec![dup]), "duplicate case");
+
+    // Missing return value.
+    let mut f = baseline();
+    f.f.body.insert(0, Stmt::Return(None));
+    rejects(&module(vec![f.f]), "without a value");
+}
+
+#[test]
+fn cycles_and_types() {
+    let mut f = baseline();
+    let a = f.e(Expr::Literal(Literal::Float(0.0)), Type::FLOAT);
+    let b = f.e(
+        Expr::Unary {
+            op: UnaryOp::Neg,
+            arg: a,
+        },
+        Type::FLOAT,
+    );
+    f.f.exprs[a.index()].kind = Expr::Unary {
+        op: UnaryOp::Neg,
+        arg: b,
+    };
+    rejects(&module(vec![f.f]), "cycle");
+
+    let mut f = baseline();
+    f.local(Type::Vector(Scalar::Float, 5));
+    rejects(&module(vec![f.f]), "vector size 5");
+
+    let mut f = baseline();
+    f.local(Type::array(Type::FLOAT, None));
+    rejects(&module(vec![f.f]), "unsized array");
+
+    let mut f = baseline();
+    f.local(Type::array(
+        Type::array(Type::FLOAT4, Some(1 << 16)),
+        Some(1 << 16),
+    ));
+    rejects(&module(vec![f.f]), "too large");
+
+    // A struct containing itself.
+    let mut m = module(vec![baseline().f]);
+    m.structs.push(StructDef {
+        name: "S".into(),
+        fields: vec![crate::module::Field {
+            name: "s".into(),
+            ty: Type::Struct(crate::ids::StructId(0)),
+        }],
+        span: Span::default(),
+    });
+    rejects(&m, "not declared before");
+}
+
+#[test]
+fn shaders_and_methods() {
+    // shader S { input float k = init(); output float o; void main() { o = k; } }
+    let mut init = F::new("k_default", Type::FLOAT);
+    init.f.kind = FunctionKind::Init;
+    let c = init.float(0.5);
+    init.f.body = vec![Stmt::Return(Some(c))];
+
+    let mut main = F::new("main", Type::Void);
+    main.f.kind = FunctionKind::Method(ShaderId(0));
+    let k = main.e(Expr::Load(Place::shader_var(ShaderVarId(0))), Type::FLOAT);
+    let st = main.e(
+        Expr::Assign {
+            place: Place::shader_var(ShaderVarId(1)),
+            op: None,
+            value: k,
+        },
+        Type::FLOAT,
+    );
+    main.f.body = vec![Stmt::Expr(st)];
+
+    let var = |name: &str, role, default| ShaderVar {
+        name: name.into(),
+        ty: Type::FLOAT,
+        role,
+        span: Span::default(),
+        default,
+        default_value: None,
+        annotations: vec![],
+    };
+    let mut m = module(vec![init.f, main.f]);
+    m.shaders.push(Shader {
+        name: "S".into(),
+        kind: ShaderKind::Shader,
+        vars: vec![
+            var("k", VarRole::Input, Some(FunctionId(0))),
+            var("o", VarRole::Output, None),
+        ],
+        methods: vec![FunctionId(1)],
+        annotations: vec![],
+        span: Span::default(),
+    });
+    validate(&m).unwrap();
+
+    let mut bad = m.clone();
+    bad.shaders[0].vars[0].default_value = Some(ConstValue::Int(1));
+    rejects(&bad, "default value");
+
+    let mut bad = m.clone();
+    bad.shaders[0].vars[0].default = Some(FunctionId(1));
+    rejects(&bad, "kind Init");
+
+    let mut bad = m.clone();
+    bad.shaders[0].methods.clear();
+    rejects(&bad, "not listed");
+
+    let mut bad = m.clone();
+    bad.functions[1].exprs[0].kind = Expr::Load(Place::shader_var(ShaderVarId(9)));
+    rejects(&bad, "shader variable id 9");
+}
+
+#[test]
+fn dump_is_readable_and_stable() {
+    let text = crate::dump(&module(vec![baseline().f]));
+    let expected = "\
+fn #0 (global) float f(in float v0#0) {
+  // locals: v0#0: float, v1#1: float3
+  let v1#1: float3;
+  (v1#1.xy = convert<float2>(v0#0));
+  return (sin(v0#0) + v1#1.y);
+}
+
+";
+    assert_eq!(text, expected);
+}

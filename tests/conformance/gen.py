@@ -337,7 +337,8 @@ REF = {
 def shortest(x):
     for p in range(1, 10):
         s = "%.*g" % (p, x)
-        if same(f32(float(s)), x):
+        # must read back both via float64 and by exact decimal -> float32 rounding
+        if same(f32(float(s)), x) and same(f32_exact(Fraction(s)), x):
             break
     else:
         raise AssertionError("no round-trip repr for %r" % x)
@@ -1941,6 +1942,19 @@ def main():
     for f in FILES:
         assert (f.area, f.name) not in names, f.name
         names.add((f.area, f.name))
+    # self-check: every seed builtin (textures and derivatives excepted) is called by some run line
+    seed = ("abs acos all any asin atan atan2 bsdf_check_type bsdf_choose_component bsdf_component_sum "
+            "bsdf_invalid_sample ceil clamp cos cross degrees distance dot eval_at_wavelength exp exp2 faceforward "
+            "floor fmod frac isfinite isnan is_finite is_nan length lerp log log10 log2 luminance max max_value "
+            "max_value_wavelength min min_value min_value_wavelength modf normalize pow radians reflect refract "
+            "rotate_basis round rsqrt saturate sign sin sincos smoothstep sqrt step tan transform_from_local "
+            "transform_to_local transpose").split()
+    alltext = "\n".join(f.text() for f in FILES)
+    runs = "\n".join(l for f in FILES for l in f.lines if l.startswith("// run:"))
+    for name in seed:
+        pat = re.compile(r"\b%s\(" % name)
+        assert pat.search(runs) or (pat.search(alltext) and name in ("modf", "sincos", "rotate_basis",
+               "bsdf_invalid_sample", "bsdf_component_sum", "bsdf_choose_component")), "no test for " + name
     for area in AREAS:
         d = os.path.join(ROOT, area)
         os.makedirs(d, exist_ok=True)

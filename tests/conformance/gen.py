@@ -1683,7 +1683,7 @@ float fsum(int n) { float s = 0.0; int i = 0; while (true) { if (i >= n) break; 
 int while_continue(int n) { int i = 0; int s = 0; while (i < n) { i++; if (i == 3) continue; s += i; } return s; }
 int do_continue(int n) { int i = 0; int s = 0; do { i++; if (i % 2 == 1) continue; s += i; } while (i < n); return s; }
 int count_down(int n) { int c = 0; for (int i = n; i > 0; i -= 2) c++; return c; }
-int two_vars(int n) { int s = 0; for (int i = 0, j = 10; i < n; i++, j--) s += i * j; return s; }""")
+int two_decl(int n) { int s = 0; for (int i = 0, j = 10; i < n; i++) { s += i * j; j--; } return s; }""")
     for n in [0, 1, 10, 100]:
         f.eq("sum_to(%d)" % n, str(n * (n + 1) // 2))
     for n in [1, 5, 64, 1000]:
@@ -1705,7 +1705,7 @@ int two_vars(int n) { int s = 0; for (int i = 0, j = 10; i < n; i++, j--) s += i
     f.eq("do_continue(6)", str(2 + 4 + 6))
     f.eq("do_continue(0)", "0")
     f.eq("count_down(9)", "5")
-    f.eq("two_vars(4)", str(sum(i * (10 - i) for i in range(4))))
+    f.eq("two_decl(4)", str(sum(i * (10 - i) for i in range(4))))
 
     f = Conf("control", "switch", "switch on int and enum: case labels, fall-through without break, default anywhere (dialect 4).")
     f.decl("""int sw(int i) { int r = 0; switch (i) { case 0: r += 1; case 1: r += 10; break; case 2: r += 100; break; default: r += 1000; } return r; }

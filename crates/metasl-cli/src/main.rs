@@ -1,1 +1,143 @@
-fn main() {}
+//! `metaslc`: the MetaSL command-line compiler.
+//!
+//! The only crate that touches the file system and sets exit codes: it reads sources (and their
+//! imports) from disk, runs the compiler stages and prints diagnostics as text or JSON.
+//! Exit status: 0 clean, 1 when any file has errors, 2 for usage errors.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use metasl_diagnostics::{Diagnostic, SourceMap, has_errors, render};
+use metasl_syntax::SourceLoader;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "metaslc",
+    version,
+    about = "The MetaSL shading-language compiler"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+}
+
+#[derive(clap::Args)]
+struct Common {
+    /// Folder to search for `#import`ed files (after the importing file's own folder); repeatable.
+    #[arg(short = 'I', long = "include", value_name = "DIR")]
+    include: Vec<PathBuf>,
+    /// Print nothing; only the exit status tells.
+    #[arg(short, long)]
+    quiet: bool,
+    /// How diagnostics are printed.
+    #[arg(long, value_enum, default_value = "text")]
+    format: Format,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check MetaSL files for errors.
+    Check {
+        /// Files to check.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Print the syntax tree of a file.
+    Parse {
+        /// The file.
+        file: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+/// Reads imports from the file system.
+struct FsLoader;
+
+impl SourceLoader for FsLoader {
+    fn read(&self, path: &Path) -> Result<Option<Vec<u8>>, String> {
+        match std::fs::read(path) {
+            Ok(b) => Ok(Some(b)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) if path.is_dir() => Err(format!("is a folder ({e})")),
+            Err(e) => Err(e.to_string()),
+        }
+    }
+}
+
+fn json_diagnostics(sources: &SourceMap, diags: &[Diagnostic]) -> String {
+    let mut out = String::new();
+    for d in diags {
+        let (file, line, column) = d.location(sources);
+        let obj = serde_json::json!({
+            "file": file,
+            "line": line,
+            "column": column,
+            "severity": d.severity.to_string(),
+            "message": d.message,
+        });
+        out.push_str(&obj.to_string());
+        out.push('\n');
+    }
+    out
+}
+
+fn report(common: &Common, sources: &SourceMap, diags: &[Diagnostic]) {
+    if common.quiet || diags.is_empty() {
+        return;
+    }
+    let text = match common.format {
+        Format::Text => render(sources, diags),
+        Format::Json => json_diagnostics(sources, diags),
+    };
+    let stream = if common.format == Format::Json {
+        &mut std::io::stdout() as &mut dyn Write
+    } else {
+        &mut std::io::stderr()
+    };
+    let _ = stream.write_all(text.as_bytes());
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check { files, common } => {
+            let mut failed = false;
+            for file in &files {
+                let mut sources = SourceMap::new();
+                let (_program, diags) =
+                    metasl_syntax::load_program(&mut sources, file, &common.include, &FsLoader);
+                report(&common, &sources, &diags);
+                failed |= has_errors(&diags);
+            }
+            if failed {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+        Command::Parse { file, common } => {
+            let mut sources = SourceMap::new();
+            let (program, diags) =
+                metasl_syntax::load_program(&mut sources, &file, &common.include, &FsLoader);
+            report(&common, &sources, &diags);
+            if let Some(root) = program.files.last() {
+                print!("{}", metasl_syntax::dump::dump_file(&root.ast));
+            }
+            if has_errors(&diags) {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+    }
+}

@@ -33,7 +33,11 @@ pub struct Span {
 impl Span {
     /// A span in `file` covering `range`.
     pub fn new(file: FileId, range: Range<usize>) -> Self {
-        Span { file, start: range.start as u32, end: range.end as u32 }
+        Span {
+            file,
+            start: range.start as u32,
+            end: range.end as u32,
+        }
     }
 
     /// The smallest span covering both (both must be in the same file; otherwise `self`).
@@ -41,7 +45,11 @@ impl Span {
         if self.file != other.file {
             return self;
         }
-        Span { file: self.file, start: self.start.min(other.start), end: self.end.max(other.end) }
+        Span {
+            file: self.file,
+            start: self.start.min(other.start),
+            end: self.end.max(other.end),
+        }
     }
 
     /// The byte range.
@@ -51,7 +59,11 @@ impl Span {
 
     /// An empty span at the end of this one.
     pub fn end_point(self) -> Span {
-        Span { file: self.file, start: self.end, end: self.end }
+        Span {
+            file: self.file,
+            start: self.end,
+            end: self.end,
+        }
     }
 }
 
@@ -78,7 +90,10 @@ impl SourceMap {
 
     /// Adds a file and returns its id.
     pub fn add(&mut self, name: impl Into<String>, text: impl Into<String>) -> FileId {
-        self.files.push(SourceFile { name: name.into(), text: text.into() });
+        self.files.push(SourceFile {
+            name: name.into(),
+            text: text.into(),
+        });
         FileId(self.files.len() as u32 - 1)
     }
 
@@ -97,12 +112,17 @@ impl SourceMap {
 
     /// Every file, in the order they were added.
     pub fn files(&self) -> impl Iterator<Item = (FileId, &SourceFile)> {
-        self.files.iter().enumerate().map(|(i, f)| (FileId(i as u32), f))
+        self.files
+            .iter()
+            .enumerate()
+            .map(|(i, f)| (FileId(i as u32), f))
     }
 
     /// 1-based line and column (in characters) of a byte offset.
     pub fn line_col(&self, file: FileId, offset: usize) -> (usize, usize) {
-        let Some(f) = self.get(file) else { return (1, 1) };
+        let Some(f) = self.get(file) else {
+            return (1, 1);
+        };
         let mut offset = offset.min(f.text.len());
         while !f.text.is_char_boundary(offset) {
             offset -= 1;
@@ -202,7 +222,10 @@ impl Diagnostic {
 
     /// Adds a secondary label.
     pub fn with_label(mut self, span: Span, message: impl Into<String>) -> Self {
-        self.labels.push(Label { span, message: message.into() });
+        self.labels.push(Label {
+            span,
+            message: message.into(),
+        });
         self
     }
 
@@ -221,7 +244,9 @@ impl Diagnostic {
     pub fn location(&self, sources: &SourceMap) -> (String, usize, usize) {
         match self.span {
             Some(span) => {
-                let name = sources.get(span.file).map_or_else(String::new, |f| f.name.clone());
+                let name = sources
+                    .get(span.file)
+                    .map_or_else(String::new, |f| f.name.clone());
                 let (line, col) = sources.line_col(span.file, span.start as usize);
                 (name, line, col)
             }
@@ -241,7 +266,11 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic]) -> String {
     for (_, f) in sources.files() {
         files.add(f.name.clone(), f.text.clone());
     }
-    let config = term::Config { before_label_lines: 0, after_label_lines: 0, ..Default::default() };
+    let config = term::Config {
+        before_label_lines: 0,
+        after_label_lines: 0,
+        ..Default::default()
+    };
     let mut out = String::new();
     for d in diagnostics {
         out.push_str(&render_one(&files, &config, sources, d));
@@ -282,15 +311,19 @@ fn render_one(
     ];
     for l in &d.labels {
         labels.push(
-            cs::Label::secondary(l.span.file.0 as usize, clamp(l.span)).with_message(l.message.clone()),
+            cs::Label::secondary(l.span.file.0 as usize, clamp(l.span))
+                .with_message(l.message.clone()),
         );
     }
-    let diag = cs::Diagnostic::new(severity).with_labels(labels).with_notes(d.notes.clone());
-    let mut buf = term::termcolor::NoColor::new(Vec::<u8>::new());
-    if term::emit(&mut buf, config, files, &diag).is_err() || files.name(span.file.0 as usize).is_err() {
+    let diag = cs::Diagnostic::new(severity)
+        .with_labels(labels)
+        .with_notes(d.notes.clone());
+    let mut body = String::new();
+    if files.name(span.file.0 as usize).is_err()
+        || term::emit_to_string(&mut body, config, files, &diag).is_err()
+    {
         return out;
     }
-    let body = String::from_utf8_lossy(buf.get_ref()).into_owned();
     // codespan's own header line (`error: `) is replaced by the FILE:LINE:COL line above.
     let mut lines = body.lines();
     lines.next();
@@ -319,7 +352,10 @@ mod tests {
         let f = sm.add("a.msl", "float x = 1\n");
         let d = Diagnostic::error("expected `;`", Span::new(f, 11..11)).with_span_label("here");
         let text = render(&sm, &[d]);
-        assert!(text.starts_with("a.msl:1:12: error: expected `;`\n"), "{text}");
+        assert!(
+            text.starts_with("a.msl:1:12: error: expected `;`\n"),
+            "{text}"
+        );
         assert!(text.contains("1 │ float x = 1"), "{text}");
         assert!(text.contains("^ here"), "{text}");
     }

@@ -1,1 +1,49 @@
-//! placeholder: replaced in this change
+//! MetaSL source text to syntax tree.
+//!
+//! - [`lexer`]: tokens, literals, `#import` directives;
+//! - [`parser`]: recovering recursive descent, precedence per the dialect (section 3);
+//! - [`ast`]: the tree, with spans and no semantics;
+//! - [`program`]: a root file plus its imports, loaded through a caller-provided [`SourceLoader`];
+//! - [`dump`]: a stable text form of the tree for tests.
+//!
+//! **Invariant:** parsing never fails and never panics: every entry point returns a tree plus
+//! diagnostics. Tree depth is bounded by [`MAX_NESTING`], so passes that recurse over it cannot overflow
+//! the stack. This crate knows nothing of types, the IR or Cranelift, and does no I/O.
+
+pub mod ast;
+pub mod dump;
+pub mod lexer;
+pub mod parser;
+pub mod program;
+
+pub use parser::{MAX_ERRORS, MAX_NESTING};
+pub use program::{
+    MAX_SOURCE_BYTES, NoImports, ParsedFile, Program, SourceLoader, decode_source, load_program,
+    load_program_from_source,
+};
+
+use metasl_diagnostics::{Diagnostic, FileId};
+
+/// Parses one file's text.
+pub fn parse_text(file: FileId, text: &str) -> (ast::File, Vec<Diagnostic>) {
+    let mut diags = Vec::new();
+    let tokens = lexer::lex(file, text, &mut diags);
+    let mut p = parser::Parser::new(text, tokens, diags);
+    let ast = p.parse_file();
+    (ast, sorted(p.finish()))
+}
+
+/// Parses a standalone expression (for `metaslc eval`); trailing tokens are an error.
+pub fn parse_expression(file: FileId, text: &str) -> (ast::Expr, Vec<Diagnostic>) {
+    let mut diags = Vec::new();
+    let tokens = lexer::lex(file, text, &mut diags);
+    let mut p = parser::Parser::new(text, tokens, diags);
+    let e = p.parse_standalone_expr();
+    (e, sorted(p.finish()))
+}
+
+/// Lexer and parser diagnostics in source order.
+fn sorted(mut diags: Vec<Diagnostic>) -> Vec<Diagnostic> {
+    diags.sort_by_key(|d| d.span.map(|s| (s.file, s.start)));
+    diags
+}

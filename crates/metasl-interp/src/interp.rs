@@ -1,0 +1,1122 @@
+//! Evaluation of functions, statements, expressions and places; shader instances.
+//!
+//! A tree-walking interpreter over a validated module. It favours obviousness over speed: it is
+//! the reference the compiled code is compared with. Values are copied freely; places are
+//! resolved to a path of concrete steps once (so side effects in index expressions run once, as
+//! in compound assignment), then read or written.
+
+use crate::state::State;
+use crate::value::{Lanes, Value};
+use metasl_ir::{
+    Arg, Axis, BinaryOp, Block, Expr, ExprId, Function, FunctionId, FunctionKind, Literal, Module,
+    ParamMode, Place, PlaceRoot, Projection, Scalar, ShaderId, Stmt, Type, UnaryOp,
+    ValidationError, VarRole,
+};
+use metasl_runtime::{TextureStore, spectrum};
+use std::cell::{Cell, RefCell};
+
+/// Why a call failed. Validated IR never fails otherwise: every defined-behaviour case of dialect
+/// section 10 yields a value.
+#[derive(Debug, thiserror::Error)]
+pub enum InterpError {
+    /// The module did not validate.
+    #[error(transparent)]
+    Invalid(#[from] ValidationError),
+    /// More loop iterations than [`Options::max_loop_iterations`] in one host call.
+    #[error("loop iteration limit of {0} exceeded")]
+    LoopLimit(u64),
+    /// The host passed arguments or inputs that do not fit.
+    #[error("bad arguments: {0}")]
+    BadArguments(String),
+    /// A name the host asked for does not exist.
+    #[error("not found: {0}")]
+    NotFound(String),
+    /// `ddx`/`ddy` of an expression single-point mode cannot differentiate.
+    #[error("ddx/ddy argument is not a linear combination of state variables ({0})")]
+    NonLinearDerivative(String),
+    /// A texture file could not be loaded.
+    #[error("texture: {0}")]
+    Texture(String),
+}
+
+/// Interpreter settings.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Loop iterations allowed per host call (all loops, nested calls included).
+    pub max_loop_iterations: u64,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            max_loop_iterations: 10_000_000,
+        }
+    }
+}
+
+/// The reference interpreter for one module.
+pub struct Interpreter<'m> {
+    pub(crate) m: &'m Module,
+    options: Options,
+    pub(crate) textures: RefCell<TextureStore>,
+    budget: Cell<u64>,
+}
+
+/// A shader instance: the values of its inputs, outputs and members.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instance {
+    /// The shader.
+    pub shader: ShaderId,
+    /// One value per `Shader::vars` entry.
+    pub vars: Vec<Value>,
+}
+
+/// Which method to call.
+#[derive(Clone, Copy, Debug)]
+pub enum Method<'a> {
+    /// By name.
+    Name(&'a str),
+    /// By function id.
+    Id(FunctionId),
+}
+
+pub(crate) enum Flow {
+    Normal,
+    Break,
+    Continue,
+    Return(Value),
+}
+
+/// A resolved projection.
+#[derive(Clone, Debug)]
+pub(crate) enum Step {
+    Field(usize),
+    Index(i32),
+    Swizzle(Vec<u8>),
+}
+
+pub(crate) struct Frame<'a> {
+    pub(crate) f: &'a Function,
+    locals: Vec<Value>,
+    shader: Option<(ShaderId, &'a mut Vec<Value>)>,
+    pub(crate) state: &'a State,
+}
+
+type R<T> = Result<T, InterpError>;
+
+impl<'m> Interpreter<'m> {
+    /// Validates the module and prepares to run it, with an empty texture store.
+    pub fn new(m: &'m Module) -> R<Interpreter<'m>> {
+        Interpreter::with_options(m, Options::default(), TextureStore::new())
+    }
+
+    /// Like [`Interpreter::new`] with explicit options and textures (file-name defaults of
+    /// texture inputs are loaded into `textures`).
+    pub fn with_options(
+        m: &'m Module,
+        options: Options,
+        textures: TextureStore,
+    ) -> R<Interpreter<'m>> {
+        metasl_ir::validate(m)?;
+        Ok(Interpreter {
+            m,
+            options,
+            textures: RefCell::new(textures),
+            budget: Cell::new(0),
+        })
+    }
+
+    /// The module.
+    pub fn module(&self) -> &'m Module {
+        self.m
+    }
+
+    /// The texture store (to insert textures and bind their handles as inputs).
+    pub fn textures(&self) -> std::cell::RefMut<'_, TextureStore> {
+        self.textures.borrow_mut()
+    }
+
+    /// Calls a global or init function with the default [`State`]; see [`Self::call_function_with_state`].
+    pub fn call_function(&self, f: FunctionId, args: &[Value]) -> R<(Value, Vec<Value>)> {
+        self.call_function_with_state(f, args, &State::default())
+    }
+
+    /// Calls a global or init function. `args` has one value per parameter (the value of an `out`
+    /// parameter is ignored). Returns the result (`Value::Struct(vec![])` for void) and the final
+    /// values of the `out`/`inout` parameters in order.
+    pub fn call_function_with_state(
+        &self,
+        f: FunctionId,
+        args: &[Value],
+        state: &State,
+    ) -> R<(Value, Vec<Value>)> {
+        let func = self
+            .m
+            .functions
+            .get(f.index())
+            .ok_or_else(|| InterpError::NotFound(format!("function #{}", f.0)))?;
+        if let FunctionKind::Method(_) = func.kind {
+            return Err(InterpError::BadArguments(format!(
+                "`{}` is a method: call it on an instance",
+                func.name
+            )));
+        }
+        self.budget.set(self.options.max_loop_iterations);
+        self.host_call(func, args, None, state)
+    }
+
+    fn host_call(
+        &self,
+        func: &Function,
+        args: &[Value],
+        shader: Option<(ShaderId, &mut Vec<Value>)>,
+        state: &State,
+    ) -> R<(Value, Vec<Value>)> {
+        if args.len() != func.params.len() {
+            return Err(InterpError::BadArguments(format!(
+                "`{}` takes {} arguments, got {}",
+                func.name,
+                func.params.len(),
+                args.len()
+            )));
+        }
+        let mut ins = Vec::with_capacity(args.len());
+        for (p, a) in func.params.iter().zip(args) {
+            if p.mode == ParamMode::Out {
+                ins.push(Value::zero(&p.ty, self.m));
+            } else if a.has_type(&p.ty, self.m) {
+                ins.push(a.clone());
+            } else {
+                return Err(InterpError::BadArguments(format!(
+                    "argument `{}` of `{}` must be a {}",
+                    p.name,
+                    func.name,
+                    self.m.type_name(&p.ty)
+                )));
+            }
+        }
+        self.invoke(func, ins, shader, state)
+    }
+
+    /// Creates an instance: inputs from `overrides` (by name) or their defaults, everything else
+    /// from its default or zero. Defaults run through their init functions in declaration order.
+    pub fn instantiate(&self, shader: ShaderId, overrides: &[(&str, Value)]) -> R<Instance> {
+        let sh = self
+            .m
+            .shaders
+            .get(shader.index())
+            .ok_or_else(|| InterpError::NotFound(format!("shader #{}", shader.0)))?;
+        for (name, _) in overrides {
+            if !sh
+                .vars
+                .iter()
+                .any(|v| v.name == *name && v.role == VarRole::Input)
+            {
+                return Err(InterpError::NotFound(format!(
+                    "input `{name}` of shader `{}`",
+                    sh.name
+                )));
+            }
+        }
+        let state = State::default();
+        let mut vars = Vec::with_capacity(sh.vars.len());
+        for var in &sh.vars {
+            let given = overrides
+                .iter()
+                .find(|(n, _)| *n == var.name)
+                .map(|(_, v)| v);
+            let value = match (given, var.default) {
+                (Some(v), _) => {
+                    if !v.has_type(&var.ty, self.m) {
+                        return Err(InterpError::BadArguments(format!(
+                            "input `{}` must be a {}",
+                            var.name,
+                            self.m.type_name(&var.ty)
+                        )));
+                    }
+                    v.clone()
+                }
+                (None, Some(init)) => {
+                    self.budget.set(self.options.max_loop_iterations);
+                    self.invoke(self.m.function(init), Vec::new(), None, &state)?
+                        .0
+                }
+                (None, None) => Value::zero(&var.ty, self.m),
+            };
+            vars.push(value);
+        }
+        Ok(Instance { shader, vars })
+    }
+
+    /// Calls a method without parameters on an instance.
+    pub fn call_method(&self, inst: &mut Instance, method: Method<'_>, state: &State) -> R<()> {
+        self.call_method_with_args(inst, method, &[], state)
+            .map(|_| ())
+    }
+
+    /// Calls a method with arguments (as [`Self::call_function_with_state`]).
+    pub fn call_method_with_args(
+        &self,
+        inst: &mut Instance,
+        method: Method<'_>,
+        args: &[Value],
+        state: &State,
+    ) -> R<(Value, Vec<Value>)> {
+        let sh = self
+            .m
+            .shaders
+            .get(inst.shader.index())
+            .ok_or_else(|| InterpError::NotFound(format!("shader #{}", inst.shader.0)))?;
+        let id = match method {
+            Method::Id(id) => sh.methods.iter().copied().find(|&m| m == id),
+            Method::Name(n) => sh
+                .methods
+                .iter()
+                .copied()
+                .find(|&m| self.m.function(m).name == n),
+        }
+        .ok_or_else(|| {
+            InterpError::NotFound(format!("method {method:?} of shader `{}`", sh.name))
+        })?;
+        if inst.vars.len() != sh.vars.len()
+            || !inst
+                .vars
+                .iter()
+                .zip(&sh.vars)
+                .all(|(v, d)| v.has_type(&d.ty, self.m))
+        {
+            return Err(InterpError::BadArguments(
+                "instance variables do not match the shader".into(),
+            ));
+        }
+        self.budget.set(self.options.max_loop_iterations);
+        self.host_call(
+            self.m.function(id),
+            args,
+            Some((inst.shader, &mut inst.vars)),
+            state,
+        )
+    }
+
+    /// Runs a function body on prepared parameter values (one per parameter).
+    fn invoke(
+        &self,
+        func: &Function,
+        params: Vec<Value>,
+        shader: Option<(ShaderId, &mut Vec<Value>)>,
+        state: &State,
+    ) -> R<(Value, Vec<Value>)> {
+        let mut locals: Vec<Value> = func
+            .locals
+            .iter()
+            .map(|l| Value::zero(&l.ty, self.m))
+            .collect();
+        for (p, v) in func.params.iter().zip(params) {
+            locals[p.local.index()] = v;
+        }
+        let mut frame = Frame {
+            f: func,
+            locals,
+            shader,
+            state,
+        };
+        let ret = match self.block(&mut frame, &func.body)? {
+            Flow::Return(v) => v,
+            _ => Value::zero(&func.ret, self.m),
+        };
+        let outs = func
+            .params
+            .iter()
+            .filter(|p| p.mode != ParamMode::In)
+            .map(|p| frame.locals[p.local.index()].clone())
+            .collect();
+        Ok((ret, outs))
+    }
+
+    fn block(&self, fr: &mut Frame<'_>, b: &Block) -> R<Flow> {
+        for s in b {
+            match self.stmt(fr, s)? {
+                Flow::Normal => {}
+                other => return Ok(other),
+            }
+        }
+        Ok(Flow::Normal)
+    }
+
+    fn stmt(&self, fr: &mut Frame<'_>, s: &Stmt) -> R<Flow> {
+        match s {
+            Stmt::Expr(e) => {
+                self.eval(fr, *e)?;
+            }
+            Stmt::Init { local, value } => {
+                let v = match value {
+                    Some(e) => self.eval(fr, *e)?,
+                    None => Value::zero(&fr.f.locals[local.index()].ty, self.m),
+                };
+                fr.locals[local.index()] = v;
+            }
+            Stmt::If { cond, then, else_ } => {
+                let c = self.eval(fr, *cond)?.b();
+                return self.block(fr, if c { then } else { else_ });
+            }
+            Stmt::Loop { body, continuing } => loop {
+                let left = self.budget.get();
+                if left == 0 {
+                    return Err(InterpError::LoopLimit(self.options.max_loop_iterations));
+                }
+                self.budget.set(left - 1);
+                match self.block(fr, body)? {
+                    Flow::Break => break,
+                    Flow::Return(v) => return Ok(Flow::Return(v)),
+                    Flow::Normal | Flow::Continue => {}
+                }
+                if let Flow::Return(v) = self.block(fr, continuing)? {
+                    return Ok(Flow::Return(v));
+                }
+            },
+            Stmt::Switch { selector, cases } => {
+                let sel = self.eval(fr, *selector)?.i();
+                let start = cases
+                    .iter()
+                    .position(|c| c.values.contains(&sel))
+                    .or_else(|| cases.iter().position(|c| c.default));
+                if let Some(start) = start {
+                    for c in &cases[start..] {
+                        match self.block(fr, &c.body)? {
+                            Flow::Normal => {}
+                            Flow::Break => break,
+                            other => return Ok(other),
+                        }
+                    }
+                }
+            }
+            Stmt::Break => return Ok(Flow::Break),
+            Stmt::Continue => return Ok(Flow::Continue),
+            Stmt::Return(e) => {
+                let v = match e {
+                    Some(e) => self.eval(fr, *e)?,
+                    None => Value::zero(&Type::Void, self.m),
+                };
+                return Ok(Flow::Return(v));
+            }
+            Stmt::Block(b) => return self.block(fr, b),
+        }
+        Ok(Flow::Normal)
+    }
+
+    pub(crate) fn ty<'f>(&self, fr: &Frame<'f>, e: ExprId) -> &'f Type {
+        &fr.f.exprs[e.index()].ty
+    }
+
+    pub(crate) fn eval(&self, fr: &mut Frame<'_>, id: ExprId) -> R<Value> {
+        let f = fr.f;
+        let node = &f.exprs[id.index()];
+        let ty = &node.ty;
+        Ok(match &node.kind {
+            Expr::Literal(l) => match l {
+                Literal::Bool(b) => Value::Bool(*b),
+                Literal::Int(i) if *ty == Type::BsdfComponents => Value::BsdfComponents(*i as u32),
+                Literal::Int(i) => Value::Int(*i),
+                Literal::Float(x) => Value::Float(*x),
+                Literal::Double(x) => Value::Double(*x),
+                Literal::String(s) => Value::String(s.clone()),
+            },
+            Expr::Load(p) => {
+                let (root, steps) = self.resolve(fr, p)?;
+                self.read(fr, root, &steps, ty)
+            }
+            Expr::State(v) => fr.state.get(*v).clone(),
+            Expr::Unary { op, arg } => {
+                let a = self.eval(fr, *arg)?;
+                unary(*op, &a, ty)
+            }
+            Expr::Binary {
+                op: BinaryOp::And,
+                lhs,
+                rhs,
+            } if ty.is_scalar() => {
+                Value::Bool(self.eval(fr, *lhs)?.b() && self.eval(fr, *rhs)?.b())
+            }
+            Expr::Binary {
+                op: BinaryOp::Or,
+                lhs,
+                rhs,
+            } if ty.is_scalar() => {
+                Value::Bool(self.eval(fr, *lhs)?.b() || self.eval(fr, *rhs)?.b())
+            }
+            Expr::Binary { op, lhs, rhs } => {
+                let (lt, rt) = (self.ty(fr, *lhs), self.ty(fr, *rhs));
+                let a = self.eval(fr, *lhs)?;
+                let b = self.eval(fr, *rhs)?;
+                binary(*op, &a, lt, &b, rt, ty)
+            }
+            Expr::Select { cond, then, else_ } => {
+                let c = self.eval(fr, *cond)?.b();
+                self.eval(fr, if c { *then } else { *else_ })?
+            }
+            Expr::Convert { arg } => {
+                let from = self.ty(fr, *arg);
+                let v = self.eval(fr, *arg)?;
+                self.convert(v, from, ty)?
+            }
+            Expr::Construct { args } => {
+                let mut vals = Vec::with_capacity(args.len());
+                for a in args {
+                    vals.push(self.eval(fr, *a)?);
+                }
+                construct(vals, ty)
+            }
+            Expr::Swizzle { base, lanes } => {
+                let v = self.eval(fr, *base)?;
+                let idx: Vec<usize> = lanes.iter().map(|&l| usize::from(l)).collect();
+                v.lanes().select(&idx).into_value(ty)
+            }
+            Expr::Field { base, field } => match self.eval(fr, *base)? {
+                Value::Struct(mut fs) => fs.swap_remove(*field as usize),
+                other => unreachable!("validated IR: field of {other:?}"),
+            },
+            Expr::Index { base, index } => {
+                let bt = self.ty(fr, *base);
+                let v = self.eval(fr, *base)?;
+                let i = self.eval(fr, *index)?.i();
+                self.child(&v, bt, &Step::Index(i))
+                    .unwrap_or_else(|| Value::zero(ty, self.m))
+            }
+            Expr::Call { func, args } => {
+                let callee = self.m.function(*func);
+                let modes: Vec<ParamMode> = callee.params.iter().map(|p| p.mode).collect();
+                let (ins, places) = self.args(
+                    fr,
+                    args,
+                    &modes,
+                    &callee
+                        .params
+                        .iter()
+                        .map(|p| p.ty.clone())
+                        .collect::<Vec<_>>(),
+                )?;
+                let shader = match (&callee.kind, &mut fr.shader) {
+                    (FunctionKind::Method(_), Some((s, vars))) => Some((*s, &mut **vars)),
+                    _ => None,
+                };
+                let (ret, outs) = self.invoke(callee, ins, shader, fr.state)?;
+                self.write_back(fr, places, outs);
+                ret
+            }
+            Expr::Builtin { func, args } => crate::builtins::call(self, fr, *func, args, ty)?,
+            Expr::Derivative { axis, arg } => self.derivative(fr, *arg, *axis)?,
+            Expr::Assign { place, op, value } => {
+                let (root, steps) = self.resolve(fr, place)?;
+                let v = self.eval(fr, *value)?;
+                let new = match op {
+                    None => v,
+                    Some(op) => {
+                        let old = self.read(fr, root, &steps, ty);
+                        binary(*op, &old, ty, &v, self.ty(fr, *value), ty)
+                    }
+                };
+                self.write(fr, root, &steps, new.clone());
+                new
+            }
+            Expr::IncDec {
+                place,
+                increment,
+                prefix,
+            } => {
+                let (root, steps) = self.resolve(fr, place)?;
+                let old = self.read(fr, root, &steps, ty);
+                let one = Lanes::I(vec![1])
+                    .convert(ty.scalar().unwrap_or(Scalar::Int))
+                    .broadcast(old.lanes().len());
+                let one = one.into_value(ty);
+                let new = binary(
+                    if *increment {
+                        BinaryOp::Add
+                    } else {
+                        BinaryOp::Sub
+                    },
+                    &old,
+                    ty,
+                    &one,
+                    ty,
+                    ty,
+                );
+                self.write(fr, root, &steps, new.clone());
+                if *prefix { new } else { old }
+            }
+        })
+    }
+
+    /// Evaluates call arguments: values for `in`, current values (`inout`) or zero (`out`) for
+    /// places, which are returned resolved for the copy-back.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn args(
+        &self,
+        fr: &mut Frame<'_>,
+        args: &[Arg],
+        modes: &[ParamMode],
+        types: &[Type],
+    ) -> R<(Vec<Value>, Vec<(PlaceRoot, Vec<Step>)>)> {
+        let mut ins = Vec::with_capacity(args.len());
+        let mut places = Vec::new();
+        for ((a, mode), pty) in args.iter().zip(modes).zip(types) {
+            match a {
+                Arg::Value(e) => ins.push(self.eval(fr, *e)?),
+                Arg::Place(p) => {
+                    let (root, steps) = self.resolve(fr, p)?;
+                    ins.push(match mode {
+                        ParamMode::Out => Value::zero(pty, self.m),
+                        _ => self.read(fr, root, &steps, pty),
+                    });
+                    places.push((root, steps));
+                }
+            }
+        }
+        Ok((ins, places))
+    }
+
+    pub(crate) fn write_back(
+        &self,
+        fr: &mut Frame<'_>,
+        places: Vec<(PlaceRoot, Vec<Step>)>,
+        outs: Vec<Value>,
+    ) {
+        for ((root, steps), v) in places.into_iter().zip(outs) {
+            self.write(fr, root, &steps, v);
+        }
+    }
+
+    fn resolve(&self, fr: &mut Frame<'_>, p: &Place) -> R<(PlaceRoot, Vec<Step>)> {
+        let mut steps = Vec::with_capacity(p.path.len());
+        for proj in &p.path {
+            steps.push(match proj {
+                Projection::Field(k) => Step::Field(*k as usize),
+                Projection::Index(e) => Step::Index(self.eval(fr, *e)?.i()),
+                Projection::Swizzle(l) => Step::Swizzle(l.clone()),
+            });
+        }
+        Ok((p.root, steps))
+    }
+
+    fn root_type<'f>(&self, fr: &Frame<'f>, root: PlaceRoot) -> &'f Type
+    where
+        'm: 'f,
+    {
+        match root {
+            PlaceRoot::Local(l) => &fr.f.locals[l.index()].ty,
+            PlaceRoot::ShaderVar(v) => {
+                let FunctionKind::Method(s) = fr.f.kind else {
+                    unreachable!("validated IR")
+                };
+                &self.m.shaders[s.index()].vars[v.index()].ty
+            }
+        }
+    }
+
+    fn root_value<'a>(&self, fr: &'a mut Frame<'_>, root: PlaceRoot) -> &'a mut Value {
+        match root {
+            PlaceRoot::Local(l) => &mut fr.locals[l.index()],
+            PlaceRoot::ShaderVar(v) => {
+                &mut fr
+                    .shader
+                    .as_mut()
+                    .expect("validated IR: method has an instance")
+                    .1[v.index()]
+            }
+        }
+    }
+
+    /// The static type of a place (index expressions are not evaluated).
+    pub(crate) fn place_type(&self, fr: &Frame<'_>, p: &Place) -> Type {
+        let mut ty = self.root_type(fr, p.root).clone();
+        for proj in &p.path {
+            let step = match proj {
+                Projection::Field(k) => Step::Field(*k as usize),
+                Projection::Index(_) => Step::Index(0),
+                Projection::Swizzle(l) => Step::Swizzle(l.clone()),
+            };
+            ty = self.step_type(&ty, &step);
+        }
+        ty
+    }
+
+    /// The type one step below `ty`.
+    fn step_type(&self, ty: &Type, step: &Step) -> Type {
+        match (ty, step) {
+            (Type::Struct(id), Step::Field(k)) => self.m.structs[id.index()].fields[*k].ty.clone(),
+            (Type::Array(e, _), Step::Index(_)) => (**e).clone(),
+            (Type::Matrix(s, _, c), Step::Index(_)) => Type::Vector(*s, *c),
+            (_, Step::Index(_)) => Type::Scalar(ty.scalar().expect("validated IR")),
+            (_, Step::Swizzle(l)) => {
+                Type::vector(ty.scalar().expect("validated IR"), l.len() as u8)
+            }
+            _ => unreachable!("validated IR: {step:?} of {ty}"),
+        }
+    }
+
+    /// The value one step below `v` (of type `ty`); `None` when an index is out of bounds.
+    fn child(&self, v: &Value, ty: &Type, step: &Step) -> Option<Value> {
+        match (v, step) {
+            (Value::Struct(fs), Step::Field(k)) => fs.get(*k).cloned(),
+            (Value::Array(items), Step::Index(i)) => {
+                usize::try_from(*i).ok().and_then(|i| items.get(i)).cloned()
+            }
+            (_, Step::Index(i)) => {
+                let i = usize::try_from(*i).ok()?;
+                let lanes = v.lanes();
+                match ty {
+                    Type::Matrix(_, r, c) => {
+                        let (r, c) = (usize::from(*r), usize::from(*c));
+                        (i < r).then(|| {
+                            lanes
+                                .select(&(i * c..i * c + c).collect::<Vec<_>>())
+                                .into_value(&self.step_type(ty, step))
+                        })
+                    }
+                    _ => (i < lanes.len())
+                        .then(|| lanes.select(&[i]).into_value(&self.step_type(ty, step))),
+                }
+            }
+            (_, Step::Swizzle(l)) => {
+                let idx: Vec<usize> = l.iter().map(|&x| usize::from(x)).collect();
+                Some(v.lanes().select(&idx).into_value(&self.step_type(ty, step)))
+            }
+            _ => unreachable!("validated IR: {step:?} of {v:?}"),
+        }
+    }
+
+    /// Stores `c` one step below `v`; out-of-bounds indices drop the write.
+    fn set_child(&self, v: &mut Value, ty: &Type, step: &Step, c: Value) {
+        match (v, step) {
+            (Value::Struct(fs), Step::Field(k)) => fs[*k] = c,
+            (Value::Array(items), Step::Index(i)) => {
+                if let Some(slot) = usize::try_from(*i).ok().and_then(|i| items.get_mut(i)) {
+                    *slot = c;
+                }
+            }
+            (v, step) => {
+                let positions: Vec<usize> = match (ty, step) {
+                    (Type::Matrix(_, r, cols), Step::Index(i)) => match usize::try_from(*i) {
+                        Ok(i) if i < usize::from(*r) => {
+                            (i * usize::from(*cols)..(i + 1) * usize::from(*cols)).collect()
+                        }
+                        _ => return,
+                    },
+                    (_, Step::Index(i)) => match usize::try_from(*i) {
+                        Ok(i) if i < ty.component_count().unwrap_or(0) as usize => vec![i],
+                        _ => return,
+                    },
+                    (_, Step::Swizzle(l)) => l.iter().map(|&x| usize::from(x)).collect(),
+                    _ => unreachable!("validated IR"),
+                };
+                let new = c.lanes();
+                let mut lanes = v.lanes();
+                match (&mut lanes, new) {
+                    (Lanes::B(a), Lanes::B(b)) => {
+                        positions.iter().zip(b).for_each(|(&p, x)| a[p] = x)
+                    }
+                    (Lanes::I(a), Lanes::I(b)) => {
+                        positions.iter().zip(b).for_each(|(&p, x)| a[p] = x)
+                    }
+                    (Lanes::F(a), Lanes::F(b)) => {
+                        positions.iter().zip(b).for_each(|(&p, x)| a[p] = x)
+                    }
+                    (Lanes::D(a), Lanes::D(b)) => {
+                        positions.iter().zip(b).for_each(|(&p, x)| a[p] = x)
+                    }
+                    _ => unreachable!("validated IR: lane kinds agree"),
+                }
+                *v = lanes.into_value(ty);
+            }
+        }
+    }
+
+    fn read(&self, fr: &mut Frame<'_>, root: PlaceRoot, steps: &[Step], result_ty: &Type) -> Value {
+        let mut ty = self.root_type(fr, root).clone();
+        let mut v = self.root_value(fr, root).clone();
+        for s in steps {
+            match self.child(&v, &ty, s) {
+                Some(c) => v = c,
+                None => return Value::zero(result_ty, self.m),
+            }
+            ty = self.step_type(&ty, s);
+        }
+        v
+    }
+
+    fn write(&self, fr: &mut Frame<'_>, root: PlaceRoot, steps: &[Step], new: Value) {
+        let ty = self.root_type(fr, root).clone();
+        let slot = self.root_value(fr, root);
+        self.write_at(slot, &ty, steps, new);
+    }
+
+    fn write_at(&self, v: &mut Value, ty: &Type, steps: &[Step], new: Value) {
+        let Some((first, rest)) = steps.split_first() else {
+            *v = new;
+            return;
+        };
+        let Some(mut c) = self.child(v, ty, first) else {
+            return;
+        };
+        self.write_at(&mut c, &self.step_type(ty, first), rest, new);
+        self.set_child(v, ty, first, c);
+    }
+
+    /// `Expr::Convert` from `from` to `to`.
+    pub(crate) fn convert(&self, v: Value, from: &Type, to: &Type) -> R<Value> {
+        if from == to {
+            return Ok(v);
+        }
+        Ok(match (from, to) {
+            (Type::Array(..), Type::Array(..)) => v,
+            (Type::Scalar(Scalar::Int), Type::Enum(_)) => v,
+            (Type::Scalar(Scalar::Int), Type::BsdfComponents) => {
+                Value::BsdfComponents(v.i() as u32)
+            }
+            (Type::String, Type::Texture(kind)) => {
+                let Value::String(name) = v else {
+                    unreachable!("validated IR")
+                };
+                if name.is_empty() {
+                    return Ok(Value::Texture(metasl_runtime::TextureHandle::UNBOUND));
+                }
+                let handle = self
+                    .textures
+                    .borrow_mut()
+                    .load(&name, runtime_texture_kind(*kind), &Default::default())
+                    .map_err(|e| InterpError::Texture(e.to_string()))?;
+                Value::Texture(handle)
+            }
+            (_, Type::Spectrum) if from.is_color() => {
+                let c = v.floats();
+                Value::Floats(spectrum::from_color3(c[0], c[1], c[2]).samples.to_vec())
+            }
+            (Type::Spectrum, _) => {
+                let s = to_spectrum(&v);
+                let c = spectrum::to_color3(&s);
+                let mut lanes = vec![c.r, c.g, c.b];
+                if *to == Type::Color {
+                    lanes.push(1.0);
+                }
+                Value::Floats(lanes)
+            }
+            _ => {
+                let n = to.component_count().expect("validated IR: lane conversion") as usize;
+                let kind = to.scalar().expect("validated IR: lane conversion");
+                v.lanes().convert(kind).broadcast(n).into_value(to)
+            }
+        })
+    }
+
+    /// Single-point `ddx`/`ddy`: forward-mode derivative using the state differentials.
+    fn derivative(&self, fr: &mut Frame<'_>, e: ExprId, axis: Axis) -> R<Value> {
+        let node = &fr.f.exprs[e.index()];
+        let ty = &node.ty;
+        let zero = || Value::zero(ty, self.m);
+        Ok(match &node.kind {
+            Expr::Literal(_) | Expr::Load(_) | Expr::Derivative { .. } => zero(),
+            Expr::State(v) => match axis {
+                Axis::X => fr.state.dx(*v).clone(),
+                Axis::Y => fr.state.dy(*v).clone(),
+            },
+            Expr::Unary {
+                op: UnaryOp::Neg,
+                arg,
+            } => {
+                let d = self.derivative(fr, *arg, axis)?;
+                unary(UnaryOp::Neg, &d, ty)
+            }
+            Expr::Binary {
+                op: op @ (BinaryOp::Add | BinaryOp::Sub),
+                lhs,
+                rhs,
+            } => {
+                let (da, db) = (
+                    self.derivative(fr, *lhs, axis)?,
+                    self.derivative(fr, *rhs, axis)?,
+                );
+                binary(*op, &da, self.ty(fr, *lhs), &db, self.ty(fr, *rhs), ty)
+            }
+            Expr::Binary {
+                op: op @ (BinaryOp::Mul | BinaryOp::MatMul),
+                lhs,
+                rhs,
+            } => {
+                // Product rule: d(a*b) = da*b + a*db.
+                let (lt, rt) = (self.ty(fr, *lhs), self.ty(fr, *rhs));
+                let (a, b) = (self.eval(fr, *lhs)?, self.eval(fr, *rhs)?);
+                let (da, db) = (
+                    self.derivative(fr, *lhs, axis)?,
+                    self.derivative(fr, *rhs, axis)?,
+                );
+                let t1 = binary(*op, &da, lt, &b, rt, ty);
+                let t2 = binary(*op, &a, lt, &db, rt, ty);
+                binary(BinaryOp::Add, &t1, ty, &t2, ty, ty)
+            }
+            Expr::Binary {
+                op: BinaryOp::Div,
+                lhs,
+                rhs,
+            } if !ty.is_int_based() => {
+                // Quotient rule: d(a/b) = (da*b - a*db) / (b*b).
+                let (lt, rt) = (self.ty(fr, *lhs), self.ty(fr, *rhs));
+                let (a, b) = (self.eval(fr, *lhs)?, self.eval(fr, *rhs)?);
+                let (da, db) = (
+                    self.derivative(fr, *lhs, axis)?,
+                    self.derivative(fr, *rhs, axis)?,
+                );
+                let num = binary(
+                    BinaryOp::Sub,
+                    &binary(BinaryOp::Mul, &da, lt, &b, rt, ty),
+                    ty,
+                    &binary(BinaryOp::Mul, &a, lt, &db, rt, ty),
+                    ty,
+                    ty,
+                );
+                let bb = binary(BinaryOp::Mul, &b, rt, &b, rt, rt);
+                binary(BinaryOp::Div, &num, ty, &bb, rt, ty)
+            }
+            Expr::Select { cond, then, else_ } => {
+                let c = self.eval(fr, *cond)?.b();
+                self.derivative(fr, if c { *then } else { *else_ }, axis)?
+            }
+            Expr::Convert { arg } if ty.is_float_based() => {
+                let from = self.ty(fr, *arg);
+                if from.is_float_based() {
+                    let d = self.derivative(fr, *arg, axis)?;
+                    self.convert(d, from, ty)?
+                } else {
+                    zero()
+                }
+            }
+            Expr::Construct { args } => {
+                let mut parts = Vec::with_capacity(args.len());
+                for a in args {
+                    parts.push(self.derivative(fr, *a, axis)?);
+                }
+                construct(parts, ty)
+            }
+            Expr::Swizzle { base, lanes } => {
+                let d = self.derivative(fr, *base, axis)?;
+                let idx: Vec<usize> = lanes.iter().map(|&l| usize::from(l)).collect();
+                d.lanes().select(&idx).into_value(ty)
+            }
+            Expr::Field { base, field } => match self.derivative(fr, *base, axis)? {
+                Value::Struct(mut fs) => fs.swap_remove(*field as usize),
+                _ => zero(),
+            },
+            Expr::Index { base, index } => {
+                let bt = self.ty(fr, *base);
+                let d = self.derivative(fr, *base, axis)?;
+                let i = self.eval(fr, *index)?.i();
+                self.child(&d, bt, &Step::Index(i)).unwrap_or_else(zero)
+            }
+            other => {
+                return Err(InterpError::NonLinearDerivative(
+                    format!("{other:?}").chars().take(60).collect(),
+                ));
+            }
+        })
+    }
+}
+
+pub(crate) fn runtime_texture_kind(k: metasl_ir::TextureKind) -> metasl_runtime::TextureKind {
+    match k {
+        metasl_ir::TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
+        metasl_ir::TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
+        metasl_ir::TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
+        metasl_ir::TextureKind::Cube => metasl_runtime::TextureKind::Cube,
+    }
+}
+
+pub(crate) fn to_spectrum(v: &Value) -> metasl_runtime::MslSpectrum {
+    let mut s = metasl_runtime::MslSpectrum::splat(0.0);
+    for (d, x) in s.samples.iter_mut().zip(v.floats()) {
+        *d = x;
+    }
+    s
+}
+
+/// `Expr::Construct` of lane types, structs and arrays.
+fn construct(vals: Vec<Value>, ty: &Type) -> Value {
+    match ty {
+        Type::Struct(_) => Value::Struct(vals),
+        Type::Array(..) => Value::Array(vals),
+        _ => {
+            let mut it = vals.iter();
+            let mut lanes = it
+                .next()
+                .expect("validated IR: constructor has pieces")
+                .lanes();
+            for v in it {
+                lanes.extend(v.lanes());
+            }
+            lanes
+                .broadcast(ty.component_count().unwrap_or(1) as usize)
+                .into_value(ty)
+        }
+    }
+}
+
+fn unary(op: UnaryOp, a: &Value, ty: &Type) -> Value {
+    if let Value::BsdfComponents(b) = a {
+        return Value::BsdfComponents(!b);
+    }
+    let l = match (op, a.lanes()) {
+        (UnaryOp::Neg, Lanes::I(v)) => Lanes::I(v.into_iter().map(i32::wrapping_neg).collect()),
+        (UnaryOp::Neg, Lanes::F(v)) => Lanes::F(v.into_iter().map(|x| -x).collect()),
+        (UnaryOp::Neg, Lanes::D(v)) => Lanes::D(v.into_iter().map(|x| -x).collect()),
+        (UnaryOp::Not, Lanes::B(v)) => Lanes::B(v.into_iter().map(|x| !x).collect()),
+        (UnaryOp::BitNot, Lanes::I(v)) => Lanes::I(v.into_iter().map(|x| !x).collect()),
+        _ => unreachable!("validated IR: {op:?} on {a:?}"),
+    };
+    l.into_value(ty)
+}
+
+fn int_div(a: i32, b: i32) -> i32 {
+    if b == 0 { 0 } else { a.wrapping_div(b) }
+}
+
+fn int_rem(a: i32, b: i32) -> i32 {
+    if b == 0 { 0 } else { a.wrapping_rem(b) }
+}
+
+fn zip<T: Copy, U>(a: &[T], b: &[T], f: impl Fn(T, T) -> U) -> Vec<U> {
+    let n = a.len().max(b.len());
+    // One side may be a single scalar lane (matrix-by-scalar): repeat it.
+    (0..n)
+        .map(|i| {
+            f(
+                a[if a.len() == 1 { 0 } else { i }],
+                b[if b.len() == 1 { 0 } else { i }],
+            )
+        })
+        .collect()
+}
+
+/// A binary operator on evaluated operands (`And`/`Or` here are the lane-wise, non-short-circuit
+/// forms; scalars short-circuit in `eval`).
+pub(crate) fn binary(op: BinaryOp, a: &Value, at: &Type, b: &Value, bt: &Type, ty: &Type) -> Value {
+    use BinaryOp::*;
+    match (a, b) {
+        (Value::String(x), Value::String(y)) => {
+            return Value::Bool(if op == Eq { x == y } else { x != y });
+        }
+        (Value::BsdfComponents(x), Value::BsdfComponents(y)) => {
+            return match op {
+                BitAnd => Value::BsdfComponents(x & y),
+                BitOr => Value::BsdfComponents(x | y),
+                BitXor => Value::BsdfComponents(x ^ y),
+                Eq => Value::Bool(x == y),
+                _ => Value::Bool(x != y),
+            };
+        }
+        _ => {}
+    }
+    if op == MatMul {
+        return matmul(a, at, b, bt, ty);
+    }
+    let (la, lb) = (a.lanes(), b.lanes());
+    if op.is_comparison() {
+        let cmp: Vec<bool> = match (&la, &lb) {
+            (Lanes::B(x), Lanes::B(y)) => zip(x, y, |p, q| compare(op, p, q)),
+            (Lanes::I(x), Lanes::I(y)) => zip(x, y, |p, q| compare(op, p, q)),
+            (Lanes::F(x), Lanes::F(y)) => zip(x, y, |p, q| compare(op, p, q)),
+            (Lanes::D(x), Lanes::D(y)) => zip(x, y, |p, q| compare(op, p, q)),
+            _ => unreachable!("validated IR: comparison operands agree"),
+        };
+        // Spectrum and matrix equality is one bool: all lanes equal (==) / any differs (!=).
+        return if ty.is_scalar() && cmp.len() > 1 {
+            Value::Bool(if op == Ne {
+                cmp.iter().any(|&x| x)
+            } else {
+                cmp.iter().all(|&x| x)
+            })
+        } else {
+            Lanes::B(cmp).into_value(ty)
+        };
+    }
+    let out = match (la, lb) {
+        (Lanes::B(x), Lanes::B(y)) => Lanes::B(zip(&x, &y, |p, q| match op {
+            And => p && q,
+            Or => p || q,
+            _ => p != q,
+        })),
+        (Lanes::I(x), Lanes::I(y)) => Lanes::I(zip(&x, &y, |p, q| match op {
+            Add => p.wrapping_add(q),
+            Sub => p.wrapping_sub(q),
+            Mul => p.wrapping_mul(q),
+            Div => int_div(p, q),
+            Rem => int_rem(p, q),
+            BitAnd => p & q,
+            BitOr => p | q,
+            BitXor => p ^ q,
+            Shl => p.wrapping_shl(q as u32),
+            Shr => p.wrapping_shr(q as u32),
+            _ => unreachable!("validated IR: {op:?} on ints"),
+        })),
+        (Lanes::F(x), Lanes::F(y)) => Lanes::F(zip(&x, &y, |p, q| match op {
+            Add => p + q,
+            Sub => p - q,
+            Mul => p * q,
+            Div => p / q,
+            Rem => libm::fmodf(p, q),
+            _ => unreachable!("validated IR: {op:?} on floats"),
+        })),
+        (Lanes::D(x), Lanes::D(y)) => Lanes::D(zip(&x, &y, |p, q| match op {
+            Add => p + q,
+            Sub => p - q,
+            Mul => p * q,
+            Div => p / q,
+            Rem => libm::fmod(p, q),
+            _ => unreachable!("validated IR: {op:?} on doubles"),
+        })),
+        _ => unreachable!("validated IR: operand lane kinds agree"),
+    };
+    out.into_value(ty)
+}
+
+fn compare<T: PartialOrd>(op: BinaryOp, a: T, b: T) -> bool {
+    match op {
+        BinaryOp::Eq => a == b,
+        BinaryOp::Ne => a != b,
+        BinaryOp::Lt => a < b,
+        BinaryOp::Le => a <= b,
+        BinaryOp::Gt => a > b,
+        _ => a >= b,
+    }
+}
+
+/// `M * v`, `v * M`, `A * B` with row-major storage; sums accumulate left to right.
+fn matmul(a: &Value, at: &Type, b: &Value, bt: &Type, ty: &Type) -> Value {
+    let (x, y) = (a.lanes(), b.lanes());
+    // (rows of the left operand, inner dimension, columns of the right operand)
+    let (r, k, c) = match (at, bt) {
+        (Type::Matrix(_, r, k), Type::Vector(..)) => (*r, *k, 1),
+        (Type::Vector(_, k), Type::Matrix(_, _, c)) => (1, *k, *c),
+        (Type::Matrix(_, r, k), Type::Matrix(_, _, c)) => (*r, *k, *c),
+        _ => unreachable!("validated IR: matmul shapes"),
+    };
+    let (r, k, c) = (usize::from(r), usize::from(k), usize::from(c));
+    macro_rules! mm {
+        ($p:expr, $q:expr, $zero:expr) => {{
+            let mut out = vec![$zero; r * c];
+            for i in 0..r {
+                for j in 0..c {
+                    let mut s = $zero;
+                    for t in 0..k {
+                        s += $p[i * k + t] * $q[t * c + j];
+                    }
+                    out[i * c + j] = s;
+                }
+            }
+            out
+        }};
+    }
+    match (x, y) {
+        (Lanes::F(p), Lanes::F(q)) => Lanes::F(mm!(p, q, 0.0f32)),
+        (Lanes::D(p), Lanes::D(q)) => Lanes::D(mm!(p, q, 0.0f64)),
+        _ => unreachable!("validated IR: matmul of float matrices"),
+    }
+    .into_value(ty)
+}

@@ -1,0 +1,215 @@
+//! Array-map kernels: one math operation applied over arrays, at scalar or `f32x4` width.
+//!
+//! This is the JIT harness of the tests and benchmarks, and a template for lowering tests: it
+//! shows the loop shape, the loads/stores and the tail handling that real kernels use.
+//!
+//! Every kernel has the C signature
+//! `extern "C" fn(x: *const f32, y: *const f32, out: *mut f32, n: usize)` and computes
+//! `out[i] = op(x[i])` (unary ops; `y` is not read and may be null) or `out[i] = op(x[i], y[i])`.
+//! At [`Width::X4`] the first `n & !3` elements are processed four at a time with unaligned
+//! 16-byte loads and stores and the remaining `n % 4` with the scalar form of the same op, which
+//! produces identical lanes, so results never depend on the array length.
+
+use cranelift_codegen::ir::condcodes::IntCC;
+use cranelift_codegen::ir::{AbiParam, InstBuilder, MemFlagsData, Value};
+use cranelift_frontend::FunctionBuilder;
+use cranelift_jit::JITModule;
+use cranelift_module::{FuncId, Linkage, Module};
+
+use crate::error::Result;
+use crate::fastmath::FastFn;
+use crate::isa::Features;
+use crate::jit::Jit;
+use crate::precise::{PreciseCalls, PreciseFn, PreciseImports};
+use crate::width::{Emit, Rounding, Width};
+
+/// The operation a map kernel applies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MapOp {
+    /// A fast-mode function ([`crate::fastmath`]).
+    Fast(FastFn),
+    /// A precise-mode libm call ([`crate::precise`]); the symbol must be registered.
+    Precise(PreciseFn),
+    /// Floor/ceil/trunc/nearest as lowering emits them (native where available).
+    Round(Rounding),
+    /// The inline rounding sequence, even where the native instruction exists.
+    RoundFallback(Rounding),
+}
+
+impl MapOp {
+    /// Number of input arrays read.
+    pub fn arity(self) -> usize {
+        match self {
+            MapOp::Fast(f) => f.arity(),
+            MapOp::Precise(f) => f.symbol().arity,
+            MapOp::Round(_) | MapOp::RoundFallback(_) => 1,
+        }
+    }
+}
+
+/// Emits `op` on `args` at the width of `e`.
+fn emit_op(
+    e: &mut Emit,
+    module: &mut JITModule,
+    calls: &mut Option<PreciseCalls>,
+    op: MapOp,
+    args: &[Value],
+) -> Result<Value> {
+    Ok(match op {
+        MapOp::Fast(f) => f.emit(e, args),
+        MapOp::Precise(f) => calls
+            .as_mut()
+            .and_then(|c| c.emit(module, e, f, args))
+            .ok_or_else(|| crate::error::CodegenError::UnresolvedSymbol {
+                function: "<map kernel>".into(),
+                symbol: f.symbol().name.into(),
+                why: "precise import was not declared",
+            })?,
+        MapOp::Round(r) => match r {
+            Rounding::Floor => e.floor(args[0]),
+            Rounding::Ceil => e.ceil(args[0]),
+            Rounding::Trunc => e.trunc(args[0]),
+            Rounding::Nearest => e.nearest(args[0]),
+        },
+        MapOp::RoundFallback(r) => e.round_fallback(args[0], r),
+    })
+}
+
+/// Declares and defines the map kernel `name` applying `op` at `width` in `jit`.
+pub fn define_map_kernel(jit: &mut Jit, name: &str, op: MapOp, width: Width) -> Result<FuncId> {
+    let features = jit.features();
+    let imports = match op {
+        MapOp::Precise(f) => Some(jit.declare_precise_imports(&[f])?),
+        _ => None,
+    };
+    let ptr = jit.module().target_config().pointer_type();
+    let mut sig = jit.make_signature();
+    for _ in 0..4 {
+        sig.params.push(AbiParam::new(ptr));
+    }
+    let id = jit.declare_function(name, Linkage::Export, &sig)?;
+    jit.define_function(id, |b, module| {
+        build_map_kernel(b, module, features, imports.as_ref(), op, width)
+    })?;
+    Ok(id)
+}
+
+fn build_map_kernel(
+    b: &mut FunctionBuilder,
+    module: &mut JITModule,
+    features: Features,
+    imports: Option<&PreciseImports>,
+    op: MapOp,
+    width: Width,
+) -> Result<()> {
+    let mut calls = imports.map(PreciseCalls::new);
+    let ptr = module.target_config().pointer_type();
+    // Unaligned, non-trapping: callers pass ordinary Rust slices.
+    let mem = MemFlagsData::new().with_notrap();
+
+    let entry = b.create_block();
+    let vhead = b.create_block();
+    let vbody = b.create_block();
+    let shead = b.create_block();
+    let sbody = b.create_block();
+    let exit = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.append_block_param(vhead, ptr);
+    b.append_block_param(shead, ptr);
+
+    b.switch_to_block(entry);
+    let params = b.block_params(entry).to_vec();
+    let (xp, yp, outp, n) = (params[0], params[1], params[2], params[3]);
+    let zero = b.ins().iconst(ptr, 0);
+    let nv = match width {
+        Width::X4 => b.ins().band_imm_s(n, -4),
+        Width::Scalar => zero,
+    };
+    b.ins().jump(vhead, &[zero.into()]);
+
+    // Vector loop over [0, nv).
+    b.switch_to_block(vhead);
+    let i = b.block_params(vhead)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, i, nv);
+    b.ins().brif(more, vbody, &[], shead, &[i.into()]);
+
+    b.switch_to_block(vbody);
+    if width == Width::X4 {
+        let off = b.ins().ishl_imm_u(i, 2);
+        map_at(
+            b,
+            module,
+            &mut calls,
+            features,
+            op,
+            Width::X4,
+            mem,
+            xp,
+            yp,
+            outp,
+            off,
+        )?;
+        let i4 = b.ins().iadd_imm_u(i, 4);
+        b.ins().jump(vhead, &[i4.into()]);
+    } else {
+        // Unreachable for scalar kernels (nv = 0); keep the block well-formed.
+        b.ins().jump(shead, &[i.into()]);
+    }
+
+    // Scalar loop over [nv, n).
+    b.switch_to_block(shead);
+    let j = b.block_params(shead)[0];
+    let more = b.ins().icmp(IntCC::UnsignedLessThan, j, n);
+    b.ins().brif(more, sbody, &[], exit, &[]);
+
+    b.switch_to_block(sbody);
+    let off = b.ins().ishl_imm_u(j, 2);
+    map_at(
+        b,
+        module,
+        &mut calls,
+        features,
+        op,
+        Width::Scalar,
+        mem,
+        xp,
+        yp,
+        outp,
+        off,
+    )?;
+    let j1 = b.ins().iadd_imm_u(j, 1);
+    b.ins().jump(shead, &[j1.into()]);
+
+    b.switch_to_block(exit);
+    b.ins().return_(&[]);
+    Ok(())
+}
+
+/// Loads the inputs at byte offset `off`, applies `op`, stores the result.
+#[allow(clippy::too_many_arguments)]
+fn map_at(
+    b: &mut FunctionBuilder,
+    module: &mut JITModule,
+    calls: &mut Option<PreciseCalls>,
+    features: Features,
+    op: MapOp,
+    width: Width,
+    mem: MemFlagsData,
+    xp: Value,
+    yp: Value,
+    outp: Value,
+    off: Value,
+) -> Result<()> {
+    let ty = width.float_ty();
+    let xa = b.ins().iadd(xp, off);
+    let mut args = vec![b.ins().load(ty, mem, xa, 0)];
+    if op.arity() == 2 {
+        let ya = b.ins().iadd(yp, off);
+        args.push(b.ins().load(ty, mem, ya, 0));
+    }
+    let mut e = Emit::new(b, width, features);
+    let v = emit_op(&mut e, module, calls, op, &args)?;
+    let oa = b.ins().iadd(outp, off);
+    b.ins().store(mem, v, oa, 0);
+    Ok(())
+}

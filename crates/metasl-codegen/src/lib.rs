@@ -1,0 +1,27 @@
+//! Cranelift back end of MetaSL: the groundwork the IR lowering builds on.
+//!
+//! - [`isa`]: the host target ISA (always via `cranelift_native`), codegen options and the
+//!   detected [`isa::Features`] that decide instruction choice.
+//! - [`width`]: [`width::Emit`], float code emitted once and instantiated at scalar `f32` or
+//!   `f32x4` width, including the libcall-free rounding fallback.
+//! - [`fastmath`]: inline polynomial transcendentals for fast mode, with stated and tested
+//!   error bounds.
+//! - [`precise`]: the libm import table and per-lane calls for precise mode.
+//! - [`jit`]: the only code that drives `cranelift-jit`; panicking paths are ruled out and
+//!   reported as [`CodegenError`].
+//! - [`kernel`]: array-map kernels over one operation, the harness of tests and benchmarks.
+//!
+//! The library contains no `unsafe`: it produces code pointers, and calling them is the
+//! caller's (runtime's or test's) responsibility.
+
+pub mod error;
+pub mod fastmath;
+pub mod isa;
+pub mod jit;
+pub mod kernel;
+pub mod precise;
+pub mod width;
+
+pub use error::{CodegenError, Result};
+pub use isa::{CodegenOptions, Features, OptLevel, Purpose, RegallocAlgorithm, Target};
+pub use width::{Emit, FloatCmp, Mask, Rounding, Width};

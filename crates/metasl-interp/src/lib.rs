@@ -49,3 +49,6 @@ impl Instance {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,9 +1,81 @@
 //! MetaSL: compile MetaSL shaders and run them.
 //!
-//! This facade re-exports the stages a host uses. See `ARCHITECTURE.md` for the code map.
+//! This facade re-exports the stages a host uses and offers the front-end pipeline in one call
+//! ([`compile`], [`compile_expression`]). See `ARCHITECTURE.md` for the code map.
 
 pub use metasl_diagnostics as diagnostics;
 pub use metasl_interp as interp;
 pub use metasl_ir as ir;
 pub use metasl_sema as sema;
 pub use metasl_syntax as syntax;
+
+use metasl_diagnostics::{Diagnostic, FileId, SourceMap, has_errors};
+use metasl_ir::{FunctionId, Module};
+use metasl_syntax::{SourceLoader, load_program, load_program_from_source, parse_expression};
+use std::path::{Path, PathBuf};
+
+/// Where a program's root source comes from.
+pub enum Source<'a> {
+    /// A file the loader reads.
+    Path(&'a Path),
+    /// Text given by the caller; the path names it (its folder is where relative imports start).
+    Text(&'a Path, &'a str),
+}
+
+/// How to compile.
+#[derive(Default)]
+pub struct FrontendOptions {
+    /// Folders searched for `#import` after the importing file's own folder.
+    pub include_dirs: Vec<PathBuf>,
+    /// Semantic-analysis options.
+    pub sema: sema::Options,
+}
+
+/// Parses and checks a program: the validated module when there are no errors, plus all diagnostics.
+pub fn compile(
+    sources: &mut SourceMap,
+    source: Source<'_>,
+    loader: &dyn SourceLoader,
+    options: &FrontendOptions,
+) -> (Option<Module>, Vec<Diagnostic>) {
+    let (program, mut diags) = match source {
+        Source::Path(p) => load_program(sources, p, &options.include_dirs, loader),
+        Source::Text(p, text) => {
+            load_program_from_source(sources, p, text, &options.include_dirs, loader)
+        }
+    };
+    if has_errors(&diags) {
+        return (None, diags);
+    }
+    let (module, more) = sema::analyze(&program, &options.sema);
+    diags.extend(more);
+    (module, diags)
+}
+
+/// Compiles `expression` in the scope of a program's globals (functions, constants, types); `source`
+/// may be `None` for an expression on its own. Returns the module and the function computing the
+/// expression.
+pub fn compile_expression(
+    sources: &mut SourceMap,
+    source: Option<Source<'_>>,
+    expression: &str,
+    loader: &dyn SourceLoader,
+    options: &FrontendOptions,
+) -> (Option<(Module, FunctionId)>, Vec<Diagnostic>) {
+    let (program, mut diags) = match source {
+        Some(Source::Path(p)) => load_program(sources, p, &options.include_dirs, loader),
+        Some(Source::Text(p, text)) => {
+            load_program_from_source(sources, p, text, &options.include_dirs, loader)
+        }
+        None => (Default::default(), Vec::new()),
+    };
+    let id: FileId = sources.add("<expression>", expression);
+    let (expr, parse_diags) = parse_expression(id, expression);
+    diags.extend(parse_diags);
+    if has_errors(&diags) {
+        return (None, diags);
+    }
+    let (result, more) = sema::analyze_with_expression(&program, &expr, &options.sema);
+    diags.extend(more);
+    (result, diags)
+}

@@ -5,6 +5,7 @@
 //! Exit status: 0 clean, 1 when any file has errors, 2 for usage errors.
 
 use clap::{Parser, Subcommand, ValueEnum};
+use metasl::Source;
 use metasl_diagnostics::{Diagnostic, SourceMap, has_errors, render};
 use metasl_syntax::SourceLoader;
 use std::io::Write;
@@ -28,6 +29,14 @@ enum Format {
     Json,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Engine {
+    /// The reference interpreter.
+    Interp,
+    /// The Cranelift JIT (not available in this build yet).
+    Jit,
+}
+
 #[derive(clap::Args)]
 struct Common {
     /// Folder to search for `#import`ed files (after the importing file's own folder); repeatable.
@@ -48,6 +57,30 @@ enum Command {
         /// Files to check.
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Print the typed IR of a file.
+    EmitIr {
+        /// The file.
+        file: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Evaluate an expression in the scope of a file's globals and print its value.
+    Eval {
+        /// The engine that runs the expression.
+        #[arg(long, value_enum, default_value = "interp")]
+        engine: Engine,
+        /// Use the fast (approximate) math mode (JIT engine only).
+        #[arg(long)]
+        fast_math: bool,
+        /// A MetaSL file whose functions, constants and types the expression may use.
+        #[arg(long)]
+        file: Option<PathBuf>,
+        /// The expression, e.g. `normalize(float3(1, 2, 2))`.
+        #[arg(allow_hyphen_values = true)]
+        expression: String,
         #[command(flatten)]
         common: Common,
     },
@@ -107,6 +140,13 @@ fn report(common: &Common, sources: &SourceMap, diags: &[Diagnostic]) {
     let _ = stream.write_all(text.as_bytes());
 }
 
+fn options(common: &Common) -> metasl::FrontendOptions {
+    metasl::FrontendOptions {
+        include_dirs: common.include.clone(),
+        ..Default::default()
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -114,8 +154,12 @@ fn main() -> ExitCode {
             let mut failed = false;
             for file in &files {
                 let mut sources = SourceMap::new();
-                let (_program, diags) =
-                    metasl_syntax::load_program(&mut sources, file, &common.include, &FsLoader);
+                let (_module, diags) = metasl::compile(
+                    &mut sources,
+                    Source::Path(file),
+                    &FsLoader,
+                    &options(&common),
+                );
                 report(&common, &sources, &diags);
                 failed |= has_errors(&diags);
             }
@@ -123,6 +167,68 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             } else {
                 ExitCode::SUCCESS
+            }
+        }
+        Command::EmitIr { file, common } => {
+            let mut sources = SourceMap::new();
+            let (module, diags) = metasl::compile(
+                &mut sources,
+                Source::Path(&file),
+                &FsLoader,
+                &options(&common),
+            );
+            report(&common, &sources, &diags);
+            match module {
+                Some(m) => {
+                    print!("{}", metasl_ir::dump(&m));
+                    ExitCode::SUCCESS
+                }
+                None => ExitCode::from(1),
+            }
+        }
+        Command::Eval {
+            engine,
+            fast_math,
+            file,
+            expression,
+            common,
+        } => {
+            if engine == Engine::Jit || fast_math {
+                eprintln!(
+                    "metaslc: error: the JIT engine is not available in this build yet; use `--engine interp`"
+                );
+                return ExitCode::from(2);
+            }
+            let mut sources = SourceMap::new();
+            let source = file.as_deref().map(Source::Path);
+            let (compiled, diags) = metasl::compile_expression(
+                &mut sources,
+                source,
+                &expression,
+                &FsLoader,
+                &options(&common),
+            );
+            report(&common, &sources, &diags);
+            let Some((module, func)) = compiled else {
+                return ExitCode::from(1);
+            };
+            let interp = match metasl_interp::Interpreter::new(&module) {
+                Ok(i) => i,
+                Err(e) => {
+                    eprintln!("<expression>: error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            match interp.call_function(func, &[]) {
+                Ok((value, _)) => {
+                    let ty = &module.function(func).ret;
+                    println!("{}", metasl_interp::format_value(&value, ty, &module));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("<expression>: error: {e}");
+                    ExitCode::from(1)
+                }
             }
         }
         Command::Parse { file, common } => {

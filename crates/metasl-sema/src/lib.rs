@@ -1,1 +1,50 @@
-//! placeholder: replaced in this change
+//! Semantic analysis: MetaSL syntax trees to a validated typed IR.
+//!
+//! The only producer of [`metasl_ir::Module`] from source, and the home of every user-facing semantic
+//! error: name resolution (scopes, globals, shader inputs/outputs/members, `state::` variables, `bsdf::`
+//! flags, `WAVELENGTH_MIN`/`WAVELENGTH_MAX`), type checking of every expression and statement, implicit
+//! conversions and overload resolution ([`types`], [`overload`]), l-value rules, return paths,
+//! `break`/`continue` placement, recursion, input defaults and annotations.
+//!
+//! **Invariant:** a module is returned only when there are no errors, and it has passed
+//! [`metasl_ir::validate`] (a validation failure is reported as an internal error, never a panic).
+
+mod analyze;
+mod body;
+pub mod consts;
+pub mod overload;
+pub mod types;
+
+use metasl_diagnostics::Diagnostic;
+use metasl_ir::{FunctionId, Module};
+use metasl_syntax::{Program, ast};
+
+/// What the analysis accepts beyond the single-point default.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Accept `ddx`/`ddy` of arguments that are not linear in state variables (quad kernels compute
+    /// those from neighbouring lanes). Single-point kernels reject them.
+    pub allow_nonlinear_derivatives: bool,
+}
+
+/// Analyses a whole program. Returns the module when there are no errors, plus all diagnostics
+/// (warnings included).
+pub fn analyze(program: &Program, options: &Options) -> (Option<Module>, Vec<Diagnostic>) {
+    let (module, _, diags) = analyze::run(program, None, options);
+    (module, diags)
+}
+
+/// Analyses a program plus a standalone expression evaluated in the scope of its globals (what
+/// `metaslc eval` runs). The expression becomes a global function with no parameters, whose id is
+/// returned with the module.
+pub fn analyze_with_expression(
+    program: &Program,
+    expr: &ast::Expr,
+    options: &Options,
+) -> (Option<(Module, FunctionId)>, Vec<Diagnostic>) {
+    let (module, eval, diags) = analyze::run(program, Some(expr), options);
+    (module.zip(eval), diags)
+}
+
+/// The name given to the function that wraps an `eval` expression.
+pub const EVAL_FUNCTION: &str = "__eval";

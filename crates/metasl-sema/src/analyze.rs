@@ -1,0 +1,1085 @@
+//! The global pass: declarations of all files in dependency order, then bodies, then function order.
+//!
+//! 1. Types: structs, enums (values folded), typedefs; struct fields; recursive structs rejected.
+//! 2. Global `const`s, function signatures (prototypes merged with definitions), shaders and their
+//!    variables and method signatures.
+//! 3. Bodies: every function, method, const initialiser and variable default ([`crate::body`]).
+//! 4. Call graph: recursion is an error; functions are ordered callees first, as the IR requires.
+//! 5. [`metasl_ir::validate`]: a failure is an internal error.
+
+use crate::Options;
+use crate::body::{FnLower, Work};
+use crate::consts::{ConstEnv, coerce, fold_int, fold_value};
+use crate::types::{builtin_type, builtin_type_names};
+use metasl_diagnostics::{Diagnostic, Span, has_errors};
+use metasl_ir::{
+    Annotation, Builtin, EnumDef, EnumId, Expr, Field, Function, FunctionId, FunctionKind,
+    GlobalConst, GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, ShaderVar, Signature,
+    StructDef, StructId, Type, VarRole,
+};
+use metasl_syntax::{Program, ast};
+use std::collections::HashMap;
+
+/// A global name other than a function or type.
+#[derive(Clone, Debug)]
+pub(crate) enum GlobalName {
+    /// A `const` global.
+    Const(GlobalId, Type),
+    /// An enum value.
+    EnumValue(EnumId, i32),
+}
+
+/// A function's signature, known before bodies are lowered.
+#[derive(Clone, Debug)]
+pub(crate) struct FnSig {
+    pub name: String,
+    pub params: Vec<(Type, ParamMode, String)>,
+    pub ret: Type,
+    pub kind: FunctionKind,
+    pub span: Span,
+    pub defined: bool,
+}
+
+impl FnSig {
+    pub fn signature(&self) -> Signature {
+        Signature {
+            params: self
+                .params
+                .iter()
+                .map(|(t, m, _)| (t.clone(), *m))
+                .collect(),
+            ret: self.ret.clone(),
+        }
+    }
+}
+
+/// Everything the analysis of one program shares.
+pub(crate) struct Ctx {
+    pub diags: Vec<Diagnostic>,
+    pub module: Module,
+    pub options: Options,
+    pub types: HashMap<String, (Type, Span)>,
+    pub globals: HashMap<String, (GlobalName, Span)>,
+    pub functions: HashMap<String, Vec<FunctionId>>,
+    pub sigs: Vec<FnSig>,
+    pub bodies: Vec<Option<Function>>,
+    pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
+    /// Integer values of global consts that fold (for array sizes and case labels).
+    pub const_ints: HashMap<String, i64>,
+}
+
+impl ConstEnv for Ctx {
+    fn int_value(&self, name: &str) -> Option<i64> {
+        match self.globals.get(name) {
+            Some((GlobalName::EnumValue(_, v), _)) => Some(i64::from(*v)),
+            Some((GlobalName::Const(..), _)) => self.const_ints.get(name).copied(),
+            None => None,
+        }
+    }
+}
+
+impl Ctx {
+    pub fn error(&mut self, d: Diagnostic) {
+        self.diags.push(d);
+    }
+
+    /// Resolves a type name written in source.
+    pub fn resolve_type_name(&mut self, name: &ast::Ident) -> Option<Type> {
+        if let Some(t) = builtin_type(&name.name) {
+            return Some(t);
+        }
+        if let Some((t, _)) = self.types.get(&name.name) {
+            return Some(t.clone());
+        }
+        let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
+            .with_span_label("not a type");
+        let mut known = builtin_type_names();
+        known.extend(self.types.keys().cloned());
+        if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
+            d = d.with_note(format!("did you mean `{s}`?"));
+        }
+        self.error(d);
+        None
+    }
+
+    /// Resolves `T name[dims]`.
+    pub fn resolve_type(
+        &mut self,
+        ty: &ast::TypeExpr,
+        dims: &[ast::ArrayDim],
+        allow_unsized: bool,
+    ) -> Option<Type> {
+        let mut t = self.resolve_type_name(&ty.name)?;
+        if dims.len() > 1 {
+            self.error(
+                Diagnostic::error("arrays of arrays are not supported", dims[1].span)
+                    .with_span_label("second dimension"),
+            );
+            return None;
+        }
+        if let Some(d) = dims.first() {
+            if t == Type::Void {
+                self.error(
+                    Diagnostic::error("array of `void`", d.span)
+                        .with_span_label("arrays need an element type"),
+                );
+                return None;
+            }
+            let size = match &d.size {
+                None if allow_unsized => None,
+                None => {
+                    self.error(
+                        Diagnostic::error("an array needs a size here", d.span)
+                            .with_span_label("size missing")
+                            .with_note(
+                                "unsized arrays `T a[]` are allowed only as function parameters",
+                            ),
+                    );
+                    return None;
+                }
+                Some(e) => match fold_int(e, self) {
+                    Some(n) if (1..=65_536).contains(&n) => Some(n as u32),
+                    Some(n) => {
+                        self.error(
+                            Diagnostic::error(format!("array size {n} is out of range"), e.span)
+                                .with_span_label("must be between 1 and 65536"),
+                        );
+                        return None;
+                    }
+                    None => {
+                        self.error(
+                            Diagnostic::error("array size must be an integer constant", e.span)
+                                .with_span_label("not a constant"),
+                        );
+                        return None;
+                    }
+                },
+            };
+            t = Type::array(t, size);
+        }
+        Some(t)
+    }
+
+    pub fn type_name(&self, t: &Type) -> String {
+        self.module.type_name(t)
+    }
+}
+
+/// The closest of `names` to `name`, if it is close enough to be a likely typo.
+pub(crate) fn suggest<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Option<String> {
+    let mut best: Option<(f64, &str)> = None;
+    for n in names {
+        if n == name || n.starts_with("__") {
+            continue;
+        }
+        let score = strsim::jaro_winkler(name, n);
+        if score > 0.8 && best.is_none_or(|(b, _)| score > b) {
+            best = Some((score, n));
+        }
+    }
+    best.map(|(_, n)| n.to_string())
+}
+
+fn annotations(cx: &mut Ctx, anns: &[ast::Annotation]) -> Vec<Annotation> {
+    let mut out = Vec::new();
+    for a in anns {
+        let mut args = Vec::new();
+        for e in &a.args {
+            match fold_value(e, cx) {
+                Some(v) => args.push(v),
+                None => cx.error(
+                    Diagnostic::error(
+                        format!("argument of annotation `{}` is not a constant", a.name.name),
+                        e.span,
+                    )
+                    .with_span_label(
+                        "annotation arguments must be literals or constructors of literals",
+                    ),
+                ),
+            }
+        }
+        out.push(Annotation {
+            name: a.name.name.clone(),
+            args,
+            span: a.span,
+        });
+    }
+    out
+}
+
+pub(crate) fn run(
+    program: &Program,
+    eval: Option<&ast::Expr>,
+    options: &Options,
+) -> (Option<Module>, Option<FunctionId>, Vec<Diagnostic>) {
+    let mut cx = Ctx {
+        diags: Vec::new(),
+        module: Module::default(),
+        options: options.clone(),
+        types: HashMap::new(),
+        globals: HashMap::new(),
+        functions: HashMap::new(),
+        sigs: Vec::new(),
+        bodies: Vec::new(),
+        methods: Vec::new(),
+        const_ints: HashMap::new(),
+    };
+    let items: Vec<&ast::Item> = program
+        .files
+        .iter()
+        .flat_map(|f| f.ast.items.iter())
+        .collect();
+    let mut work: Vec<Work> = Vec::new();
+
+    declare_types(&mut cx, &items);
+    declare_globals(&mut cx, &items, &mut work);
+    declare_functions(&mut cx, &items, &mut work);
+    declare_shaders(&mut cx, &items, &mut work);
+    let eval_id = eval.map(|e| {
+        let id = new_function(
+            &mut cx,
+            FnSig {
+                name: crate::EVAL_FUNCTION.into(),
+                params: Vec::new(),
+                ret: Type::Void,
+                kind: FunctionKind::Global,
+                span: e.span,
+                defined: true,
+            },
+        );
+        work.push(Work::Eval { id, expr: e });
+        id
+    });
+
+    for w in work {
+        let id = w.id();
+        let f = FnLower::lower(&mut cx, w);
+        cx.bodies[id.index()] = f;
+    }
+    check_outputs_written(&mut cx);
+    if has_errors(&cx.diags) {
+        return (None, None, cx.diags);
+    }
+    let Some(order) = order_functions(&mut cx) else {
+        return (None, None, cx.diags);
+    };
+    let mut new_id = vec![FunctionId(0); cx.bodies.len()];
+    for (new, old) in order.iter().enumerate() {
+        new_id[old.index()] = FunctionId(new as u32);
+    }
+    let mut bodies = std::mem::take(&mut cx.bodies);
+    for old in &order {
+        let Some(mut f) = bodies[old.index()].take() else {
+            continue;
+        };
+        for node in &mut f.exprs {
+            if let Expr::Call { func, .. } = &mut node.kind {
+                *func = new_id[func.index()];
+            }
+        }
+        cx.module.functions.push(f);
+    }
+    for g in &mut cx.module.globals {
+        g.init = new_id[g.init.index()];
+    }
+    for s in &mut cx.module.shaders {
+        for m in &mut s.methods {
+            *m = new_id[m.index()];
+        }
+        for v in &mut s.vars {
+            if let Some(d) = &mut v.default {
+                *d = new_id[d.index()];
+            }
+        }
+    }
+    let eval_id = eval_id.map(|e| new_id[e.index()]);
+    if let Err(e) = metasl_ir::validate(&cx.module) {
+        let span = program
+            .files
+            .last()
+            .map(|f| Span::new(f.id, 0..0))
+            .unwrap_or_default();
+        cx.diags.push(
+            Diagnostic::error(
+                format!("internal compiler error: the typed IR failed validation: {e}"),
+                span,
+            )
+            .with_note(
+                "this is a bug in metasl; please report it with the source that triggers it",
+            ),
+        );
+        return (None, None, cx.diags);
+    }
+    (Some(cx.module), eval_id, cx.diags)
+}
+
+pub(crate) fn new_function(cx: &mut Ctx, sig: FnSig) -> FunctionId {
+    cx.sigs.push(sig);
+    cx.bodies.push(None);
+    FunctionId(cx.sigs.len() as u32 - 1)
+}
+
+fn duplicate(cx: &mut Ctx, what: &str, name: &ast::Ident, previous: Span) {
+    cx.error(
+        Diagnostic::error(
+            format!("duplicate declaration of {what} `{}`", name.name),
+            name.span,
+        )
+        .with_span_label("declared again here")
+        .with_label(previous, "first declared here"),
+    );
+}
+
+fn global_name_taken(cx: &Ctx, name: &str) -> Option<Span> {
+    cx.types
+        .get(name)
+        .map(|(_, s)| *s)
+        .or_else(|| cx.globals.get(name).map(|(_, s)| *s))
+        .or_else(|| {
+            cx.functions
+                .get(name)
+                .and_then(|ids| ids.first())
+                .map(|id| cx.sigs[id.index()].span)
+        })
+}
+
+fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
+    // Names first, so fields may use structs declared later in the file.
+    let mut struct_defs = Vec::new();
+    for item in items {
+        match item {
+            ast::Item::Struct(s) => {
+                if let Some(prev) = global_name_taken(cx, &s.name.name) {
+                    duplicate(cx, "type", &s.name, prev);
+                    continue;
+                }
+                if builtin_type(&s.name.name).is_some() {
+                    cx.error(
+                        Diagnostic::error(
+                            format!("`{}` is a built-in type", s.name.name),
+                            s.name.span,
+                        )
+                        .with_span_label("choose another name"),
+                    );
+                    continue;
+                }
+                let id = StructId(cx.module.structs.len() as u32);
+                cx.module.structs.push(StructDef {
+                    name: s.name.name.clone(),
+                    fields: Vec::new(),
+                    span: s.span,
+                });
+                cx.types
+                    .insert(s.name.name.clone(), (Type::Struct(id), s.name.span));
+                struct_defs.push((id, s));
+            }
+            ast::Item::Enum(e) => {
+                if let Some(prev) = global_name_taken(cx, &e.name.name) {
+                    duplicate(cx, "type", &e.name, prev);
+                    continue;
+                }
+                let id = EnumId(cx.module.enums.len() as u32);
+                cx.types
+                    .insert(e.name.name.clone(), (Type::Enum(id), e.name.span));
+                let mut next: i64 = 0;
+                let mut variants = Vec::new();
+                for (v, value) in &e.variants {
+                    if let Some(value) = value {
+                        match fold_int(value, cx) {
+                            Some(n) if i32::try_from(n).is_ok() => next = n,
+                            _ => {
+                                cx.error(
+                                    Diagnostic::error(
+                                        "enum value must be an integer constant",
+                                        value.span,
+                                    )
+                                    .with_span_label("not an int constant"),
+                                );
+                            }
+                        }
+                    }
+                    if let Some(prev) = global_name_taken(cx, &v.name) {
+                        duplicate(cx, "name", v, prev);
+                    } else {
+                        let val = next as i32;
+                        cx.globals
+                            .insert(v.name.clone(), (GlobalName::EnumValue(id, val), v.span));
+                        variants.push((v.name.clone(), val));
+                    }
+                    next += 1;
+                }
+                cx.module.enums.push(EnumDef {
+                    name: e.name.name.clone(),
+                    variants,
+                    span: e.span,
+                });
+            }
+            ast::Item::Typedef(t) => {
+                if let Some(prev) = global_name_taken(cx, &t.name.name) {
+                    duplicate(cx, "type", &t.name, prev);
+                    continue;
+                }
+                if let Some(ty) = cx.resolve_type(&t.ty, &t.dims, false) {
+                    cx.types.insert(t.name.name.clone(), (ty, t.name.span));
+                }
+            }
+            _ => {}
+        }
+    }
+    for (id, s) in struct_defs {
+        let mut fields: Vec<Field> = Vec::new();
+        for decl in &s.fields {
+            for d in &decl.declarators {
+                if let Some(init) = &d.init {
+                    cx.error(
+                        Diagnostic::error("struct fields cannot have initialisers", init.span)
+                            .with_span_label("remove the initialiser"),
+                    );
+                }
+                let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
+                    continue;
+                };
+                if ty == Type::Void {
+                    cx.error(
+                        Diagnostic::error("field of type `void`", d.name.span)
+                            .with_span_label("fields need a value type"),
+                    );
+                    continue;
+                }
+                if fields.iter().any(|f| f.name == d.name.name) {
+                    cx.error(
+                        Diagnostic::error(
+                            format!("duplicate field `{}`", d.name.name),
+                            d.name.span,
+                        )
+                        .with_span_label("already a field of this struct"),
+                    );
+                    continue;
+                }
+                fields.push(Field {
+                    name: d.name.name.clone(),
+                    ty,
+                });
+            }
+        }
+        cx.module.structs[id.index()].fields = fields;
+    }
+    // A struct that contains itself (directly or through others) has no finite size.
+    let n = cx.module.structs.len();
+    for start in 0..n {
+        let mut stack = vec![StructId(start as u32)];
+        let mut seen = vec![false; n];
+        while let Some(s) = stack.pop() {
+            for f in &cx.module.structs[s.index()].fields {
+                let mut t = &f.ty;
+                while let Type::Array(e, _) = t {
+                    t = e;
+                }
+                if let Type::Struct(inner) = t {
+                    if inner.index() == start {
+                        let def = &cx.module.structs[start];
+                        let (name, span) = (def.name.clone(), def.span);
+                        cx.error(
+                            Diagnostic::error(format!("struct `{name}` contains itself"), span)
+                                .with_span_label("recursive struct")
+                                .with_note("a struct cannot contain a value of its own type"),
+                        );
+                        cx.module.structs[start].fields.clear();
+                        stack.clear();
+                        break;
+                    }
+                    if !seen[inner.index()] {
+                        seen[inner.index()] = true;
+                        stack.push(*inner);
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn declare_globals<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
+    for item in items {
+        let ast::Item::Var(decl) = item else { continue };
+        if !decl.is_const {
+            cx.error(
+                Diagnostic::error("global variables must be `const`", decl.span)
+                    .with_span_label("not `const`")
+                    .with_note("shader parameters are declared as `input:` of a shader"),
+            );
+            continue;
+        }
+        for d in &decl.declarators {
+            let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
+                continue;
+            };
+            let Some(init) = &d.init else {
+                cx.error(
+                    Diagnostic::error(
+                        format!("constant `{}` needs a value", d.name.name),
+                        d.name.span,
+                    )
+                    .with_span_label("add `= value`"),
+                );
+                continue;
+            };
+            if let (Type::Array(elem, None), ast::ExprKind::InitList(items)) = (&ty, &init.kind) {
+                ty = Type::array((**elem).clone(), Some(items.len() as u32));
+            }
+            if ty.is_unsized_array() {
+                cx.error(
+                    Diagnostic::error("an array needs a size here", d.name.span)
+                        .with_span_label("give a size or an initialiser list"),
+                );
+                continue;
+            }
+            if ty == Type::Void || matches!(ty, Type::Texture(_)) {
+                cx.error(
+                    Diagnostic::error(
+                        format!("a constant cannot have type `{}`", cx.type_name(&ty)),
+                        d.name.span,
+                    )
+                    .with_span_label("invalid constant type"),
+                );
+                continue;
+            }
+            if let Some(prev) = global_name_taken(cx, &d.name.name) {
+                duplicate(cx, "name", &d.name, prev);
+                continue;
+            }
+            if is_reserved_global(&d.name.name) {
+                cx.error(
+                    Diagnostic::error(format!("`{}` is a built-in name", d.name.name), d.name.span)
+                        .with_span_label("choose another name"),
+                );
+                continue;
+            }
+            if ty == Type::INT
+                && let Some(v) = fold_int(init, cx)
+            {
+                cx.const_ints.insert(d.name.name.clone(), v);
+            }
+            let gid = GlobalId(cx.module.globals.len() as u32);
+            let init_fn = new_function(
+                cx,
+                FnSig {
+                    name: d.name.name.clone(),
+                    params: Vec::new(),
+                    ret: ty.clone(),
+                    kind: FunctionKind::Init,
+                    span: d.span,
+                    defined: true,
+                },
+            );
+            cx.module.globals.push(GlobalConst {
+                name: d.name.name.clone(),
+                ty: ty.clone(),
+                init: init_fn,
+                span: d.span,
+            });
+            cx.globals.insert(
+                d.name.name.clone(),
+                (GlobalName::Const(gid, ty.clone()), d.name.span),
+            );
+            work.push(Work::Init {
+                id: init_fn,
+                expr: init,
+                ty,
+                texture_default: false,
+            });
+        }
+    }
+}
+
+pub(crate) fn is_reserved_global(name: &str) -> bool {
+    matches!(name, "WAVELENGTH_MIN" | "WAVELENGTH_MAX" | "state")
+}
+
+fn resolve_params(cx: &mut Ctx, f: &ast::FunctionDef) -> Option<Vec<(Type, ParamMode, String)>> {
+    let mut params = Vec::new();
+    let mut ok = true;
+    for p in &f.params {
+        let Some(ty) = cx.resolve_type(&p.ty, &p.dims, true) else {
+            ok = false;
+            continue;
+        };
+        if ty == Type::Void {
+            cx.error(
+                Diagnostic::error("parameter of type `void`", p.span)
+                    .with_span_label("parameters need a value type"),
+            );
+            ok = false;
+            continue;
+        }
+        let mode = match p.mode {
+            ast::ParamMode::In => ParamMode::In,
+            ast::ParamMode::Out => ParamMode::Out,
+            ast::ParamMode::InOut => ParamMode::InOut,
+        };
+        if mode != ParamMode::In && ty.is_unsized_array() {
+            cx.error(
+                Diagnostic::error("an unsized array parameter must be `in`", p.span)
+                    .with_span_label("`out`/`inout` arrays need a size"),
+            );
+            ok = false;
+        }
+        if params
+            .iter()
+            .any(|(_, _, n): &(Type, ParamMode, String)| *n == p.name.name)
+        {
+            cx.error(
+                Diagnostic::error(
+                    format!("duplicate parameter `{}`", p.name.name),
+                    p.name.span,
+                )
+                .with_span_label("already a parameter"),
+            );
+            ok = false;
+        }
+        params.push((ty, mode, p.name.name.clone()));
+    }
+    ok.then_some(params)
+}
+
+fn declare_functions<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
+    for item in items {
+        let ast::Item::Function(f) = item else {
+            continue;
+        };
+        let name = &f.name;
+        if Builtin::from_name(&name.name).is_some() {
+            cx.error(
+                Diagnostic::error(
+                    format!(
+                        "`{}` is a standard-library function and cannot be redefined",
+                        name.name
+                    ),
+                    name.span,
+                )
+                .with_span_label("choose another name"),
+            );
+            continue;
+        }
+        if builtin_type(&name.name).is_some() || cx.types.contains_key(&name.name) {
+            cx.error(
+                Diagnostic::error(format!("`{}` is a type name", name.name), name.span)
+                    .with_span_label("choose another name"),
+            );
+            continue;
+        }
+        if let Some((_, prev)) = cx.globals.get(&name.name) {
+            let prev = *prev;
+            duplicate(cx, "name", name, prev);
+            continue;
+        }
+        let Some(ret) = cx.resolve_type(&f.ret, &[], false) else {
+            continue;
+        };
+        let Some(params) = resolve_params(cx, f) else {
+            continue;
+        };
+        let sig = FnSig {
+            name: name.name.clone(),
+            params,
+            ret,
+            kind: FunctionKind::Global,
+            span: f.name.span,
+            defined: f.body.is_some(),
+        };
+        let existing = cx.functions.get(&name.name).cloned().unwrap_or_default();
+        let same = existing.iter().copied().find(|id| {
+            let s = &cx.sigs[id.index()];
+            s.params
+                .iter()
+                .map(|(t, m, _)| (t, m))
+                .eq(sig.params.iter().map(|(t, m, _)| (t, m)))
+        });
+        let id = match same {
+            Some(id) => {
+                let prev = cx.sigs[id.index()].clone();
+                if prev.ret != sig.ret {
+                    cx.error(
+                        Diagnostic::error(
+                            format!(
+                                "`{}` is declared again with a different return type",
+                                name.name
+                            ),
+                            name.span,
+                        )
+                        .with_span_label(format!("returns `{}` here", cx.type_name(&sig.ret)))
+                        .with_label(
+                            prev.span,
+                            format!("returns `{}` here", cx.type_name(&prev.ret)),
+                        ),
+                    );
+                    continue;
+                }
+                if prev.defined && sig.defined {
+                    cx.error(
+                        Diagnostic::error(
+                            format!("function `{}` is defined twice", name.name),
+                            name.span,
+                        )
+                        .with_span_label("defined again here")
+                        .with_label(prev.span, "first defined here"),
+                    );
+                    continue;
+                }
+                if !sig.defined {
+                    continue;
+                }
+                // A definition after a prototype: the definition's names and span win.
+                cx.sigs[id.index()] = sig;
+                id
+            }
+            None => {
+                let id = new_function(cx, sig);
+                cx.functions.entry(name.name.clone()).or_default().push(id);
+                id
+            }
+        };
+        if f.body.is_some() {
+            work.push(Work::Function { id, def: f });
+        }
+    }
+    // Prototypes never defined.
+    let undefined: Vec<(String, Span)> = cx
+        .sigs
+        .iter()
+        .filter(|s| !s.defined)
+        .map(|s| (s.name.clone(), s.span))
+        .collect();
+    for (name, span) in undefined {
+        cx.error(
+            Diagnostic::error(
+                format!("function `{name}` is declared but never defined"),
+                span,
+            )
+            .with_span_label("no body anywhere")
+            .with_note("MetaSL has no external functions; give it a body"),
+        );
+    }
+}
+
+fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
+    for item in items {
+        let ast::Item::Shader(s) = item else { continue };
+        if let Some(prev) = global_name_taken(cx, &s.name.name).or_else(|| {
+            cx.module
+                .shaders
+                .iter()
+                .find(|x| x.name == s.name.name)
+                .map(|x| x.span)
+        }) {
+            duplicate(cx, "name", &s.name, prev);
+            continue;
+        }
+        if let Some(base) = &s.base {
+            cx.error(
+                Diagnostic::warning(
+                    format!(
+                        "base `{}` is ignored: shader inheritance is not supported",
+                        base.name
+                    ),
+                    base.span,
+                )
+                .with_span_label("ignored"),
+            );
+        }
+        let sid = ShaderId(cx.module.shaders.len() as u32);
+        let kind = match s.kind {
+            ast::ShaderKind::Shader => ShaderKind::Shader,
+            ast::ShaderKind::Bsdf => ShaderKind::Bsdf,
+            ast::ShaderKind::Technique => ShaderKind::Technique,
+        };
+        let shader_annotations = annotations(cx, &s.annotations);
+        let mut shader = Shader {
+            name: s.name.name.clone(),
+            kind,
+            vars: Vec::new(),
+            methods: Vec::new(),
+            annotations: shader_annotations,
+            span: s.span,
+        };
+        let mut var_spans: HashMap<String, Span> = HashMap::new();
+        let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
+        let mut method_work = Vec::new();
+        for m in &s.members {
+            match m {
+                ast::ShaderMember::Var(section, decl) => {
+                    let role = match section {
+                        ast::Section::Input => VarRole::Input,
+                        ast::Section::Output => VarRole::Output,
+                        ast::Section::Member => VarRole::Member,
+                    };
+                    if decl.is_const && role != VarRole::Member {
+                        cx.error(
+                            Diagnostic::error(
+                                "shader inputs and outputs cannot be `const`",
+                                decl.span,
+                            )
+                            .with_span_label("remove `const`"),
+                        );
+                    }
+                    for d in &decl.declarators {
+                        let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
+                            continue;
+                        };
+                        if let (Type::Array(elem, None), Some(ast::ExprKind::InitList(items))) =
+                            (&ty, d.init.as_ref().map(|e| &e.kind))
+                        {
+                            ty = Type::array((**elem).clone(), Some(items.len() as u32));
+                        }
+                        if ty == Type::Void || ty.is_unsized_array() {
+                            cx.error(
+                                Diagnostic::error(
+                                    format!(
+                                        "shader variable `{}` cannot have type `{}`",
+                                        d.name.name,
+                                        cx.type_name(&ty)
+                                    ),
+                                    d.name.span,
+                                )
+                                .with_span_label("invalid type"),
+                            );
+                            continue;
+                        }
+                        if let Some(prev) = var_spans.get(&d.name.name) {
+                            let prev = *prev;
+                            duplicate(cx, "shader variable", &d.name, prev);
+                            continue;
+                        }
+                        if role == VarRole::Output && d.init.is_some() {
+                            cx.error(
+                                Diagnostic::error(
+                                    format!("output `{}` cannot have a default", d.name.name),
+                                    d.name.span,
+                                )
+                                .with_span_label("outputs are written by the methods"),
+                            );
+                        }
+                        if role != VarRole::Input && !d.annotations.is_empty() {
+                            cx.error(
+                                Diagnostic::warning(format!("annotations on `{}` are ignored: only inputs carry annotations", d.name.name), d.name.span)
+                                    .with_span_label("not an input"),
+                            );
+                        }
+                        var_spans.insert(d.name.name.clone(), d.name.span);
+                        let anns = annotations(cx, &d.annotations);
+                        let mut var = ShaderVar {
+                            name: d.name.name.clone(),
+                            ty: ty.clone(),
+                            role,
+                            span: d.span,
+                            default: None,
+                            default_value: None,
+                            annotations: anns,
+                        };
+                        if let (Some(init), false) = (&d.init, role == VarRole::Output) {
+                            let id = new_function(
+                                cx,
+                                FnSig {
+                                    name: format!("{}.{}", s.name.name, d.name.name),
+                                    params: Vec::new(),
+                                    ret: ty.clone(),
+                                    kind: FunctionKind::Init,
+                                    span: d.span,
+                                    defined: true,
+                                },
+                            );
+                            var.default = Some(id);
+                            var.default_value = fold_value(init, cx).and_then(|v| coerce(v, &ty));
+                            work.push(Work::Init {
+                                id,
+                                expr: init,
+                                ty: ty.clone(),
+                                texture_default: matches!(ty, Type::Texture(_)),
+                            });
+                        }
+                        shader.vars.push(var);
+                    }
+                }
+                ast::ShaderMember::Method(f) => method_work.push(f),
+            }
+        }
+        for f in method_work {
+            let Some(ret) = cx.resolve_type(&f.ret, &[], false) else {
+                continue;
+            };
+            let Some(params) = resolve_params(cx, f) else {
+                continue;
+            };
+            if f.body.is_none() {
+                cx.error(
+                    Diagnostic::error(
+                        format!("method `{}` needs a body", f.name.name),
+                        f.name.span,
+                    )
+                    .with_span_label("prototype without definition"),
+                );
+                continue;
+            }
+            if Builtin::from_name(&f.name.name).is_some() {
+                cx.error(
+                    Diagnostic::error(
+                        format!(
+                            "`{}` is a standard-library function and cannot be redefined",
+                            f.name.name
+                        ),
+                        f.name.span,
+                    )
+                    .with_span_label("choose another name"),
+                );
+                continue;
+            }
+            let entry = methods.entry(f.name.name.clone()).or_default();
+            if let Some(prev) = entry.iter().find(|id| {
+                cx.sigs[id.index()]
+                    .params
+                    .iter()
+                    .map(|(t, m, _)| (t, m))
+                    .eq(params.iter().map(|(t, m, _)| (t, m)))
+            }) {
+                let prev_span = cx.sigs[prev.index()].span;
+                cx.error(
+                    Diagnostic::error(
+                        format!("method `{}` is defined twice", f.name.name),
+                        f.name.span,
+                    )
+                    .with_span_label("defined again here")
+                    .with_label(prev_span, "first defined here"),
+                );
+                continue;
+            }
+            let id = new_function(
+                cx,
+                FnSig {
+                    name: f.name.name.clone(),
+                    params,
+                    ret,
+                    kind: FunctionKind::Method(sid),
+                    span: f.name.span,
+                    defined: true,
+                },
+            );
+            methods.entry(f.name.name.clone()).or_default().push(id);
+            shader.methods.push(id);
+            work.push(Work::Method {
+                id,
+                shader: sid,
+                def: f,
+            });
+        }
+        cx.module.shaders.push(shader);
+        cx.methods.push(methods);
+    }
+}
+
+/// Warns about outputs no method ever writes (often a member meant to follow a `member:` label).
+fn check_outputs_written(cx: &mut Ctx) {
+    for (si, shader) in cx.module.shaders.iter().enumerate() {
+        for (vi, var) in shader.vars.iter().enumerate() {
+            if var.role != VarRole::Output {
+                continue;
+            }
+            let written = shader.methods.iter().any(|m| {
+                cx.bodies[m.index()]
+                    .as_ref()
+                    .is_some_and(|f| crate::body::writes_shader_var(f, vi as u32))
+            });
+            if !written && !shader.methods.is_empty() {
+                let _ = si;
+                cx.diags.push(
+                    Diagnostic::warning(
+                        format!("output `{}` is never written", var.name),
+                        var.span,
+                    )
+                    .with_span_label("no method assigns it")
+                    .with_note("declare shader members after a `member:` label"),
+                );
+            }
+        }
+    }
+}
+
+/// Orders functions callees-first; reports recursion.
+fn order_functions(cx: &mut Ctx) -> Option<Vec<FunctionId>> {
+    let n = cx.bodies.len();
+    let callees: Vec<Vec<FunctionId>> = cx
+        .bodies
+        .iter()
+        .map(|b| {
+            let mut v: Vec<FunctionId> = b
+                .iter()
+                .flat_map(|f| f.exprs.iter())
+                .filter_map(|e| {
+                    if let Expr::Call { func, .. } = &e.kind {
+                        Some(*func)
+                    } else {
+                        None
+                    }
+                })
+                .collect();
+            v.sort();
+            v.dedup();
+            v
+        })
+        .collect();
+    // Iterative depth-first search: 0 = new, 1 = on the stack, 2 = done.
+    let mut state = vec![0u8; n];
+    let mut order = Vec::with_capacity(n);
+    let mut reported = vec![false; n];
+    let mut ok = true;
+    for root in 0..n {
+        if state[root] != 0 {
+            continue;
+        }
+        let mut stack: Vec<(usize, usize)> = vec![(root, 0)];
+        state[root] = 1;
+        while let Some(&mut (node, ref mut next)) = stack.last_mut() {
+            if let Some(&callee) = callees[node].get(*next) {
+                *next += 1;
+                let c = callee.index();
+                match state[c] {
+                    0 => {
+                        state[c] = 1;
+                        stack.push((c, 0));
+                    }
+                    1 => {
+                        // A cycle: the part of the stack from `c` to `node`.
+                        let start = stack.iter().position(|&(f, _)| f == c).unwrap_or(0);
+                        let cycle: Vec<usize> = stack[start..].iter().map(|&(f, _)| f).collect();
+                        if !cycle.iter().any(|&f| reported[f]) {
+                            let names: Vec<String> = cycle
+                                .iter()
+                                .chain(std::iter::once(&c))
+                                .map(|&f| format!("`{}`", cx.sigs[f].name))
+                                .collect();
+                            let span = cx.sigs[c].span;
+                            let msg = if cycle.len() == 1 {
+                                format!("function `{}` calls itself", cx.sigs[c].name)
+                            } else {
+                                format!("recursive call cycle: {}", names.join(" -> "))
+                            };
+                            cx.diags.push(
+                                Diagnostic::error(msg, span)
+                                    .with_span_label("recursion")
+                                    .with_note("MetaSL does not allow recursion (as HLSL and GLSL); use a loop"),
+                            );
+                            for f in cycle {
+                                reported[f] = true;
+                            }
+                        }
+                        ok = false;
+                    }
+                    _ => {}
+                }
+            } else {
+                state[node] = 2;
+                order.push(FunctionId(node as u32));
+                stack.pop();
+            }
+        }
+    }
+    ok.then_some(order)
+}

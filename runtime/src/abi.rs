@@ -134,9 +134,6 @@ pub struct MslRuntimeTable {
         unsafe extern "C" fn(*const f32, *const u32, u32, *mut f32, u32, *mut f32) -> i32,
 }
 
-/// The opaque built-in texture store as C sees it.
-pub type MslTextureStore = TextureStore;
-
 impl MslRuntimeTable {
     /// The built-in runtime sampling `store`. The table borrows `store` through a raw
     /// pointer: keep the store alive and unmoved while the table is in use.
@@ -344,40 +341,55 @@ pub unsafe extern "C" fn msl_spectrum_eval(s: *const MslSpectrum, wavelength: f3
     spectrum::eval_at_wavelength(unsafe { spectrum_in(s) }, wavelength)
 }
 
-macro_rules! spectrum_float_fn {
-    ($(#[$doc:meta])* $name:ident => $f:path) => {
-        $(#[$doc])*
-        ///
-        /// # Safety
-        /// `s` is null or a valid spectrum.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $name(s: *const MslSpectrum) -> f32 {
-            // SAFETY: forwarded caller contract.
-            $f(unsafe { spectrum_in(s) })
-        }
-    };
+/// `luminance(Spectrum)`.
+///
+/// # Safety
+/// `s` is null or a valid spectrum.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_spectrum_luminance(s: *const MslSpectrum) -> f32 {
+    // SAFETY: forwarded caller contract.
+    spectrum::luminance(unsafe { spectrum_in(s) })
 }
 
-spectrum_float_fn!(
-    /// `luminance(Spectrum)`.
-    msl_spectrum_luminance => spectrum::luminance
-);
-spectrum_float_fn!(
-    /// `max_value(Spectrum)`.
-    msl_spectrum_max_value => spectrum::max_value
-);
-spectrum_float_fn!(
-    /// `min_value(Spectrum)`.
-    msl_spectrum_min_value => spectrum::min_value
-);
-spectrum_float_fn!(
-    /// `max_value_wavelength(Spectrum)`.
-    msl_spectrum_max_value_wavelength => spectrum::max_value_wavelength
-);
-spectrum_float_fn!(
-    /// `min_value_wavelength(Spectrum)`.
-    msl_spectrum_min_value_wavelength => spectrum::min_value_wavelength
-);
+/// `max_value(Spectrum)`.
+///
+/// # Safety
+/// `s` is null or a valid spectrum.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_spectrum_max_value(s: *const MslSpectrum) -> f32 {
+    // SAFETY: forwarded caller contract.
+    spectrum::max_value(unsafe { spectrum_in(s) })
+}
+
+/// `min_value(Spectrum)`.
+///
+/// # Safety
+/// `s` is null or a valid spectrum.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_spectrum_min_value(s: *const MslSpectrum) -> f32 {
+    // SAFETY: forwarded caller contract.
+    spectrum::min_value(unsafe { spectrum_in(s) })
+}
+
+/// `max_value_wavelength(Spectrum)`.
+///
+/// # Safety
+/// `s` is null or a valid spectrum.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_spectrum_max_value_wavelength(s: *const MslSpectrum) -> f32 {
+    // SAFETY: forwarded caller contract.
+    spectrum::max_value_wavelength(unsafe { spectrum_in(s) })
+}
+
+/// `min_value_wavelength(Spectrum)`.
+///
+/// # Safety
+/// `s` is null or a valid spectrum.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_spectrum_min_value_wavelength(s: *const MslSpectrum) -> f32 {
+    // SAFETY: forwarded caller contract.
+    spectrum::min_value_wavelength(unsafe { spectrum_in(s) })
+}
 
 /// `Spectrum(Color3(r, g, b))` by Smits 1999.
 ///
@@ -505,7 +517,7 @@ pub unsafe extern "C" fn msl_bsdf_choose_component(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn msl_runtime_table_init(
     table: *mut MslRuntimeTable,
-    store: *const MslTextureStore,
+    store: *const TextureStore,
 ) -> i32 {
     if table.is_null() {
         return -1;
@@ -518,7 +530,7 @@ pub unsafe extern "C" fn msl_runtime_table_init(
 
 /// A new, empty texture store. Free it with `msl_texture_store_free`.
 #[unsafe(no_mangle)]
-pub extern "C" fn msl_texture_store_new() -> *mut MslTextureStore {
+pub extern "C" fn msl_texture_store_new() -> *mut TextureStore {
     Box::into_raw(Box::new(TextureStore::new()))
 }
 
@@ -527,7 +539,7 @@ pub extern "C" fn msl_texture_store_new() -> *mut MslTextureStore {
 /// # Safety
 /// `store` is null or from `msl_texture_store_new`, not yet freed, and no table uses it.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn msl_texture_store_free(store: *mut MslTextureStore) {
+pub unsafe extern "C" fn msl_texture_store_free(store: *mut TextureStore) {
     if !store.is_null() {
         // SAFETY: ownership goes back to the Box that `msl_texture_store_new` leaked.
         drop(unsafe { Box::from_raw(store) });
@@ -542,7 +554,7 @@ pub unsafe extern "C" fn msl_texture_store_free(store: *mut MslTextureStore) {
 /// NUL-terminated string.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn msl_texture_store_add_search_path(
-    store: *mut MslTextureStore,
+    store: *mut TextureStore,
     path: *const c_char,
 ) -> i32 {
     // SAFETY: forwarded caller contract.
@@ -579,7 +591,7 @@ fn sampler_of(wrap: u32, filter: u32) -> Option<Sampler> {
 /// valid for `4 * width * height * depth` float reads.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn msl_texture_store_create(
-    store: *mut MslTextureStore,
+    store: *mut TextureStore,
     kind: u32,
     width: u32,
     height: u32,
@@ -624,7 +636,7 @@ pub unsafe extern "C" fn msl_texture_store_create(
 /// NUL-terminated string; `error` is null or writable for `error_len` bytes.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn msl_texture_store_load(
-    store: *mut MslTextureStore,
+    store: *mut TextureStore,
     name: *const c_char,
     kind: u32,
     wrap: u32,

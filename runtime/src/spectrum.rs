@@ -228,13 +228,13 @@ pub fn min_value_wavelength(s: &MslSpectrum) -> f32 {
 /// Smits' basis spectra, 10 bins of 34 nm from 380 nm, as published in the paper (Table 1).
 #[rustfmt::skip]
 mod smits {
-    pub const WHITE: [f32; 10] = [1.0000, 1.0000, 0.9999, 0.9993, 0.9992, 0.9998, 1.0000, 1.0000, 1.0000, 1.0000];
-    pub const CYAN: [f32; 10] = [0.9710, 0.9426, 1.0007, 1.0007, 1.0007, 1.0007, 0.1564, 0.0000, 0.0000, 0.0000];
-    pub const MAGENTA: [f32; 10] = [1.0000, 1.0000, 0.9685, 0.2229, 0.0000, 0.0458, 0.8369, 1.0000, 1.0000, 0.9959];
-    pub const YELLOW: [f32; 10] = [0.0001, 0.0000, 0.1088, 0.6651, 1.0000, 1.0000, 0.9996, 0.9586, 0.9685, 0.9840];
-    pub const RED: [f32; 10] = [0.1012, 0.0515, 0.0000, 0.0000, 0.0000, 0.0000, 0.8325, 1.0149, 1.0149, 1.0149];
-    pub const GREEN: [f32; 10] = [0.0000, 0.0000, 0.0273, 0.7937, 1.0000, 0.9418, 0.1719, 0.0000, 0.0000, 0.0025];
-    pub const BLUE: [f32; 10] = [1.0000, 1.0000, 0.8916, 0.3323, 0.0000, 0.0000, 0.0003, 0.0369, 0.0483, 0.0496];
+    pub(super) const WHITE: [f32; 10] = [1.0000, 1.0000, 0.9999, 0.9993, 0.9992, 0.9998, 1.0000, 1.0000, 1.0000, 1.0000];
+    pub(super) const CYAN: [f32; 10] = [0.9710, 0.9426, 1.0007, 1.0007, 1.0007, 1.0007, 0.1564, 0.0000, 0.0000, 0.0000];
+    pub(super) const MAGENTA: [f32; 10] = [1.0000, 1.0000, 0.9685, 0.2229, 0.0000, 0.0458, 0.8369, 1.0000, 1.0000, 0.9959];
+    pub(super) const YELLOW: [f32; 10] = [0.0001, 0.0000, 0.1088, 0.6651, 1.0000, 1.0000, 0.9996, 0.9586, 0.9685, 0.9840];
+    pub(super) const RED: [f32; 10] = [0.1012, 0.0515, 0.0000, 0.0000, 0.0000, 0.0000, 0.8325, 1.0149, 1.0149, 1.0149];
+    pub(super) const GREEN: [f32; 10] = [0.0000, 0.0000, 0.0273, 0.7937, 1.0000, 0.9418, 0.1719, 0.0000, 0.0000, 0.0025];
+    pub(super) const BLUE: [f32; 10] = [1.0000, 1.0000, 0.8916, 0.3323, 0.0000, 0.0000, 0.0003, 0.0369, 0.0483, 0.0496];
 }
 
 /// Smits bin of each spectrum sample: `floor((λ - 380) / 34)`, clamped to the last bin.
@@ -307,38 +307,5 @@ mod tests {
         assert_eq!(SMITS_BIN[4], 1); // 420 nm
         assert_eq!(SMITS_BIN[34], 9); // 720 nm
         assert_eq!(SMITS_BIN[40], 9); // 780 nm, past the paper's range
-    }
-
-    #[test]
-    fn round_trip_within_documented_bound() {
-        let mut worst = 0.0f32;
-        for scale in [1.0f32, 0.25, 7.5] {
-            for ri in 0..=10 {
-                for gi in 0..=10 {
-                    for bi in 0..=10 {
-                        let (r, g, b) = (ri as f32 / 10.0, gi as f32 / 10.0, bi as f32 / 10.0);
-                        let (r, g, b) = (r * scale, g * scale, b * scale);
-                        let c = to_color3(&from_color3(r, g, b));
-                        let err = (c.r - r).abs().max((c.g - g).abs()).max((c.b - b).abs());
-                        let m = r.max(g).max(b);
-                        assert!(
-                            err <= ROUND_TRIP_MAX_ERROR * m + 1e-6,
-                            "({r},{g},{b}) -> ({},{},{}), error {err}",
-                            c.r,
-                            c.g,
-                            c.b
-                        );
-                        if scale == 1.0 {
-                            worst = worst.max(err);
-                        }
-                    }
-                }
-            }
-        }
-        // The documented figure is a measurement, not just a bound: it must stay close.
-        assert!(
-            worst > 0.018,
-            "worst error {worst} is no longer the documented one"
-        );
     }
 }

@@ -301,6 +301,10 @@ fn reduce_pio2(e: &mut Emit, x: Value) -> (Value, Value) {
         let p = e.splat_const(-part);
         r = e.mul_add(k, p, r);
     }
+    // k = 0 means r = x exactly; selecting x also keeps the sign of -0, which the sum above
+    // loses (-0 + +0 = +0 for the parts of opposite sign).
+    let k0 = e.fcmp_const(FloatCmp::Eq, k, 0.0);
+    let r = e.select(k0, x, r);
     let r = e.clamp_keep_nan(r, -REDUCED_LIMIT, REDUCED_LIMIT);
     (r, q)
 }
@@ -312,6 +316,9 @@ fn sin_cos_poly(e: &mut Emit, r: Value) -> (Value, Value) {
     let ps = e.horner(z, &SIN_P);
     let rz = e.fmul(r, z);
     let s = e.mul_add(rz, ps, r);
+    // For r = -0 the product term is +0 (P(0) < 0) and -0 + +0 = +0; keep sin(-0) = -0.
+    let r0 = e.fcmp_const(FloatCmp::Eq, r, 0.0);
+    let s = e.select(r0, r, s);
     // cos: 1 - z/2 + z^2*Q(z), summed small terms first
     let pc = e.horner(z, &COS_P);
     let zz = e.fmul(z, z);

@@ -11,12 +11,11 @@
 //! produces identical lanes, so results never depend on the array length.
 
 use cranelift_codegen::ir::condcodes::IntCC;
-use cranelift_codegen::ir::{AbiParam, InstBuilder, MemFlagsData, Value};
+use cranelift_codegen::ir::{AbiParam, InstBuilder, MemFlagsData, Signature, Value};
 use cranelift_frontend::FunctionBuilder;
-use cranelift_jit::JITModule;
 use cranelift_module::{FuncId, Linkage, Module};
 
-use crate::error::Result;
+use crate::error::{CodegenError, Result};
 use crate::fastmath::FastFn;
 use crate::isa::Features;
 use crate::jit::Jit;
@@ -48,9 +47,9 @@ impl MapOp {
 }
 
 /// Emits `op` on `args` at the width of `e`.
-fn emit_op(
+fn emit_op<M: Module>(
     e: &mut Emit,
-    module: &mut JITModule,
+    module: &mut M,
     calls: &mut Option<PreciseCalls>,
     op: MapOp,
     args: &[Value],
@@ -60,7 +59,7 @@ fn emit_op(
         MapOp::Precise(f) => calls
             .as_mut()
             .and_then(|c| c.emit(module, e, f, args))
-            .ok_or_else(|| crate::error::CodegenError::UnresolvedSymbol {
+            .ok_or_else(|| CodegenError::UnresolvedSymbol {
                 function: "<map kernel>".into(),
                 symbol: f.symbol().name.into(),
                 why: "precise import was not declared",
@@ -75,6 +74,14 @@ fn emit_op(
     })
 }
 
+/// The map-kernel signature `(x, y, out, n)` in `module`'s default calling convention.
+pub fn map_kernel_signature<M: Module>(module: &M) -> Signature {
+    let ptr = module.target_config().pointer_type();
+    let mut sig = module.make_signature();
+    sig.params.extend([AbiParam::new(ptr); 4]);
+    sig
+}
+
 /// Declares and defines the map kernel `name` applying `op` at `width` in `jit`.
 pub fn define_map_kernel(jit: &mut Jit, name: &str, op: MapOp, width: Width) -> Result<FuncId> {
     let features = jit.features();
@@ -82,11 +89,7 @@ pub fn define_map_kernel(jit: &mut Jit, name: &str, op: MapOp, width: Width) -> 
         MapOp::Precise(f) => Some(jit.declare_precise_imports(&[f])?),
         _ => None,
     };
-    let ptr = jit.module().target_config().pointer_type();
-    let mut sig = jit.make_signature();
-    for _ in 0..4 {
-        sig.params.push(AbiParam::new(ptr));
-    }
+    let sig = map_kernel_signature(jit.module());
     let id = jit.declare_function(name, Linkage::Export, &sig)?;
     jit.define_function(id, |b, module| {
         build_map_kernel(b, module, features, imports.as_ref(), op, width)
@@ -94,14 +97,24 @@ pub fn define_map_kernel(jit: &mut Jit, name: &str, op: MapOp, width: Width) -> 
     Ok(id)
 }
 
-fn build_map_kernel(
+/// Builds the body of a map kernel into `b`, whose function must have the map-kernel signature
+/// (four pointer-sized parameters, no results). Generic over the module so the AOT path
+/// (`cranelift-object`) shares it with the JIT; precise ops need `imports` declared in `module`.
+pub fn build_map_kernel<M: Module>(
     b: &mut FunctionBuilder,
-    module: &mut JITModule,
+    module: &mut M,
     features: Features,
     imports: Option<&PreciseImports>,
     op: MapOp,
     width: Width,
 ) -> Result<()> {
+    if matches!(op, MapOp::Precise(_)) && imports.is_none() {
+        return Err(CodegenError::UnresolvedSymbol {
+            function: "<map kernel>".into(),
+            symbol: format!("{op:?}"),
+            why: "precise op without declared imports",
+        });
+    }
     let mut calls = imports.map(PreciseCalls::new);
     let ptr = module.target_config().pointer_type();
     // Unaligned, non-trapping: callers pass ordinary Rust slices.
@@ -187,9 +200,9 @@ fn build_map_kernel(
 
 /// Loads the inputs at byte offset `off`, applies `op`, stores the result.
 #[allow(clippy::too_many_arguments)]
-fn map_at(
+fn map_at<M: Module>(
     b: &mut FunctionBuilder,
-    module: &mut JITModule,
+    module: &mut M,
     calls: &mut Option<PreciseCalls>,
     features: Features,
     op: MapOp,

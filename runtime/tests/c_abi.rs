@@ -97,12 +97,7 @@ fn c_driver_uses_the_runtime_through_the_header() {
     );
     let back = spectrum::to_color3(&s);
     assert_eq!(parse(lines[6], "back"), [back.r, back.g, back.b]);
-    assert_eq!(
-        parse(lines[7], "luminance"),
-        [spectrum::luminance(&s)],
-        "{}",
-        fmt(spectrum::luminance(&s))
-    );
+    assert_eq!(parse(lines[7], "luminance"), [spectrum::luminance(&s)]);
     assert_eq!(
         parse(lines[8], "eval"),
         [spectrum::eval_at_wavelength(&s, 555.0)]

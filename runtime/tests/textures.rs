@@ -122,7 +122,8 @@ fn r1(store: &TextureStore, h: TextureHandle, s: f32) -> f32 {
 fn wrap_modes_at_and_beyond_the_edges() {
     use FilterMode::*;
     use WrapMode::*;
-    let cases: [(WrapMode, FilterMode, &[(f32, f32)]); 6] = [
+    type Case = (WrapMode, FilterMode, &'static [(f32, f32)]);
+    let cases: [Case; 6] = [
         (
             Repeat,
             Nearest,

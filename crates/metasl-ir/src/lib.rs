@@ -29,6 +29,6 @@ pub use state::{
     MAX_TEXTURE_SPACES, SPECTRUM_SAMPLES, StateVar, WAVELENGTH_MAX, WAVELENGTH_MIN, bsdf,
 };
 pub use types::{Scalar, TextureKind, Type};
-pub use validate::{ValidationError, validate};
+pub use validate::{ValidationError, swizzle_type, validate};
 
 pub use metasl_diagnostics::Span;

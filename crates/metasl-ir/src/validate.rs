@@ -305,6 +305,16 @@ fn index_result(base: &Type) -> Option<Type> {
     }
 }
 
+/// The type of an `n`-lane swizzle of `base` (lane kind `s`): three or four lanes of a color are a
+/// `Color3` / `Color`, everything else a scalar or vector.
+pub fn swizzle_type(base: &Type, s: Scalar, n: usize) -> Type {
+    match (base.is_color(), n) {
+        (true, 3) => Type::Color3,
+        (true, 4) => Type::Color,
+        _ => Type::vector(s, n as u8),
+    }
+}
+
 /// Lane count and kind of a swizzle base (scalars swizzle as one lane).
 fn swizzle_base(base: &Type) -> Option<(u32, Scalar)> {
     match base {
@@ -489,7 +499,7 @@ impl<'a> FnCheck<'a> {
                     let (count, s) = swizzle_base(&ty)
                         .ok_or_else(|| format!("cannot swizzle {}", self.m.type_name(&ty)))?;
                     check_lanes(lanes, count, written)?;
-                    Type::vector(s, lanes.len() as u8)
+                    swizzle_type(&ty, s, lanes.len())
                 }
             };
         }
@@ -603,10 +613,7 @@ impl<'a> FnCheck<'a> {
                 let (count, s) = swizzle_base(b)
                     .ok_or_else(|| format!("cannot swizzle {}", self.m.type_name(b)))?;
                 check_lanes(lanes, count, false)?;
-                let n = lanes.len();
-                let color_shaped = b.is_color()
-                    && ((n == 3 && *ty == Type::Color3) || (n == 4 && *ty == Type::Color));
-                want(*ty == Type::vector(s, n as u8) || color_shaped, "swizzle")
+                want(*ty == swizzle_type(b, s, lanes.len()), "swizzle")
             }
             Expr::Field { base, field } => {
                 want(self.field_type(self.ty(*base)?, *field)? == *ty, "field")

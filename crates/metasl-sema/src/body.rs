@@ -1473,7 +1473,7 @@ impl<'c> FnLower<'c> {
                                 return PlaceResult::Failed;
                             }
                         }
-                        let ty = Type::vector(s, lanes.len() as u8);
+                        let ty = metasl_ir::swizzle_type(t, s, lanes.len());
                         if t.is_scalar() && lanes == [0] {
                             return PlaceResult::Place(place, ty);
                         }
@@ -1636,8 +1636,11 @@ impl<'c> FnLower<'c> {
                                 return None;
                             }
                         };
-                        let ty =
-                            Type::vector(t.scalar().unwrap_or(Scalar::Float), lanes.len() as u8);
+                        let ty = metasl_ir::swizzle_type(
+                            &t,
+                            t.scalar().unwrap_or(Scalar::Float),
+                            lanes.len(),
+                        );
                         Some((
                             self.push(Expr::Swizzle { base: b.0, lanes }, ty.clone(), e.span),
                             ty,

@@ -196,6 +196,21 @@ fn float_like(t: &Type) -> bool {
 /// Types `l op r` per dialect section 3, or `None` when the operands do not fit the operator.
 pub fn binary_typing(op: BinaryOp, l: &Type, r: &Type) -> Option<BinaryTyping> {
     use BinaryOp::*;
+    // Enum values are ints in arithmetic (and against other types); two values of one enum compare as such.
+    let same_enum = l == r && matches!(l, Type::Enum(_));
+    if !same_enum && (matches!(l, Type::Enum(_)) || matches!(r, Type::Enum(_))) {
+        let int = |t: &Type| {
+            if matches!(t, Type::Enum(_)) {
+                Type::INT
+            } else {
+                t.clone()
+            }
+        };
+        return binary_typing(op, &int(l), &int(r));
+    }
+    if same_enum && !matches!(op, Eq | Ne | Lt | Le | Gt | Ge) {
+        return binary_typing(op, &Type::INT, &Type::INT);
+    }
     let same = |t: Type, result: Type| BinaryTyping {
         lhs: t.clone(),
         rhs: t,

@@ -256,10 +256,10 @@ pub(crate) fn run(
         let f = FnLower::lower(&mut cx, w);
         cx.bodies[id.index()] = f;
     }
-    check_outputs_written(&mut cx);
     if has_errors(&cx.diags) {
         return (None, None, cx.diags);
     }
+    check_outputs_written(&mut cx);
     let Some(order) = order_functions(&mut cx) else {
         return (None, None, cx.diags);
     };

@@ -1131,6 +1131,12 @@ impl<'c> FnLower<'c> {
                 Some(v)
             }
             U::Neg | U::Not | U::BitNot => {
+                // `-2147483648` is INT_MIN, although `2147483648` alone does not fit in an int.
+                if op == U::Neg
+                    && let ast::ExprKind::Int { value: 2_147_483_648, decimal: true } = arg.kind
+                {
+                    return Some((self.push(Expr::Literal(Literal::Int(i32::MIN)), Type::INT, span), Type::INT));
+                }
                 let v = self.expr(arg)?;
                 let ok = match op {
                     U::Neg => v.1.is_numeric(),

@@ -62,7 +62,7 @@ macro_rules! keywords {
         pub enum Keyword { $(#[doc = $text] $variant,)* }
         impl Keyword {
             /// The keyword for a word, if it is one.
-            pub fn from_str(s: &str) -> Option<Keyword> {
+            pub fn from_word(s: &str) -> Option<Keyword> {
                 match s { $($text => Some(Keyword::$variant),)* _ => None }
             }
             /// How the keyword is written.
@@ -190,7 +190,7 @@ impl Lexer<'_, '_> {
                     self.pos += 1;
                 }
                 let word = &self.src[start..self.pos];
-                let kind = match Keyword::from_str(word) {
+                let kind = match Keyword::from_word(word) {
                     Some(k) => TokenKind::Keyword(k),
                     None => TokenKind::Ident(word.to_string()),
                 };

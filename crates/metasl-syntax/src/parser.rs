@@ -541,31 +541,26 @@ impl<'a> Parser<'a> {
         while !self.is(Punct::RBrace) && !self.at_eof() {
             let before = self.pos;
             // Section labels: `input:`, `output:`, `member:`.
-            if let TokenKind::Ident(word) = self.kind().clone() {
-                if matches!(self.nth(1), TokenKind::Punct(Punct::Colon)) {
-                    match word.as_str() {
-                        "input" | "output" | "member" => {
-                            section = match word.as_str() {
-                                "input" => Section::Input,
-                                "output" => Section::Output,
-                                _ => Section::Member,
-                            };
-                            self.bump();
-                            self.bump();
-                            continue;
-                        }
-                        _ => {
-                            let span = self.span();
-                            self.error(
-                                Diagnostic::error(format!("unknown section label `{word}:`"), span)
-                                    .with_span_label("expected `input:`, `output:` or `member:`"),
-                            );
-                            self.bump();
-                            self.bump();
-                            continue;
-                        }
-                    }
+            if let TokenKind::Ident(word) = self.kind().clone()
+                && matches!(self.nth(1), TokenKind::Punct(Punct::Colon))
+            {
+                if let Some(next) = match word.as_str() {
+                    "input" => Some(Section::Input),
+                    "output" => Some(Section::Output),
+                    "member" => Some(Section::Member),
+                    _ => None,
+                } {
+                    section = next;
+                } else {
+                    let span = self.span();
+                    self.error(
+                        Diagnostic::error(format!("unknown section label `{word}:`"), span)
+                            .with_span_label("expected `input:`, `output:` or `member:`"),
+                    );
                 }
+                self.bump();
+                self.bump();
+                continue;
             }
             if self.ident_at(0)
                 && self.ident_at(1)
@@ -1074,14 +1069,10 @@ impl<'a> Parser<'a> {
     fn parse_binary(&mut self, min_prec: Prec) -> Expr {
         let mut lhs = self.parse_unary();
         let depth_before = self.depth;
-        loop {
-            let (op, prec) = match self.kind() {
-                TokenKind::Punct(p) => match binary_op(*p) {
-                    Some(x) if x.1 >= min_prec => x,
-                    _ => break,
-                },
-                _ => break,
-            };
+        while let Some((op, prec)) = match self.kind() {
+            TokenKind::Punct(p) => binary_op(*p).filter(|x| x.1 >= min_prec),
+            _ => None,
+        } {
             // Each operator of a left-associative chain nests the tree one level deeper.
             if !self.enter() {
                 break;

@@ -1,1 +1,88 @@
-fn main() {}
+//! ns per element of the fast-math kernels (f32x4 and scalar JIT code) against Rust's `f32`
+//! std functions (libm), over the same L1-resident arrays, in one run.
+//!
+//! `CARGO_TARGET_DIR=/work/target-codegen cargo bench -p metasl-codegen --bench fastmath`
+//! Criterion reports time per iteration of `N` elements and the throughput in elements/s.
+
+#![allow(unsafe_code)]
+// criterion_group! generates an undocumented public function.
+#![allow(missing_docs)]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use common::{Kernels, Rng};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use metasl_codegen::fastmath::FastFn;
+use metasl_codegen::kernel::MapOp;
+use metasl_codegen::{CodegenOptions, Target, Width};
+
+/// Elements per iteration: 3 arrays of 16 KiB, resident in L1/L2.
+const N: usize = 4096;
+
+fn inputs(f: FastFn) -> (Vec<f32>, Option<Vec<f32>>) {
+    let mut rng = Rng(0xbe_c4);
+    let mut uni = |lo: f64, hi: f64| {
+        (0..N)
+            .map(|_| rng.uniform(lo, hi) as f32)
+            .collect::<Vec<_>>()
+    };
+    match f {
+        FastFn::Sin | FastFn::Exp => (uni(-10.0, 10.0), None),
+        FastFn::Log => (uni(1e-3, 1e3), None),
+        FastFn::Pow => (uni(0.01, 100.0), Some(uni(-4.0, 4.0))),
+        _ => unreachable!("not benchmarked"),
+    }
+}
+
+fn std_fn(f: FastFn, x: &[f32], y: Option<&[f32]>, out: &mut [f32]) {
+    match (f, y) {
+        (FastFn::Sin, _) => x.iter().zip(out).for_each(|(a, o)| *o = a.sin()),
+        (FastFn::Exp, _) => x.iter().zip(out).for_each(|(a, o)| *o = a.exp()),
+        (FastFn::Log, _) => x.iter().zip(out).for_each(|(a, o)| *o = a.ln()),
+        (FastFn::Pow, Some(y)) => x
+            .iter()
+            .zip(y)
+            .zip(out)
+            .for_each(|((a, b), o)| *o = a.powf(*b)),
+        _ => unreachable!("not benchmarked"),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let target = Target::host_jit(&CodegenOptions::default()).expect("host target");
+    eprintln!("target: {}", target.features());
+    let fns = [FastFn::Sin, FastFn::Exp, FastFn::Log, FastFn::Pow];
+    let ops: Vec<MapOp> = fns.iter().map(|&f| MapOp::Fast(f)).collect();
+    let k = Kernels::compile(&target, &[], &ops);
+    for f in fns {
+        let (x, y) = inputs(f);
+        let mut g = c.benchmark_group(f.name());
+        g.throughput(Throughput::Elements(N as u64));
+        for (label, w) in [("jit_f32x4", Width::X4), ("jit_scalar", Width::Scalar)] {
+            let run = k.runner(MapOp::Fast(f), w);
+            let mut out = vec![0.0f32; N];
+            g.bench_function(label, |b| {
+                b.iter(|| run(black_box(&x), y.as_deref(), &mut out));
+            });
+        }
+        let mut out = vec![0.0f32; N];
+        g.bench_function("rust_std", |b| {
+            b.iter(|| std_fn(f, black_box(&x), y.as_deref(), &mut out));
+        });
+        g.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .sample_size(30);
+    targets = bench
+}
+criterion_main!(benches);

@@ -160,7 +160,6 @@ impl Jit {
         {
             let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fbc);
             if let Err(e) = build(&mut b, &mut self.module) {
-                drop(b);
                 // A builder dropped mid-function leaves its context dirty; start afresh.
                 self.fbc = FunctionBuilderContext::new();
                 return Err(e);

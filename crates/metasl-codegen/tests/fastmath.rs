@@ -10,13 +10,15 @@ use metasl_codegen::fastmath::FastFn;
 use metasl_codegen::kernel::MapOp;
 
 type Reference = fn(f64, f64) -> f64;
+/// First-argument values and, for two-argument functions, second-argument values.
+type Inputs = (Vec<f32>, Option<Vec<f32>>);
 
 /// One row of the accuracy table: a function over a named domain.
 struct Sweep {
     f: FastFn,
     domain: &'static str,
     reference: Reference,
-    inputs: fn() -> (Vec<f32>, Option<Vec<f32>>),
+    inputs: fn() -> Inputs,
 }
 
 fn signed(v: Vec<f32>) -> Vec<f32> {
@@ -25,50 +27,50 @@ fn signed(v: Vec<f32>) -> Vec<f32> {
 
 const PI: f64 = std::f64::consts::PI;
 
-fn trig_small() -> (Vec<f32>, Option<Vec<f32>>) {
+fn trig_small() -> Inputs {
     let mut v = linspace(-PI, PI, 100_001);
     v.extend(signed(bit_sweep(1e-30, std::f32::consts::PI, 9_973)));
     (v, None)
 }
 
-fn trig_large() -> (Vec<f32>, Option<Vec<f32>>) {
+fn trig_large() -> Inputs {
     let lim = 8192.0 * PI;
     let mut v = linspace(-lim, lim, 400_001);
     v.extend(signed(bit_sweep(1e-30, lim as f32, 4_001)));
     (v, None)
 }
 
-fn unit_interval() -> (Vec<f32>, Option<Vec<f32>>) {
+fn unit_interval() -> Inputs {
     let mut v = linspace(-1.0, 1.0, 200_001);
     v.extend(signed(bit_sweep(1e-38, 1.0, 3_001)));
     (v, None)
 }
 
-fn all_finite() -> (Vec<f32>, Option<Vec<f32>>) {
+fn all_finite() -> Inputs {
     let mut v = signed(bit_sweep(0.0, f32::MAX, 7_919));
     v.extend(linspace(-10.0, 10.0, 100_001));
     (v, None)
 }
 
-fn all_positive() -> (Vec<f32>, Option<Vec<f32>>) {
+fn all_positive() -> Inputs {
     let mut v = bit_sweep(f32::from_bits(1), f32::MAX, 3_917);
     v.extend(linspace(0.5, 2.0, 100_001));
     (v, None)
 }
 
-fn exp_domain() -> (Vec<f32>, Option<Vec<f32>>) {
+fn exp_domain() -> Inputs {
     let mut v = linspace(-103.9, 88.7, 300_001);
     v.extend(signed(bit_sweep(1e-30, 88.0, 2_003)));
     (v, None)
 }
 
-fn exp2_domain() -> (Vec<f32>, Option<Vec<f32>>) {
+fn exp2_domain() -> Inputs {
     let mut v = linspace(-149.9, 127.99, 300_001);
     v.extend(signed(bit_sweep(1e-30, 127.0, 2_003)));
     (v, None)
 }
 
-fn atan2_pairs() -> (Vec<f32>, Option<Vec<f32>>) {
+fn atan2_pairs() -> Inputs {
     let mut rng = Rng(0x5eed_a7a2);
     let n = 200_000;
     let mut ys = Vec::with_capacity(n + 20_000);
@@ -91,7 +93,7 @@ fn atan2_pairs() -> (Vec<f32>, Option<Vec<f32>>) {
     (ys, Some(xs))
 }
 
-fn pow_shader() -> (Vec<f32>, Option<Vec<f32>>) {
+fn pow_shader() -> Inputs {
     let mut rng = Rng(0x0070_0bed);
     let n = 300_000;
     let mut xs = Vec::with_capacity(n);
@@ -103,7 +105,7 @@ fn pow_shader() -> (Vec<f32>, Option<Vec<f32>>) {
     (xs, Some(ys))
 }
 
-fn pow_wide() -> (Vec<f32>, Option<Vec<f32>>) {
+fn pow_wide() -> Inputs {
     let mut rng = Rng(0x0070_0bee);
     let n = 300_000;
     let mut xs = Vec::with_capacity(n);
@@ -259,21 +261,22 @@ fn accuracy_matches_the_documented_bounds() {
                 .iter()
                 .find(|r| r.0 == sw.f.name() && r.1 == sw.domain)
                 .unwrap_or_else(|| panic!("no docs row for {} over {}", sw.f.name(), sw.domain));
-            if let Some(u) = row.2 {
-                if st.max_ulp > u {
-                    failures.push(format!(
-                        "{isa} {} {}: {} ulp > {u}",
-                        row.0, row.1, st.max_ulp
-                    ));
-                }
+            if let Some(u) = row.2
+                && st.max_ulp > u
+            {
+                failures.push(format!(
+                    "{isa} {} {}: {} ulp > {u}",
+                    row.0, row.1, st.max_ulp
+                ));
             }
-            if let Some(a) = row.3 {
-                if !(st.max_abs <= a) {
-                    failures.push(format!(
-                        "{isa} {} {}: abs {:e} > {a:e}",
-                        row.0, row.1, st.max_abs
-                    ));
-                }
+            // A NaN error counts as exceeding the bound.
+            if let Some(a) = row.3
+                && st.max_abs.partial_cmp(&a).is_none_or(|o| o.is_gt())
+            {
+                failures.push(format!(
+                    "{isa} {} {}: abs {:e} > {a:e}",
+                    row.0, row.1, st.max_abs
+                ));
             }
         }
     }

@@ -47,23 +47,35 @@ impl Kernels {
 
     /// Runs `op` at `width` over `x` (and `y` for binary ops).
     pub fn run(&self, op: MapOp, width: Width, x: &[f32], y: Option<&[f32]>) -> Vec<f32> {
+        let mut out = vec![f32::from_bits(0x7fc0_dead); x.len()];
+        self.runner(op, width)(x, y, &mut out);
+        out
+    }
+
+    /// A safe closure running `op` at `width` into a caller-provided output slice.
+    pub fn runner(
+        &self,
+        op: MapOp,
+        width: Width,
+    ) -> impl Fn(&[f32], Option<&[f32]>, &mut [f32]) + '_ {
         let f = self
             .fns
             .iter()
             .find(|(o, w, _)| *o == op && *w == width)
             .map(|(_, _, f)| *f)
             .expect("kernel compiled");
-        if let Some(y) = y {
-            assert_eq!(x.len(), y.len());
+        move |x, y, out| {
+            assert_eq!(out.len(), x.len());
+            if let Some(y) = y {
+                assert_eq!(x.len(), y.len());
+            }
+            assert_eq!(y.is_some(), op.arity() == 2);
+            let yp = y.map_or(std::ptr::null(), |y| y.as_ptr());
+            // SAFETY: the kernel reads `x.len()` floats from `x` (and from `y` when binary,
+            // whose length was checked), writes exactly `out.len() == x.len()` floats to `out`
+            // and keeps no pointer; `out` is a unique borrow, so it overlaps neither input.
+            unsafe { f(x.as_ptr(), yp, out.as_mut_ptr(), x.len()) };
         }
-        assert_eq!(y.is_some(), op.arity() == 2);
-        let mut out = vec![f32::from_bits(0x7fc0_dead); x.len()];
-        let yp = y.map_or(std::ptr::null(), |y| y.as_ptr());
-        // SAFETY: the kernel reads `x.len()` floats from `x` (and from `y` when binary, whose
-        // length was checked), writes exactly `out.len() == x.len()` floats to `out`, and does
-        // not retain the pointers; all three are valid, non-overlapping allocations.
-        unsafe { f(x.as_ptr(), yp, out.as_mut_ptr(), x.len()) };
-        out
     }
 }
 

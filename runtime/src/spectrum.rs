@@ -189,9 +189,11 @@ pub fn color_luminance(r: f32, g: f32, b: f32) -> f32 {
 /// fixes NaN handling as the dialect's `max`/`min` do: a NaN never replaces the running value).
 fn extreme_index(s: &MslSpectrum, better: fn(f32, f32) -> bool) -> usize {
     let mut best = 0;
-    for i in 1..N {
-        if better(s.samples[i], s.samples[best]) {
+    let mut best_value = s.samples[0];
+    for (i, &v) in s.samples.iter().enumerate().skip(1) {
+        if better(v, best_value) {
             best = i;
+            best_value = v;
         }
     }
     best

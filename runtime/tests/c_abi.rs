@@ -18,17 +18,35 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The staticlib cargo built (and copied next to `deps`) for this test run. Cargo builds every
-/// `crate-type` of the library when a test needs the library, so plain `cargo test` provides
-/// it; building it here instead would contend for the build lock cargo holds.
+/// The staticlib cargo built for this test run. Cargo builds every `crate-type` of the
+/// library when a test needs the library, so plain `cargo test` provides it, as
+/// `deps/libmetasl_runtime-<hash>.a` (`cargo build` also copies it to
+/// `target/<profile>/libmetasl_runtime.a`). Building it from here instead would contend for
+/// the build lock. Of several candidates the newest is the one cargo just built or checked.
 fn staticlib() -> PathBuf {
-    let lib = profile_dir().join("libmetasl_runtime.a");
-    assert!(
-        lib.is_file(),
-        "{} is missing: build it with `cargo build -p metasl-runtime` (same target dir and profile)",
-        lib.display()
-    );
-    lib
+    let profile = profile_dir();
+    let mut candidates = vec![profile.join("libmetasl_runtime.a")];
+    if let Ok(entries) = std::fs::read_dir(profile.join("deps")) {
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name.starts_with("libmetasl_runtime-") && name.ends_with(".a") {
+                candidates.push(entry.path());
+            }
+        }
+    }
+    candidates
+        .into_iter()
+        .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .max()
+        .map(|(_, p)| p)
+        .unwrap_or_else(|| {
+            panic!(
+                "no libmetasl_runtime.a under {}: build it with `cargo build -p metasl-runtime` \
+                 (same target dir and profile)",
+                profile.display()
+            )
+        })
 }
 
 fn parse(line: &str, tag: &str) -> Vec<f32> {

@@ -484,6 +484,10 @@ fn lerp4(a: [f32; 4], b: [f32; 4], t: f32) -> [f32; 4] {
 #[inline]
 fn wrap_index(i: i64, n: usize, mode: WrapMode) -> usize {
     let n = n as i64;
+    // Most lookups are inside the texture; skip the 64-bit divisions for them.
+    if (0..n).contains(&i) {
+        return i as usize;
+    }
     let w = match mode {
         WrapMode::Repeat => i.rem_euclid(n),
         WrapMode::Clamp => i.clamp(0, n - 1),
@@ -495,6 +499,14 @@ fn wrap_index(i: i64, n: usize, mode: WrapMode) -> usize {
     w as usize
 }
 
+/// `floor(u)` as an integer without a libm call (x86-64 without SSE4.1 has no floor
+/// instruction); `u` is finite, and the conversion saturates far outside any texture.
+#[inline]
+fn floor_index(u: f32) -> i64 {
+    let i = u as i64;
+    if (i as f32) > u { i - 1 } else { i }
+}
+
 #[inline]
 fn finite_or_zero(v: f32) -> f32 {
     if v.is_finite() { v } else { 0.0 }
@@ -504,18 +516,17 @@ fn finite_or_zero(v: f32) -> f32 {
 #[inline]
 fn linear_axis(coord: f32, n: usize, wrap: WrapMode) -> (usize, usize, f32) {
     let u = finite_or_zero(coord * n as f32 - 0.5);
-    let fl = u.floor();
-    let i = fl as i64;
+    let i = floor_index(u);
     (
         wrap_index(i, n, wrap),
         wrap_index(i.saturating_add(1), n, wrap),
-        u - fl,
+        u - i as f32,
     )
 }
 
 #[inline]
 fn nearest_axis(coord: f32, n: usize, wrap: WrapMode) -> usize {
-    wrap_index(finite_or_zero(coord * n as f32).floor() as i64, n, wrap)
+    wrap_index(floor_index(finite_or_zero(coord * n as f32)), n, wrap)
 }
 
 fn sample_nearest(level: &Level, axes: usize, coord: [f32; 3], wrap: WrapMode) -> [f32; 4] {

@@ -40,6 +40,7 @@ pub struct Jit {
     pending: HashMap<FuncId, String>,
     names: HashMap<FuncId, String>,
     defined: HashSet<FuncId>,
+    disasm: Option<String>,
     ctx: Context,
     fbc: FunctionBuilderContext,
 }
@@ -71,6 +72,7 @@ impl Jit {
             pending: HashMap::new(),
             names: HashMap::new(),
             defined: HashSet::new(),
+            disasm: None,
             ctx,
             fbc: FunctionBuilderContext::new(),
         })
@@ -89,6 +91,17 @@ impl Jit {
     /// A signature in the target's default calling convention, with no parameters.
     pub fn make_signature(&self) -> Signature {
         self.module.make_signature()
+    }
+
+    /// Keeps the disassembly of each function compiled from now on (for tests that check
+    /// instruction selection); see [`Jit::last_disassembly`].
+    pub fn keep_disassembly(&mut self) {
+        self.disasm.get_or_insert_with(String::new);
+    }
+
+    /// The disassembly of the last function compiled after [`Jit::keep_disassembly`].
+    pub fn last_disassembly(&self) -> Option<&str> {
+        self.disasm.as_deref()
     }
 
     /// Declares an imported function; `name` must have been registered with [`Jit::new`].
@@ -149,7 +162,9 @@ impl Jit {
                 message: "not declared for definition, or already defined".into(),
             });
         }
+        let want_disasm = self.disasm.is_some();
         self.module.clear_context(&mut self.ctx);
+        self.ctx.set_disasm(want_disasm);
         self.ctx.func.signature = self
             .module
             .declarations()
@@ -171,11 +186,16 @@ impl Jit {
         let isa = self.module.isa();
         let (alignment, bytes, mach_relocs) =
             match self.ctx.compile(isa, &mut ControlPlane::default()) {
-                Ok(code) => (
-                    u64::from(code.buffer.alignment),
-                    code.code_buffer().to_vec(),
-                    code.buffer.relocs().to_vec(),
-                ),
+                Ok(code) => {
+                    if want_disasm {
+                        self.disasm = Some(code.vcode.clone().unwrap_or_default());
+                    }
+                    (
+                        u64::from(code.buffer.alignment),
+                        code.code_buffer().to_vec(),
+                        code.buffer.relocs().to_vec(),
+                    )
+                }
                 Err(e) => {
                     return Err(CodegenError::Compile {
                         function: name,

@@ -71,6 +71,12 @@ impl Width {
 }
 
 /// The result of a comparison at some width; see [`Width::mask_ty`].
+///
+/// Scalar selection stays a Cranelift `select`, which x64 lowers to a compare and a short
+/// conditional branch (except the min/max pattern). Computing scalars in lane 0 of vector
+/// registers with `bitselect` instead was tried and rejected: every `scalar_to_vector` costs
+/// two instructions (scalar `sin` grew from 79 to 113 machine instructions), and scalar `pow`
+/// ran about 2x slower even on random inputs where the branches mispredict.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Mask(pub Value);
 
@@ -396,6 +402,22 @@ impl<'a, 'b> Emit<'a, 'b> {
         self.icmp(cc, a, k)
     }
 
+    /// Whether any lane of the mask is set, as an `i8` boolean for `brif`.
+    pub fn mask_any(&mut self, m: Mask) -> Value {
+        match self.width {
+            Width::Scalar => m.0,
+            Width::X4 => self.b.ins().vany_true(m.0),
+        }
+    }
+
+    /// Whether every lane of the mask is set, as an `i8` boolean for `brif`.
+    pub fn mask_all(&mut self, m: Mask) -> Value {
+        match self.width {
+            Width::Scalar => m.0,
+            Width::X4 => self.b.ins().vall_true(m.0),
+        }
+    }
+
     /// Lane-wise `a && b`.
     pub fn mask_and(&mut self, a: Mask, b: Mask) -> Mask {
         Mask(self.b.ins().band(a.0, b.0))
@@ -454,9 +476,12 @@ impl<'a, 'b> Emit<'a, 'b> {
         self.select(m, a, b)
     }
 
-    /// HLSL/MetaSL `max`: `a > b ? a : b` (returns `b` when either is NaN); one `maxss`/`maxps`.
+    /// HLSL/MetaSL `max`: `a > b ? a : b` (returns `b` when either is NaN); one
+    /// `maxss`/`maxps`.
     pub fn fmax_hlsl(&mut self, a: Value, b: Value) -> Value {
-        let m = self.fcmp(FloatCmp::Gt, a, b);
+        // Written as `b < a` (same truth table as `a > b`, NaN included): the form Cranelift
+        // matches to `maxss`/`maxps`; `a > b` gives a branch at scalar width.
+        let m = self.fcmp(FloatCmp::Lt, b, a);
         self.select(m, a, b)
     }
 

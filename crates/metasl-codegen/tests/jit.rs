@@ -219,3 +219,55 @@ fn aot_objects_share_the_kernel_builder() {
         assert!(!bytes.windows(libm.len()).any(|w| w == libm));
     }
 }
+
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn hlsl_min_max_lower_to_single_instructions_and_fast_math_has_no_calls() {
+    use metasl_codegen::Emit;
+    let t = jit_target();
+    let mut jit = Jit::new(&t, &[]).unwrap();
+    jit.keep_disassembly();
+    for w in Width::ALL {
+        let mut sig = jit.make_signature();
+        sig.params.extend([AbiParam::new(w.float_ty()); 2]);
+        sig.returns.push(AbiParam::new(w.float_ty()));
+        for (name, max) in [("min", false), ("max", true)] {
+            let id = jit
+                .declare_function(&format!("{name}{w:?}"), Linkage::Local, &sig)
+                .unwrap();
+            let features = jit.features();
+            jit.define_function(id, |b, _| {
+                let blk = b.create_block();
+                b.append_block_params_for_function_params(blk);
+                b.switch_to_block(blk);
+                let (x, y) = (b.block_params(blk)[0], b.block_params(blk)[1]);
+                let mut e = Emit::new(b, w, features);
+                let r = if max {
+                    e.fmax_hlsl(x, y)
+                } else {
+                    e.fmin_hlsl(x, y)
+                };
+                b.ins().return_(&[r]);
+                Ok(())
+            })
+            .unwrap();
+            let asm = jit.last_disassembly().unwrap().to_owned();
+            // One minss/maxss or minps/maxps, and no conditional branch.
+            let suffix = if w == Width::X4 { "ps" } else { "ss" };
+            assert!(
+                asm.contains(&format!("{name}{suffix}")),
+                "{name} at {w:?}:\n{asm}"
+            );
+            let branches = asm
+                .lines()
+                .any(|l| l.trim_start().starts_with('j') || l.contains("; j"));
+            assert!(!branches, "{name} at {w:?} branches:\n{asm}");
+        }
+        let id =
+            define_map_kernel(&mut jit, &format!("sin{w:?}"), MapOp::Fast(FastFn::Sin), w).unwrap();
+        let _ = id;
+        let asm = jit.last_disassembly().unwrap();
+        let calls = asm.lines().any(|l| l.trim_start().starts_with("call"));
+        assert!(!calls, "sin at {w:?} calls out:\n{asm}");
+    }
+}

@@ -17,7 +17,8 @@ use std::time::Duration;
 use common::{Kernels, Rng};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use metasl_codegen::fastmath::FastFn;
-use metasl_codegen::kernel::MapOp;
+use metasl_codegen::jit::Jit;
+use metasl_codegen::kernel::{MapOp, define_map_kernel};
 use metasl_codegen::{CodegenOptions, Target, Width};
 
 /// Elements per iteration: 3 arrays of 16 KiB, resident in L1/L2.
@@ -77,12 +78,36 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+/// Code generation cost of one kernel (f32x4 loop plus scalar tail): new JIT module, CLIF
+/// construction, compilation, finalization, at the default and the fast-compile tier.
+fn compile_time(c: &mut Criterion) {
+    let mut g = c.benchmark_group("compile");
+    for (tier, opts) in [
+        ("speed", CodegenOptions::default()),
+        ("fast_compile", CodegenOptions::fast_compile()),
+    ] {
+        let target = Target::host_jit(&opts).expect("host target");
+        for f in [FastFn::Sin, FastFn::Pow] {
+            g.bench_function(format!("{}_{tier}", f.name()), |b| {
+                b.iter(|| {
+                    let mut jit = Jit::new(&target, &[]).expect("jit");
+                    define_map_kernel(&mut jit, "k", MapOp::Fast(f), Width::X4).expect("kernel");
+                    let module = jit.finalize().expect("finalize").into_module();
+                    // SAFETY: no pointer into this module was taken, so nothing dangles.
+                    unsafe { module.free_memory() };
+                });
+            });
+        }
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
         .sample_size(30);
-    targets = bench
+    targets = bench, compile_time
 }
 criterion_main!(benches);

@@ -7,17 +7,34 @@ use metasl::diagnostics::{SourceMap, render};
 use metasl::interp::{Interpreter, Value, parse_value};
 use metasl::ir::{FunctionId, Module};
 use metasl::syntax::NoImports;
-use metasl::{FrontendOptions, Source, compile_expression};
+use metasl::{EngineConfig, FrontendOptions, Source, StateBlock, compile_expression};
 use std::path::{Path, PathBuf};
 
 type Engine = fn(&Module, FunctionId) -> Result<Value, String>;
 
 fn interpreter(m: &Module, f: FunctionId) -> Result<Value, String> {
     let interp = Interpreter::new(m).map_err(|e| e.to_string())?;
-    interp.call_function(f, &[]).map(|(v, _)| v).map_err(|e| e.to_string())
+    interp
+        .call_function(f, &[])
+        .map(|(v, _)| v)
+        .map_err(|e| e.to_string())
 }
 
-const ENGINES: &[(&str, Engine)] = &[("interp", interpreter)];
+fn jit(m: &Module, f: FunctionId, config: EngineConfig) -> Result<Value, String> {
+    let engine = metasl::Engine::new(config).map_err(|e| e.to_string())?;
+    let unit = engine
+        .compile_module(m.clone())
+        .map_err(|e| e.to_string())?;
+    unit.call_id(f, &[], &StateBlock::new())
+        .map(|(v, _)| v)
+        .map_err(|e| e.to_string())
+}
+
+fn jit_precise(m: &Module, f: FunctionId) -> Result<Value, String> {
+    jit(m, f, EngineConfig::default())
+}
+
+const ENGINES: &[(&str, Engine)] = &[("interp", interpreter), ("jit", jit_precise)];
 
 #[derive(Debug)]
 enum Check {
@@ -36,7 +53,9 @@ struct RunLine {
 fn parse_run_lines(text: &str) -> Vec<RunLine> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let Some(rest) = line.trim_start().strip_prefix("// run:") else { continue };
+        let Some(rest) = line.trim_start().strip_prefix("// run:") else {
+            continue;
+        };
         let rest = rest.trim();
         let (pos, exact) = match (rest.rfind(" == "), rest.rfind(" ~= ")) {
             (Some(a), Some(b)) if b > a => (b, false),
@@ -49,13 +68,24 @@ fn parse_run_lines(text: &str) -> Vec<RunLine> {
         let (expected, check) = if exact {
             (tail.to_string(), Check::Exact)
         } else if let Some(k) = tail.rfind(" ulp ") {
-            (tail[..k].trim().to_string(), Check::Ulp(tail[k + 5..].trim().parse().expect("ulp count")))
+            (
+                tail[..k].trim().to_string(),
+                Check::Ulp(tail[k + 5..].trim().parse().expect("ulp count")),
+            )
         } else if let Some(k) = tail.rfind(" abs ") {
-            (tail[..k].trim().to_string(), Check::Abs(tail[k + 5..].trim().parse().expect("abs bound")))
+            (
+                tail[..k].trim().to_string(),
+                Check::Abs(tail[k + 5..].trim().parse().expect("abs bound")),
+            )
         } else {
             panic!("line {}: `~=` needs `ulp N` or `abs E`", i + 1)
         };
-        out.push(RunLine { line: i + 1, expr, expected, check });
+        out.push(RunLine {
+            line: i + 1,
+            expr,
+            expected,
+            check,
+        });
     }
     out
 }
@@ -89,7 +119,11 @@ fn lanes(v: &Value, out: &mut Vec<Lane>) {
 fn ulp_distance(a: f32, b: f32) -> u64 {
     let key = |x: f32| {
         let i = x.to_bits() as i32;
-        if i < 0 { i64::from(i32::MIN) - i64::from(i) } else { i64::from(i) }
+        if i < 0 {
+            i64::from(i32::MIN) - i64::from(i)
+        } else {
+            i64::from(i)
+        }
     };
     (key(a) - key(b)).unsigned_abs()
 }
@@ -140,14 +174,24 @@ fn files_under(dir: &Path) -> Vec<PathBuf> {
 }
 
 fn run_area(area: &str) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/conformance").join(area);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/conformance")
+        .join(area);
     let files = files_under(&dir);
-    assert!(!files.is_empty(), "no conformance files in {}", dir.display());
+    assert!(
+        !files.is_empty(),
+        "no conformance files in {}",
+        dir.display()
+    );
     let mut failures = Vec::new();
     let mut count = 0;
     for path in &files {
         let text = std::fs::read_to_string(path).unwrap();
-        let rel = path.strip_prefix(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap().display().to_string();
+        let rel = path
+            .strip_prefix(Path::new(env!("CARGO_MANIFEST_DIR")))
+            .unwrap()
+            .display()
+            .to_string();
         for run in parse_run_lines(&text) {
             count += 1;
             let mut sources = SourceMap::new();
@@ -159,14 +203,24 @@ fn run_area(area: &str) {
                 &FrontendOptions::default(),
             );
             let Some((module, func)) = compiled else {
-                failures.push(format!("{rel}:{}: `{}` does not compile:\n{}", run.line, run.expr, render(&sources, &diags)));
+                failures.push(format!(
+                    "{rel}:{}: `{}` does not compile:\n{}",
+                    run.line,
+                    run.expr,
+                    render(&sources, &diags)
+                ));
                 continue;
             };
             let ty = module.function(func).ret.clone();
             let want = match parse_value(&run.expected, &ty, &module) {
                 Ok(v) => v,
                 Err(e) => {
-                    failures.push(format!("{rel}:{}: expected value `{}` does not read as `{}`: {e}", run.line, run.expected, module.type_name(&ty)));
+                    failures.push(format!(
+                        "{rel}:{}: expected value `{}` does not read as `{}`: {e}",
+                        run.line,
+                        run.expected,
+                        module.type_name(&ty)
+                    ));
                     continue;
                 }
             };
@@ -181,13 +235,21 @@ fn run_area(area: &str) {
                         run.expected,
                         run.check
                     )),
-                    Err(e) => failures.push(format!("{rel}:{}: [{engine}] `{}` failed: {e}", run.line, run.expr)),
+                    Err(e) => failures.push(format!(
+                        "{rel}:{}: [{engine}] `{}` failed: {e}",
+                        run.line, run.expr
+                    )),
                 }
             }
         }
     }
     assert!(count > 0);
-    assert!(failures.is_empty(), "{} of {count} conformance checks failed in {area}:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {count} conformance checks failed in {area}:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -222,12 +284,18 @@ fn control() {
 
 #[test]
 fn run_line_parsing() {
-    let lines = parse_run_lines("// run: (1 == 1) == true\n// run: sin(1.0) ~= 0.84 ulp 2\n// run: x ~= 1 abs 1e-6\n");
+    let lines = parse_run_lines(
+        "// run: (1 == 1) == true\n// run: sin(1.0) ~= 0.84 ulp 2\n// run: x ~= 1 abs 1e-6\n",
+    );
     assert_eq!(lines[0].expr, "(1 == 1)");
     assert!(matches!(lines[1].check, Check::Ulp(2)));
     assert!(matches!(lines[2].check, Check::Abs(e) if e == 1e-6));
     assert!(!lane_ok(Lane::F32(0.0), Lane::F32(-0.0), &Check::Exact));
-    assert!(lane_ok(Lane::F32(f32::NAN), Lane::F32(f32::NAN), &Check::Exact));
+    assert!(lane_ok(
+        Lane::F32(f32::NAN),
+        Lane::F32(f32::NAN),
+        &Check::Exact
+    ));
     assert_eq!(ulp_distance(1.0, f32::from_bits(1.0f32.to_bits() + 2)), 2);
     assert_eq!(ulp_distance(-0.0, 0.0), 0);
 }

@@ -19,9 +19,12 @@ pub mod fastmath;
 pub mod isa;
 pub mod jit;
 pub mod kernel;
+pub mod layout;
+pub mod lower;
 pub mod precise;
 pub mod width;
 
 pub use error::{CodegenError, Result};
 pub use isa::{CodegenOptions, Features, OptLevel, Purpose, RegallocAlgorithm, Target};
+pub use lower::MathMode;
 pub use width::{Emit, FloatCmp, Mask, Rounding, Width};

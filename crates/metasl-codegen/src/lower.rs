@@ -1,0 +1,2829 @@
+//! Lowering of validated IR to Cranelift IR: single-point entry points.
+//!
+//! Every IR function (global function, shader method, constant initialiser, input default) becomes one
+//! exported entry `extern "C" fn(*mut CallContext) -> u32` (status). Arguments and results travel in the
+//! argument block, shader variables in the instance block, state variables in the state blocks, all laid
+//! out per [`crate::layout`]. Calls between IR functions are inlined (the IR has no recursion), so values
+//! cross no internal ABI; runtime services (textures, spectra, BSDF helpers) are called through the
+//! [`MslRuntimeTable`] the context points to, libm (precise mode) through explicitly registered imports.
+//!
+//! Values are kept *scalarised*: a flat IR value (no arrays) is one Cranelift value per lane, so the same
+//! lane-wise code serves the four-lane quad kernels, where each lane becomes an `f32x4` (one pixel per
+//! SIMD lane). Arrays, and structs holding them, live in stack slots or the host blocks.
+//!
+//! Defined behaviour (dialect section 10) is emitted inline: integer division and remainder guard zero
+//! and `INT_MIN / -1`, float-to-int conversion saturates (NaN gives 0), array accesses are bounds-checked
+//! (reads give zero, writes are dropped), locals start at zero. With a loop bound, every loop back-edge
+//! decrements `CallContext::loop_budget` and ends the call with [`STATUS_LOOP_LIMIT`] when it runs out.
+//!
+//! The lowering mirrors the reference interpreter's evaluation order and formulas operation by
+//! operation (no fused multiply-add, sums left to right), so results agree bit for bit except where a
+//! transcendental comes from a different implementation.
+
+use crate::error::{CodegenError, Result};
+use crate::fastmath;
+use crate::isa::Features;
+use crate::layout::{
+    BlockLayout, LaneKind, array_stride, field_offset, flat_lanes, is_flat, lane_offsets,
+    size_align,
+};
+use crate::precise::{PreciseCalls, PreciseFn, PreciseImports};
+use crate::width::{Emit, Width};
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{
+    AbiParam, Block, InstBuilder, MemFlagsData, SigRef, Signature, StackSlotData, StackSlotKind,
+    Type as ClifType, Value, types,
+};
+use cranelift_frontend::{FunctionBuilder, Variable};
+use cranelift_module::Module;
+use metasl_ir::{
+    Arg, Axis, BinaryOp, Builtin, Expr, ExprId, Function, FunctionId, FunctionKind, Literal,
+    Module as IrModule, ParamMode, Place, PlaceRoot, Projection, Scalar, StateVar, Stmt, Type,
+    UnaryOp,
+};
+use metasl_runtime::MslRuntimeTable;
+use std::mem::offset_of;
+
+/// How transcendentals are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MathMode {
+    /// libm, within 2 ulp of the correctly rounded result.
+    #[default]
+    Precise,
+    /// Inline polynomial approximations ([`crate::fastmath`]); bounds stated there.
+    Fast,
+}
+
+/// Lowering choices.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LowerOptions {
+    /// Precise or fast transcendentals.
+    pub math: MathMode,
+    /// Emit the loop-iteration budget check on every loop back-edge.
+    pub loop_bound: bool,
+}
+
+/// What compiled code receives: pointers to the runtime table and the host blocks.
+#[repr(C)]
+#[derive(Debug)]
+pub struct CallContext {
+    /// Runtime services (textures, spectra, BSDF helpers).
+    pub runtime: *const MslRuntimeTable,
+    /// State block ([`BlockLayout::state`]).
+    pub state: *const u8,
+    /// d/dx of every state variable, same layout.
+    pub state_dx: *const u8,
+    /// d/dy of every state variable, same layout.
+    pub state_dy: *const u8,
+    /// Instance block of the shader whose method runs (null for other functions).
+    pub instance: *mut u8,
+    /// Argument block of the function ([`arg_layout`]).
+    pub args: *mut u8,
+    /// Loop iterations left for this call (used when compiled with a loop bound).
+    pub loop_budget: u64,
+}
+
+/// The call completed.
+pub const STATUS_OK: u32 = 0;
+/// The call ran out of loop iterations and was ended; its results are unspecified.
+pub const STATUS_LOOP_LIMIT: u32 = 1;
+
+/// Largest stack use of one entry point (local arrays and temporaries), in bytes.
+pub const MAX_STACK_BYTES: u32 = 1 << 20;
+
+/// Largest number of IR expressions after inlining, per entry point.
+pub const MAX_INLINED_EXPRS: usize = 400_000;
+
+/// The signature of every entry: `(ctx: pointer) -> u32`.
+pub fn entry_signature<M: Module>(module: &M) -> Signature {
+    let mut sig = module.make_signature();
+    sig.params
+        .push(AbiParam::new(module.target_config().pointer_type()));
+    sig.returns.push(AbiParam::new(types::I32));
+    sig
+}
+
+/// The argument block of `f`: its parameters in order, then its result.
+pub fn arg_layout(m: &IrModule, f: &Function) -> BlockLayout {
+    let types: Vec<&Type> = f
+        .params
+        .iter()
+        .map(|p| &p.ty)
+        .chain(std::iter::once(&f.ret))
+        .collect();
+    BlockLayout::of(m, types)
+}
+
+/// The instance block of a shader: its variables in order.
+pub fn instance_layout(m: &IrModule, shader: &metasl_ir::Shader) -> BlockLayout {
+    BlockLayout::of(m, shader.vars.iter().map(|v| &v.ty))
+}
+
+/// Everything the lowering of one module shares.
+pub struct LowerEnv<'a> {
+    /// The IR.
+    pub ir: &'a IrModule,
+    /// Choices.
+    pub options: LowerOptions,
+    /// Target features (instruction selection).
+    pub features: Features,
+    /// The libm imports declared in the module (precise mode).
+    pub precise: &'a PreciseImports,
+    /// State block layout.
+    pub state_layout: BlockLayout,
+}
+
+impl<'a> LowerEnv<'a> {
+    /// The environment for `ir`.
+    pub fn new(
+        ir: &'a IrModule,
+        options: LowerOptions,
+        features: Features,
+        precise: &'a PreciseImports,
+    ) -> Self {
+        LowerEnv {
+            ir,
+            options,
+            features,
+            precise,
+            state_layout: BlockLayout::state(ir),
+        }
+    }
+}
+
+/// Builds the entry of `func` into `b` (a builder for a function with [`entry_signature`]).
+pub fn lower_entry<M: Module>(
+    b: &mut FunctionBuilder,
+    module: &mut M,
+    env: &LowerEnv<'_>,
+    func: FunctionId,
+) -> Result<()> {
+    let ptr = module.target_config().pointer_type();
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    let ctx = b.block_params(entry)[0];
+    let f = env.ir.function(func);
+    let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+    let runtime = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, runtime) as i32);
+    let state = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, state) as i32);
+    let state_dx = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, state_dx) as i32);
+    let state_dy = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, state_dy) as i32);
+    let instance = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, instance) as i32);
+    let args = b
+        .ins()
+        .load(ptr, fl, ctx, offset_of!(CallContext, args) as i32);
+    let abort = b.create_block();
+    let mut lw = Lower {
+        b,
+        module,
+        env,
+        precise: PreciseCalls::new(env.precise),
+        ptr,
+        ctx,
+        runtime,
+        state,
+        state_dx,
+        state_dy,
+        instance,
+        frames: Vec::new(),
+        stack_bytes: 0,
+        inlined_exprs: 0,
+        sigs: Vec::new(),
+        abort,
+    };
+    // Parameters come from the argument block.
+    let layout = arg_layout(env.ir, f);
+    let mut param_vals = Vec::new();
+    for (i, p) in f.params.iter().enumerate() {
+        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        let v = match (&p.ty, p.mode) {
+            (Type::Array(elem, None), _) => {
+                let data = lw.b.ins().load(ptr, MemFlagsData::trusted(), addr, 0);
+                let len =
+                    lw.b.ins()
+                        .load(types::I32, MemFlagsData::trusted(), addr, 8);
+                Val::Unsized {
+                    addr: data,
+                    len,
+                    elem: (**elem).clone(),
+                }
+            }
+            (_, ParamMode::Out) => lw.zero(&p.ty)?,
+            (ty, _) => lw.load_value(addr, ty)?,
+        };
+        param_vals.push(v);
+    }
+    let (ret, outs) = lw.inline_call(func, param_vals)?;
+    // Results go back to the argument block.
+    for ((i, p), v) in f
+        .params
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.mode != ParamMode::In)
+        .zip(outs)
+    {
+        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        lw.store_value(addr, &p.ty, &v)?;
+    }
+    if f.ret != Type::Void
+        && let Some(ret) = ret
+    {
+        let addr =
+            lw.b.ins()
+                .iadd_imm_s(args, i64::from(layout.offsets[f.params.len()]));
+        lw.store_value(addr, &f.ret, &ret)?;
+    }
+    let ok = lw.b.ins().iconst(types::I32, i64::from(STATUS_OK));
+    lw.b.ins().return_(&[ok]);
+    lw.b.switch_to_block(abort);
+    let limit = lw.b.ins().iconst(types::I32, i64::from(STATUS_LOOP_LIMIT));
+    lw.b.ins().return_(&[limit]);
+    Ok(())
+}
+
+/// A lowered value.
+#[derive(Clone, Debug)]
+enum Val {
+    /// A flat value: one Cranelift value per lane (bools as `i8`).
+    Lanes(Vec<Value>),
+    /// A non-flat value (an array, or a struct holding one) in memory.
+    Mem { addr: Value, ty: Type },
+    /// An unsized array: data pointer, element count, element type.
+    Unsized { addr: Value, len: Value, elem: Type },
+}
+
+impl Val {
+    fn lanes(&self) -> &[Value] {
+        match self {
+            Val::Lanes(l) => l,
+            _ => &[],
+        }
+    }
+}
+
+/// Where a local lives.
+#[derive(Clone, Debug)]
+enum Slot {
+    /// A flat local: one variable per lane.
+    Vars(Vec<Variable>),
+    /// A non-flat local in a stack slot.
+    Mem(Value),
+    /// An unsized array parameter bound to the caller's array.
+    Unsized { addr: Value, len: Value },
+}
+
+/// One inlined function activation.
+struct Frame {
+    func: FunctionId,
+    locals: Vec<Slot>,
+    ret_block: Block,
+    ret_vars: Option<Slot>,
+    /// (break target, continue target) of the enclosing loops and switches (continue `None` for a switch).
+    targets: Vec<(Block, Option<Block>)>,
+}
+
+/// A resolved place: a base and, within a flat base, the selected lanes (alternatives guarded by
+/// conditions when an index is dynamic; no alternative matching means out of bounds).
+struct Loc {
+    base: LocBase,
+    alts: Vec<(Option<Value>, Vec<usize>)>,
+    ty: Type,
+}
+
+enum LocBase {
+    /// Lanes of a flat local.
+    Vars(Vec<Variable>, Vec<LaneKind>),
+    /// A flat value in memory (loaded whole, written back whole), valid when `valid` holds.
+    FlatMem {
+        addr: Value,
+        ty: Type,
+        valid: Option<Value>,
+    },
+    /// A non-flat value in memory.
+    AggMem {
+        addr: Value,
+        ty: Type,
+        valid: Option<Value>,
+    },
+    /// An unsized array.
+    Unsized { addr: Value, len: Value, elem: Type },
+}
+
+struct Lower<'a, 'b, 'c, M: Module> {
+    b: &'a mut FunctionBuilder<'b>,
+    module: &'a mut M,
+    env: &'a LowerEnv<'c>,
+    precise: PreciseCalls<'c>,
+    ptr: ClifType,
+    ctx: Value,
+    runtime: Value,
+    state: Value,
+    state_dx: Value,
+    state_dy: Value,
+    instance: Value,
+    frames: Vec<Frame>,
+    stack_bytes: u32,
+    inlined_exprs: usize,
+    sigs: Vec<(&'static str, SigRef)>,
+    abort: Block,
+}
+
+fn reg_ty(k: LaneKind) -> ClifType {
+    match k {
+        LaneKind::F32 => types::F32,
+        LaneKind::F64 => types::F64,
+        LaneKind::I32 => types::I32,
+        LaneKind::Bool => types::I8,
+        LaneKind::Ptr => types::I64,
+    }
+}
+
+fn unsupported(what: &str) -> CodegenError {
+    CodegenError::Compile {
+        function: String::new(),
+        message: format!("not supported by the JIT yet: {what}"),
+    }
+}
+
+impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    fn ir(&self) -> &'c IrModule {
+        self.env.ir
+    }
+
+    fn frame(&self) -> &Frame {
+        self.frames.last().expect("lowering inside a function")
+    }
+
+    fn func(&self) -> &'c Function {
+        self.env.ir.function(self.frame().func)
+    }
+
+    fn node_ty(&self, e: ExprId) -> &'c Type {
+        &self.func().exprs[e.index()].ty
+    }
+
+    fn emit(&mut self) -> Emit<'_, 'b> {
+        Emit::new(self.b, Width::Scalar, self.env.features)
+    }
+
+    // ---- memory ------------------------------------------------------------------------------
+
+    fn stack_alloc(&mut self, size: u32, align: u32) -> Result<Value> {
+        self.stack_bytes = self
+            .stack_bytes
+            .saturating_add(size.max(1).next_multiple_of(16));
+        if self.stack_bytes > MAX_STACK_BYTES {
+            return Err(unsupported(&format!(
+                "local arrays and temporaries above {} KiB of stack in one entry point",
+                MAX_STACK_BYTES / 1024
+            )));
+        }
+        let shift = align.max(1).trailing_zeros().min(4) as u8;
+        let ss = self.b.create_sized_stack_slot(StackSlotData::new(
+            StackSlotKind::ExplicitSlot,
+            size.max(1),
+            shift,
+        ));
+        Ok(self.b.ins().stack_addr(self.ptr, ss, 0))
+    }
+
+    fn load_lane(&mut self, k: LaneKind, addr: Value, off: u32) -> Value {
+        let fl = MemFlagsData::trusted();
+        match k {
+            LaneKind::Bool => {
+                let v = self.b.ins().load(types::I32, fl, addr, off as i32);
+                self.b.ins().icmp_imm_s(IntCC::NotEqual, v, 0)
+            }
+            _ => self.b.ins().load(reg_ty(k), fl, addr, off as i32),
+        }
+    }
+
+    fn store_lane(&mut self, k: LaneKind, v: Value, addr: Value, off: u32) {
+        let fl = MemFlagsData::trusted();
+        let v = if k == LaneKind::Bool {
+            self.b.ins().uextend(types::I32, v)
+        } else {
+            v
+        };
+        self.b.ins().store(fl, v, addr, off as i32);
+    }
+
+    /// Reads a value of type `ty` at `addr` (flat: into lanes; otherwise a copy in a fresh slot).
+    fn load_value(&mut self, addr: Value, ty: &Type) -> Result<Val> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let kinds = flat_lanes(m, ty);
+            let offs = lane_offsets(m, ty);
+            let lanes = kinds
+                .iter()
+                .zip(&offs)
+                .map(|(k, o)| self.load_lane(*k, addr, *o))
+                .collect();
+            return Ok(Val::Lanes(lanes));
+        }
+        let (size, align) = size_align(m, ty);
+        let dst = self.stack_alloc(size, align)?;
+        self.copy_mem(dst, addr, ty);
+        Ok(Val::Mem {
+            addr: dst,
+            ty: ty.clone(),
+        })
+    }
+
+    /// Writes `v` (of type `ty`) at `addr`.
+    fn store_value(&mut self, addr: Value, ty: &Type, v: &Val) -> Result<()> {
+        let m = self.ir();
+        match v {
+            Val::Lanes(lanes) => {
+                let kinds = flat_lanes(m, ty);
+                let offs = lane_offsets(m, ty);
+                for ((k, o), l) in kinds.iter().zip(&offs).zip(lanes) {
+                    self.store_lane(*k, *l, addr, *o);
+                }
+            }
+            Val::Mem { addr: src, .. } => self.copy_mem(addr, *src, ty),
+            Val::Unsized { .. } => return Err(unsupported("storing an unsized array")),
+        }
+        Ok(())
+    }
+
+    /// Copies a value of type `ty`; large arrays copy element by element in a loop.
+    fn copy_mem(&mut self, dst: Value, src: Value, ty: &Type) {
+        let m = self.ir();
+        if let Type::Array(elem, Some(n)) = ty
+            && flat_lanes(m, ty).len() > 64
+        {
+            let stride = array_stride(m, elem);
+            let elem = (**elem).clone();
+            self.counted_loop(*n, |lw, i| {
+                let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
+                let s = lw.b.ins().iadd(src, off);
+                let d = lw.b.ins().iadd(dst, off);
+                lw.copy_mem(d, s, &elem);
+            });
+            return;
+        }
+        let kinds = flat_lanes(m, ty);
+        let offs = lane_offsets(m, ty);
+        for (k, o) in kinds.iter().zip(&offs) {
+            let raw = match k {
+                LaneKind::Bool => types::I32,
+                other => reg_ty(*other),
+            };
+            let v = self
+                .b
+                .ins()
+                .load(raw, MemFlagsData::trusted(), src, *o as i32);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), v, dst, *o as i32);
+        }
+    }
+
+    fn zero_mem(&mut self, dst: Value, ty: &Type) {
+        let m = self.ir();
+        if let Type::Array(elem, Some(n)) = ty
+            && flat_lanes(m, ty).len() > 64
+        {
+            let stride = array_stride(m, elem);
+            let elem = (**elem).clone();
+            self.counted_loop(*n, |lw, i| {
+                let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
+                let d = lw.b.ins().iadd(dst, off);
+                lw.zero_mem(d, &elem);
+            });
+            return;
+        }
+        let kinds = flat_lanes(m, ty);
+        let offs = lane_offsets(m, ty);
+        for (k, o) in kinds.iter().zip(&offs) {
+            let raw = match k {
+                LaneKind::Bool => types::I32,
+                other => reg_ty(*other),
+            };
+            let z = self.zero_lane_raw(raw);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), z, dst, *o as i32);
+        }
+    }
+
+    /// `for i in 0..n { body(i) }` with `i` a pointer-sized integer.
+    fn counted_loop(&mut self, n: u32, mut body: impl FnMut(&mut Self, Value)) {
+        let header = self.b.create_block();
+        let exit = self.b.create_block();
+        let ptr = self.ptr;
+        self.b.append_block_param(header, ptr);
+        let zero = self.b.ins().iconst(ptr, 0);
+        self.b.ins().jump(header, &[zero.into()]);
+        self.b.switch_to_block(header);
+        let i = self.b.block_params(header)[0];
+        let body_block = self.b.create_block();
+        let done = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::UnsignedGreaterThanOrEqual, i, i64::from(n));
+        self.b.ins().brif(done, exit, &[], body_block, &[]);
+        self.b.switch_to_block(body_block);
+        body(self, i);
+        let next = self.b.ins().iadd_imm_s(i, 1);
+        self.b.ins().jump(header, &[next.into()]);
+        self.b.switch_to_block(exit);
+    }
+
+    fn zero_lane_raw(&mut self, t: ClifType) -> Value {
+        match t {
+            types::F32 => self.b.ins().f32const(0.0),
+            types::F64 => self.b.ins().f64const(0.0),
+            t => self.b.ins().iconst(t, 0),
+        }
+    }
+
+    fn zero_lane(&mut self, k: LaneKind) -> Value {
+        self.zero_lane_raw(reg_ty(k))
+    }
+
+    /// The zero value of a type.
+    fn zero(&mut self, ty: &Type) -> Result<Val> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let lanes = flat_lanes(m, ty)
+                .into_iter()
+                .map(|k| self.zero_lane(k))
+                .collect();
+            return Ok(Val::Lanes(lanes));
+        }
+        let (size, align) = size_align(m, ty);
+        let addr = self.stack_alloc(size, align)?;
+        self.zero_mem(addr, ty);
+        Ok(Val::Mem {
+            addr,
+            ty: ty.clone(),
+        })
+    }
+
+    // ---- runtime table -----------------------------------------------------------------------
+
+    fn runtime_fn(&mut self, offset: usize) -> Value {
+        let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+        self.b.ins().load(self.ptr, fl, self.runtime, offset as i32)
+    }
+
+    fn sig(&mut self, name: &'static str, params: &[ClifType], ret: Option<ClifType>) -> SigRef {
+        if let Some((_, s)) = self.sigs.iter().find(|(n, _)| *n == name) {
+            return *s;
+        }
+        let mut sig = self.module.make_signature();
+        for p in params {
+            sig.params.push(AbiParam::new(*p));
+        }
+        if let Some(r) = ret {
+            sig.returns.push(AbiParam::new(r));
+        }
+        let s = self.b.import_signature(sig);
+        self.sigs.push((name, s));
+        s
+    }
+
+    fn call_runtime(
+        &mut self,
+        name: &'static str,
+        offset: usize,
+        params: &[ClifType],
+        ret: Option<ClifType>,
+        args: &[Value],
+    ) -> Option<Value> {
+        let sig = self.sig(name, params, ret);
+        let f = self.runtime_fn(offset);
+        let call = self.b.ins().call_indirect(sig, f, args);
+        self.b.inst_results(call).first().copied()
+    }
+
+    fn host_context(&mut self) -> Value {
+        let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+        self.b.ins().load(
+            self.ptr,
+            fl,
+            self.runtime,
+            offset_of!(MslRuntimeTable, host_context) as i32,
+        )
+    }
+
+    /// Stores float lanes into a fresh stack buffer (for spectra and arrays passed to the runtime).
+    fn spill_f32(&mut self, lanes: &[Value]) -> Result<Value> {
+        let addr = self.stack_alloc(4 * lanes.len() as u32, 4)?;
+        for (i, l) in lanes.iter().enumerate() {
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), *l, addr, 4 * i as i32);
+        }
+        Ok(addr)
+    }
+
+    fn load_f32s(&mut self, addr: Value, n: usize) -> Vec<Value> {
+        (0..n)
+            .map(|i| {
+                self.b
+                    .ins()
+                    .load(types::F32, MemFlagsData::trusted(), addr, 4 * i as i32)
+            })
+            .collect()
+    }
+
+    // ---- inlined calls -----------------------------------------------------------------------
+
+    /// Lowers `func` with `args` (one per parameter; `out` parameters start at zero): returns the result
+    /// (if any) and the final values of the `out`/`inout` parameters.
+    fn inline_call(&mut self, func: FunctionId, args: Vec<Val>) -> Result<(Option<Val>, Vec<Val>)> {
+        let f = self.env.ir.function(func);
+        self.inlined_exprs += f.exprs.len();
+        if self.inlined_exprs > MAX_INLINED_EXPRS {
+            return Err(unsupported(&format!(
+                "programs larger than {MAX_INLINED_EXPRS} expressions after inlining"
+            )));
+        }
+        let ret_block = self.b.create_block();
+        let ret_vars = if f.ret == Type::Void {
+            None
+        } else {
+            Some(self.new_slot(&f.ret)?)
+        };
+        let mut locals = Vec::with_capacity(f.locals.len());
+        for l in &f.locals {
+            locals.push(match &l.ty {
+                Type::Array(_, None) => Slot::Unsized {
+                    addr: self.b.ins().iconst(self.ptr, 0),
+                    len: self.b.ins().iconst(types::I32, 0),
+                },
+                t => self.new_slot(t)?,
+            });
+        }
+        for (p, v) in f.params.iter().zip(args) {
+            let slot = match (&locals[p.local.index()], v) {
+                (Slot::Unsized { .. }, Val::Unsized { addr, len, .. }) => {
+                    Slot::Unsized { addr, len }
+                }
+                (
+                    Slot::Unsized { .. },
+                    Val::Mem {
+                        addr,
+                        ty: Type::Array(_, Some(n)),
+                    },
+                ) => Slot::Unsized {
+                    addr,
+                    len: self.b.ins().iconst(types::I32, i64::from(n)),
+                },
+                (slot, v) => {
+                    let slot = slot.clone();
+                    self.write_slot(&slot, &p.ty, &v)?;
+                    slot
+                }
+            };
+            locals[p.local.index()] = slot;
+        }
+        self.frames.push(Frame {
+            func,
+            locals,
+            ret_block,
+            ret_vars,
+            targets: Vec::new(),
+        });
+        let body = &f.body;
+        self.block(body)?;
+        if !self.is_filled() {
+            self.b.ins().jump(ret_block, &[]);
+        }
+        self.b.switch_to_block(ret_block);
+        let frame = self.frames.pop().expect("frame pushed above");
+        let ret = match &frame.ret_vars {
+            Some(slot) => Some(self.read_slot(slot, &f.ret)?),
+            None => None,
+        };
+        let mut outs = Vec::new();
+        for p in f.params.iter().filter(|p| p.mode != ParamMode::In) {
+            let slot = frame.locals[p.local.index()].clone();
+            outs.push(self.read_slot(&slot, &p.ty)?);
+        }
+        Ok((ret, outs))
+    }
+
+    fn new_slot(&mut self, ty: &Type) -> Result<Slot> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let kinds = flat_lanes(m, ty);
+            let mut vars = Vec::with_capacity(kinds.len());
+            for k in kinds {
+                let var = self.b.declare_var(reg_ty(k));
+                let z = self.zero_lane(k);
+                self.b.def_var(var, z);
+                vars.push(var);
+            }
+            return Ok(Slot::Vars(vars));
+        }
+        let (size, align) = size_align(m, ty);
+        let addr = self.stack_alloc(size, align)?;
+        self.zero_mem(addr, ty);
+        Ok(Slot::Mem(addr))
+    }
+
+    fn read_slot(&mut self, slot: &Slot, ty: &Type) -> Result<Val> {
+        Ok(match slot {
+            Slot::Vars(vars) => Val::Lanes(vars.iter().map(|v| self.b.use_var(*v)).collect()),
+            Slot::Mem(addr) => self.load_value(*addr, ty)?,
+            Slot::Unsized { addr, len } => {
+                let Type::Array(elem, _) = ty else {
+                    return Err(unsupported("unsized non-array"));
+                };
+                Val::Unsized {
+                    addr: *addr,
+                    len: *len,
+                    elem: (**elem).clone(),
+                }
+            }
+        })
+    }
+
+    fn write_slot(&mut self, slot: &Slot, ty: &Type, v: &Val) -> Result<()> {
+        match (slot, v) {
+            (Slot::Vars(vars), Val::Lanes(lanes)) => {
+                for (var, l) in vars.iter().zip(lanes) {
+                    self.b.def_var(*var, *l);
+                }
+                Ok(())
+            }
+            (Slot::Mem(addr), v) => self.store_value(*addr, ty, v),
+            _ => Err(unsupported("assigning to an unsized array")),
+        }
+    }
+
+    fn is_filled(&self) -> bool {
+        // A block is filled once its last instruction is a terminator.
+        let Some(block) = self.b.current_block() else {
+            return true;
+        };
+        match self.b.func.layout.last_inst(block) {
+            Some(inst) => self.b.func.dfg.insts[inst].opcode().is_terminator(),
+            None => false,
+        }
+    }
+
+    /// After a jump/return, code that follows is unreachable: give it a fresh block.
+    fn continue_unreachable(&mut self) {
+        let dead = self.b.create_block();
+        self.b.switch_to_block(dead);
+    }
+
+    // ---- statements --------------------------------------------------------------------------
+
+    fn block(&mut self, stmts: &[Stmt]) -> Result<()> {
+        for s in stmts {
+            self.stmt(s)?;
+        }
+        Ok(())
+    }
+
+    fn stmt(&mut self, s: &Stmt) -> Result<()> {
+        match s {
+            Stmt::Expr(e) => {
+                self.expr(*e)?;
+            }
+            Stmt::Init { local, value } => {
+                let ty = self.func().locals[local.index()].ty.clone();
+                let v = match value {
+                    Some(e) => self.expr(*e)?,
+                    None => self.zero(&ty)?,
+                };
+                let slot = self.frame().locals[local.index()].clone();
+                self.write_slot(&slot, &ty, &v)?;
+            }
+            Stmt::If { cond, then, else_ } => {
+                let c = self.scalar(*cond)?;
+                let (tb, eb, merge) = (
+                    self.b.create_block(),
+                    self.b.create_block(),
+                    self.b.create_block(),
+                );
+                self.b.ins().brif(c, tb, &[], eb, &[]);
+                self.b.switch_to_block(tb);
+                self.block(then)?;
+                if !self.is_filled() {
+                    self.b.ins().jump(merge, &[]);
+                }
+                self.b.switch_to_block(eb);
+                self.block(else_)?;
+                if !self.is_filled() {
+                    self.b.ins().jump(merge, &[]);
+                }
+                self.b.switch_to_block(merge);
+            }
+            Stmt::Loop { body, continuing } => {
+                let (header, cont, exit) = (
+                    self.b.create_block(),
+                    self.b.create_block(),
+                    self.b.create_block(),
+                );
+                self.b.ins().jump(header, &[]);
+                self.b.switch_to_block(header);
+                self.frames
+                    .last_mut()
+                    .expect("frame")
+                    .targets
+                    .push((exit, Some(cont)));
+                self.block(body)?;
+                if !self.is_filled() {
+                    self.b.ins().jump(cont, &[]);
+                }
+                self.b.switch_to_block(cont);
+                self.frames.last_mut().expect("frame").targets.pop();
+                // `continuing` may not break or continue (validated), so it needs no targets.
+                self.frames
+                    .last_mut()
+                    .expect("frame")
+                    .targets
+                    .push((exit, None));
+                self.block(continuing)?;
+                self.frames.last_mut().expect("frame").targets.pop();
+                if !self.is_filled() {
+                    self.loop_budget_check();
+                    self.b.ins().jump(header, &[]);
+                }
+                self.b.switch_to_block(exit);
+            }
+            Stmt::Switch { selector, cases } => {
+                let sel = self.scalar(*selector)?;
+                let exit = self.b.create_block();
+                let bodies: Vec<Block> = cases.iter().map(|_| self.b.create_block()).collect();
+                let default = cases
+                    .iter()
+                    .position(|c| c.default)
+                    .map_or(exit, |i| bodies[i]);
+                let mut sw = cranelift_frontend::Switch::new();
+                for (c, blk) in cases.iter().zip(&bodies) {
+                    for v in &c.values {
+                        sw.set_entry(u128::from(*v as u32), *blk);
+                    }
+                }
+                sw.emit(self.b, sel, default);
+                self.frames
+                    .last_mut()
+                    .expect("frame")
+                    .targets
+                    .push((exit, None));
+                for (i, c) in cases.iter().enumerate() {
+                    self.b.switch_to_block(bodies[i]);
+                    self.block(&c.body)?;
+                    if !self.is_filled() {
+                        let next = bodies.get(i + 1).copied().unwrap_or(exit);
+                        self.b.ins().jump(next, &[]);
+                    }
+                }
+                self.frames.last_mut().expect("frame").targets.pop();
+                self.b.switch_to_block(exit);
+            }
+            Stmt::Break => {
+                let target = self.frame().targets.last().map(|t| t.0);
+                if let Some(t) = target {
+                    self.b.ins().jump(t, &[]);
+                    self.continue_unreachable();
+                }
+            }
+            Stmt::Continue => {
+                let target = self.frame().targets.iter().rev().find_map(|t| t.1);
+                if let Some(t) = target {
+                    self.b.ins().jump(t, &[]);
+                    self.continue_unreachable();
+                }
+            }
+            Stmt::Return(v) => {
+                if let Some(e) = v {
+                    let val = self.expr(*e)?;
+                    let ty = self.func().ret.clone();
+                    if let Some(slot) = self.frame().ret_vars.clone() {
+                        self.write_slot(&slot, &ty, &val)?;
+                    }
+                }
+                let rb = self.frame().ret_block;
+                self.b.ins().jump(rb, &[]);
+                self.continue_unreachable();
+            }
+            Stmt::Block(b) => self.block(b)?,
+        }
+        Ok(())
+    }
+
+    fn loop_budget_check(&mut self) {
+        if !self.env.options.loop_bound {
+            return;
+        }
+        let off = offset_of!(CallContext, loop_budget) as i32;
+        let left = self
+            .b
+            .ins()
+            .load(types::I64, MemFlagsData::trusted(), self.ctx, off);
+        let out = self.b.ins().icmp_imm_s(IntCC::Equal, left, 0);
+        let go = self.b.create_block();
+        let abort = self.abort;
+        self.b.ins().brif(out, abort, &[], go, &[]);
+        self.b.switch_to_block(go);
+        let next = self.b.ins().iadd_imm_s(left, -1);
+        self.b
+            .ins()
+            .store(MemFlagsData::trusted(), next, self.ctx, off);
+    }
+
+    // ---- expressions -------------------------------------------------------------------------
+
+    /// A scalar value (one lane).
+    fn scalar(&mut self, e: ExprId) -> Result<Value> {
+        match self.expr(e)? {
+            Val::Lanes(l) if l.len() == 1 => Ok(l[0]),
+            _ => Err(unsupported("non-scalar condition")),
+        }
+    }
+
+    fn lanes_of(&mut self, e: ExprId) -> Result<Vec<Value>> {
+        match self.expr(e)? {
+            Val::Lanes(l) => Ok(l),
+            _ => Err(unsupported("array value where lanes are expected")),
+        }
+    }
+
+    fn expr(&mut self, id: ExprId) -> Result<Val> {
+        let f = self.func();
+        let node = &f.exprs[id.index()];
+        let ty = &node.ty;
+        match &node.kind {
+            Expr::Literal(lit) => Ok(Val::Lanes(vec![match lit {
+                Literal::Bool(v) => self.b.ins().iconst(types::I8, i64::from(*v)),
+                Literal::Int(v) => self.b.ins().iconst(types::I32, i64::from(*v)),
+                Literal::Float(v) => self.b.ins().f32const(*v),
+                Literal::Double(v) => self.b.ins().f64const(*v),
+                Literal::String(_) => return Err(unsupported("String values")),
+            }])),
+            Expr::Load(place) => {
+                let loc = self.place(place)?;
+                self.read_loc(&loc)
+            }
+            Expr::State(v) => self.state_var(*v, self.state),
+            Expr::Unary { op, arg } => {
+                let a = self.lanes_of(*arg)?;
+                let s = ty.scalar();
+                let out = a
+                    .into_iter()
+                    .map(|x| match (op, s) {
+                        (UnaryOp::Neg, Some(Scalar::Int)) => self.b.ins().ineg(x),
+                        (UnaryOp::Neg, _) => self.b.ins().fneg(x),
+                        (UnaryOp::Not, _) => self.b.ins().icmp_imm_s(IntCC::Equal, x, 0),
+                        (UnaryOp::BitNot, _) => self.b.ins().bnot(x),
+                    })
+                    .collect();
+                Ok(Val::Lanes(out))
+            }
+            Expr::Binary { op, lhs, rhs } => self.binary(*op, *lhs, *rhs, ty),
+            Expr::Select { cond, then, else_ } => {
+                let c = self.scalar(*cond)?;
+                self.branch_value(c, *then, *else_, ty)
+            }
+            Expr::Convert { arg } => {
+                let from = self.node_ty(*arg).clone();
+                let v = self.expr(*arg)?;
+                self.convert(v, &from, ty)
+            }
+            Expr::Construct { args } => self.construct(args, ty),
+            Expr::Swizzle { base, lanes } => {
+                let v = self.lanes_of(*base)?;
+                Ok(Val::Lanes(lanes.iter().map(|&l| v[l as usize]).collect()))
+            }
+            Expr::Field { base, field } => {
+                let bty = self.node_ty(*base).clone();
+                let v = self.expr(*base)?;
+                self.field_of(v, &bty, *field)
+            }
+            Expr::Index { base, index } => {
+                let bty = self.node_ty(*base).clone();
+                let v = self.expr(*base)?;
+                let i = self.scalar(*index)?;
+                self.index_of(v, &bty, i)
+            }
+            Expr::Call { func, args } => self.call(*func, args),
+            Expr::Builtin { func, args } => self.builtin(*func, args, ty),
+            Expr::Derivative { axis, arg } => self.derivative(*arg, *axis),
+            Expr::Assign { place, op, value } => {
+                let loc = self.place(place)?;
+                let v = self.expr(*value)?;
+                let new = match op {
+                    None => v,
+                    Some(op) => {
+                        let old = self.read_loc(&loc)?;
+                        let vty = self.node_ty(*value).clone();
+                        self.binary_values(*op, old, &loc.ty.clone(), v, &vty, ty)?
+                    }
+                };
+                self.write_loc(&loc, &new)?;
+                Ok(new)
+            }
+            Expr::IncDec {
+                place,
+                increment,
+                prefix,
+            } => {
+                let loc = self.place(place)?;
+                let old = self.read_loc(&loc)?;
+                let s = ty.scalar().unwrap_or(Scalar::Int);
+                let new: Vec<Value> = old
+                    .lanes()
+                    .iter()
+                    .map(|&x| match (s, increment) {
+                        (Scalar::Int, true) => self.b.ins().iadd_imm_s(x, 1),
+                        (Scalar::Int, false) => self.b.ins().iadd_imm_s(x, -1),
+                        (Scalar::Double, inc) => {
+                            let one = self.b.ins().f64const(1.0);
+                            if *inc {
+                                self.b.ins().fadd(x, one)
+                            } else {
+                                self.b.ins().fsub(x, one)
+                            }
+                        }
+                        (_, inc) => {
+                            let one = self.b.ins().f32const(1.0);
+                            if *inc {
+                                self.b.ins().fadd(x, one)
+                            } else {
+                                self.b.ins().fsub(x, one)
+                            }
+                        }
+                    })
+                    .collect();
+                let new = Val::Lanes(new);
+                self.write_loc(&loc, &new)?;
+                Ok(if *prefix { new } else { old })
+            }
+        }
+    }
+
+    fn state_var(&mut self, v: StateVar, block: Value) -> Result<Val> {
+        let off = self.env.state_layout.offsets[v.index()];
+        let addr = self.b.ins().iadd_imm_s(block, i64::from(off));
+        self.load_value(addr, &v.ty())
+    }
+
+    /// `c ? then : else` with only one arm evaluated; the result flows through block parameters.
+    fn branch_value(&mut self, c: Value, then: ExprId, else_: ExprId, ty: &Type) -> Result<Val> {
+        let (tb, eb, merge) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        self.b.ins().brif(c, tb, &[], eb, &[]);
+        self.b.switch_to_block(tb);
+        let a = self.expr(then)?;
+        let a_args = self.val_params(&a, ty, merge)?;
+        self.b.ins().jump(merge, &a_args);
+        self.b.switch_to_block(eb);
+        let b = self.expr(else_)?;
+        let b_args: Vec<cranelift_codegen::ir::BlockArg> = match &b {
+            Val::Lanes(l) => l.iter().map(|v| (*v).into()).collect(),
+            Val::Mem { addr, .. } => vec![(*addr).into()],
+            Val::Unsized { addr, len, .. } => vec![(*addr).into(), (*len).into()],
+        };
+        self.b.ins().jump(merge, &b_args);
+        self.b.switch_to_block(merge);
+        let params = self.b.block_params(merge).to_vec();
+        Ok(match a {
+            Val::Lanes(_) => Val::Lanes(params),
+            Val::Mem { ty, .. } => Val::Mem {
+                addr: params[0],
+                ty,
+            },
+            Val::Unsized { elem, .. } => Val::Unsized {
+                addr: params[0],
+                len: params[1],
+                elem,
+            },
+        })
+    }
+
+    /// Appends block parameters to `merge` for a value's shape; returns the value as jump arguments.
+    fn val_params(
+        &mut self,
+        v: &Val,
+        _ty: &Type,
+        merge: Block,
+    ) -> Result<Vec<cranelift_codegen::ir::BlockArg>> {
+        Ok(match v {
+            Val::Lanes(l) => {
+                for x in l {
+                    let t = self.b.func.dfg.value_type(*x);
+                    self.b.append_block_param(merge, t);
+                }
+                l.iter().map(|v| (*v).into()).collect()
+            }
+            Val::Mem { addr, .. } => {
+                self.b.append_block_param(merge, self.ptr);
+                vec![(*addr).into()]
+            }
+            Val::Unsized { addr, len, .. } => {
+                self.b.append_block_param(merge, self.ptr);
+                self.b.append_block_param(merge, types::I32);
+                vec![(*addr).into(), (*len).into()]
+            }
+        })
+    }
+
+    fn call(&mut self, func: FunctionId, args: &[Arg]) -> Result<Val> {
+        let callee = self.env.ir.function(func);
+        let mut vals = Vec::with_capacity(args.len());
+        let mut places = Vec::new();
+        for (a, p) in args.iter().zip(&callee.params) {
+            match a {
+                Arg::Value(e) => {
+                    let v = self.expr(*e)?;
+                    let from = self.node_ty(*e).clone();
+                    vals.push(if from != p.ty {
+                        self.convert(v, &from, &p.ty)?
+                    } else {
+                        v
+                    });
+                }
+                Arg::Place(pl) => {
+                    let loc = self.place(pl)?;
+                    vals.push(if p.mode == ParamMode::InOut {
+                        self.read_loc(&loc)?
+                    } else {
+                        self.zero(&p.ty)?
+                    });
+                    places.push(loc);
+                }
+            }
+        }
+        let (ret, outs) = self.inline_call(func, vals)?;
+        for (loc, v) in places.iter().zip(outs) {
+            self.write_loc(loc, &v)?;
+        }
+        Ok(ret.unwrap_or(Val::Lanes(Vec::new())))
+    }
+
+    // ---- places ------------------------------------------------------------------------------
+
+    fn place(&mut self, p: &Place) -> Result<Loc> {
+        let m = self.ir();
+        let (mut base, mut ty) = match p.root {
+            PlaceRoot::Local(l) => {
+                let ty = self.func().locals[l.index()].ty.clone();
+                match self.frame().locals[l.index()].clone() {
+                    Slot::Vars(vars) => (LocBase::Vars(vars, flat_lanes(m, &ty)), ty),
+                    Slot::Mem(addr) => (
+                        LocBase::AggMem {
+                            addr,
+                            ty: ty.clone(),
+                            valid: None,
+                        },
+                        ty,
+                    ),
+                    Slot::Unsized { addr, len } => {
+                        let Type::Array(elem, _) = &ty else {
+                            return Err(unsupported("unsized non-array"));
+                        };
+                        (
+                            LocBase::Unsized {
+                                addr,
+                                len,
+                                elem: (**elem).clone(),
+                            },
+                            ty,
+                        )
+                    }
+                }
+            }
+            PlaceRoot::ShaderVar(v) => {
+                let FunctionKind::Method(sid) = self.func().kind else {
+                    return Err(unsupported("shader variable outside a method"));
+                };
+                let shader = &m.shaders[sid.index()];
+                let layout = instance_layout(m, shader);
+                let ty = shader.vars[v.index()].ty.clone();
+                let addr = self
+                    .b
+                    .ins()
+                    .iadd_imm_s(self.instance, i64::from(layout.offsets[v.index()]));
+                if is_flat(m, &ty) {
+                    (
+                        LocBase::FlatMem {
+                            addr,
+                            ty: ty.clone(),
+                            valid: None,
+                        },
+                        ty,
+                    )
+                } else {
+                    (
+                        LocBase::AggMem {
+                            addr,
+                            ty: ty.clone(),
+                            valid: None,
+                        },
+                        ty,
+                    )
+                }
+            }
+        };
+        let mut alts: Vec<(Option<Value>, Vec<usize>)> =
+            vec![(None, (0..flat_lanes(m, &ty).len()).collect())];
+        for proj in &p.path {
+            match (&mut base, proj) {
+                // Inside memory: address arithmetic until the value is flat.
+                (
+                    LocBase::AggMem {
+                        addr,
+                        ty: mty,
+                        valid,
+                    },
+                    Projection::Field(k),
+                ) => {
+                    let off = field_offset(m, mty, *k);
+                    let fty = struct_field(m, mty, *k);
+                    let a = self.b.ins().iadd_imm_s(*addr, i64::from(off));
+                    let v = *valid;
+                    base = if is_flat(m, &fty) {
+                        LocBase::FlatMem {
+                            addr: a,
+                            ty: fty.clone(),
+                            valid: v,
+                        }
+                    } else {
+                        LocBase::AggMem {
+                            addr: a,
+                            ty: fty.clone(),
+                            valid: v,
+                        }
+                    };
+                    ty = fty.clone();
+                    alts = vec![(None, (0..flat_lanes(m, &fty).len()).collect())];
+                }
+                (
+                    LocBase::AggMem {
+                        addr,
+                        ty: Type::Array(elem, Some(n)),
+                        valid,
+                    },
+                    Projection::Index(e),
+                ) => {
+                    let (addr, n, elem, valid) = (*addr, *n, (**elem).clone(), *valid);
+                    let i = self.scalar(*e)?;
+                    let len = self.b.ins().iconst(types::I32, i64::from(n));
+                    let (a, ok) = self.element_addr(addr, i, len, &elem);
+                    let valid = Some(match valid {
+                        Some(v) => self.b.ins().band(v, ok),
+                        None => ok,
+                    });
+                    base = if is_flat(m, &elem) {
+                        LocBase::FlatMem {
+                            addr: a,
+                            ty: elem.clone(),
+                            valid,
+                        }
+                    } else {
+                        LocBase::AggMem {
+                            addr: a,
+                            ty: elem.clone(),
+                            valid,
+                        }
+                    };
+                    alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    ty = elem;
+                }
+                (LocBase::Unsized { addr, len, elem }, Projection::Index(e)) => {
+                    let (addr, len, elem) = (*addr, *len, elem.clone());
+                    let i = self.scalar(*e)?;
+                    let (a, ok) = self.element_addr(addr, i, len, &elem);
+                    base = if is_flat(m, &elem) {
+                        LocBase::FlatMem {
+                            addr: a,
+                            ty: elem.clone(),
+                            valid: Some(ok),
+                        }
+                    } else {
+                        LocBase::AggMem {
+                            addr: a,
+                            ty: elem.clone(),
+                            valid: Some(ok),
+                        }
+                    };
+                    alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    ty = elem;
+                }
+                // Inside a flat value: lane selection.
+                (_, Projection::Field(k)) => {
+                    let (start, fty) = field_lane_range(m, &ty, *k);
+                    let n = flat_lanes(m, &fty).len();
+                    for alt in &mut alts {
+                        alt.1 = alt.1[start..start + n].to_vec();
+                    }
+                    ty = fty;
+                }
+                (_, Projection::Swizzle(lanes)) => {
+                    for alt in &mut alts {
+                        alt.1 = lanes.iter().map(|&l| alt.1[l as usize]).collect();
+                    }
+                    ty = metasl_ir::swizzle_type(
+                        &ty,
+                        ty.scalar().unwrap_or(Scalar::Float),
+                        lanes.len(),
+                    );
+                }
+                (_, Projection::Index(e)) => {
+                    let (count, ety) = index_parts(&ty);
+                    let per = flat_lanes(m, &ety).len();
+                    let literal = literal_index(self.func(), *e);
+                    let i = self.scalar(*e)?;
+                    let mut next = Vec::new();
+                    for (cond, lanes) in &alts {
+                        match literal {
+                            Some(k) if (0..count as i64).contains(&k) => {
+                                let k = k as usize;
+                                next.push((*cond, lanes[k * per..(k + 1) * per].to_vec()));
+                            }
+                            Some(_) => {}
+                            None => {
+                                for k in 0..count {
+                                    let is_k = self.b.ins().icmp_imm_s(IntCC::Equal, i, k as i64);
+                                    let c = match cond {
+                                        Some(c) => self.b.ins().band(*c, is_k),
+                                        None => is_k,
+                                    };
+                                    next.push((Some(c), lanes[k * per..(k + 1) * per].to_vec()));
+                                }
+                            }
+                        }
+                    }
+                    alts = next;
+                    ty = ety;
+                }
+            }
+        }
+        Ok(Loc { base, alts, ty })
+    }
+
+    /// Address of element `i` of an array of `len` elements, and whether `i` is in bounds (an
+    /// out-of-bounds index addresses element 0, whose access is then masked).
+    fn element_addr(&mut self, addr: Value, i: Value, len: Value, elem: &Type) -> (Value, Value) {
+        let stride = array_stride(self.ir(), elem);
+        let ok = self.b.ins().icmp(IntCC::UnsignedLessThan, i, len);
+        let zero = self.b.ins().iconst(types::I32, 0);
+        let safe = self.b.ins().select(ok, i, zero);
+        let wide = self.b.ins().uextend(self.ptr, safe);
+        let off = self.b.ins().imul_imm_s(wide, i64::from(stride));
+        (self.b.ins().iadd(addr, off), ok)
+    }
+
+    /// The flat lanes of a place's base (read whole), or `None` for aggregates.
+    fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(Vec<Value>, Vec<LaneKind>)>> {
+        let m = self.ir();
+        Ok(match base {
+            LocBase::Vars(vars, kinds) => Some((
+                vars.iter().map(|v| self.b.use_var(*v)).collect(),
+                kinds.clone(),
+            )),
+            LocBase::FlatMem { addr, ty, .. } => {
+                let Val::Lanes(l) = self.load_value(*addr, ty)? else {
+                    return Err(unsupported("flat load"));
+                };
+                Some((l, flat_lanes(m, ty)))
+            }
+            _ => None,
+        })
+    }
+
+    fn read_loc(&mut self, loc: &Loc) -> Result<Val> {
+        let m = self.ir();
+        match &loc.base {
+            LocBase::AggMem { addr, ty, valid } => {
+                let v = self.load_value(*addr, ty)?;
+                if let (Some(ok), Val::Mem { addr: copy, ty }) = (valid, &v) {
+                    // An out-of-bounds element reads as zero.
+                    let (copy, ty) = (*copy, ty.clone());
+                    let (zb, done) = (self.b.create_block(), self.b.create_block());
+                    self.b.ins().brif(*ok, done, &[], zb, &[]);
+                    self.b.switch_to_block(zb);
+                    self.zero_mem(copy, &ty);
+                    self.b.ins().jump(done, &[]);
+                    self.b.switch_to_block(done);
+                }
+                Ok(v)
+            }
+            LocBase::Unsized { addr, len, elem } => Ok(Val::Unsized {
+                addr: *addr,
+                len: *len,
+                elem: elem.clone(),
+            }),
+            base => {
+                let (lanes, kinds) = self.base_lanes(base)?.expect("flat base");
+                let valid = match base {
+                    LocBase::FlatMem { valid, .. } => *valid,
+                    _ => None,
+                };
+                let n = flat_lanes(m, &loc.ty).len();
+                let out_kinds: Vec<LaneKind> = match loc.alts.first() {
+                    Some((_, idx)) => idx.iter().map(|&i| kinds[i]).collect(),
+                    None => flat_lanes(m, &loc.ty),
+                };
+                let mut out: Vec<Value> = out_kinds.iter().map(|k| self.zero_lane(*k)).collect();
+                // Alternatives in reverse so the first matching one wins (they are disjoint anyway).
+                for (cond, idx) in loc.alts.iter().rev() {
+                    for j in 0..n {
+                        let v = lanes[idx[j]];
+                        out[j] = match cond {
+                            Some(c) => self.b.ins().select(*c, v, out[j]),
+                            None => v,
+                        };
+                    }
+                }
+                if let Some(ok) = valid {
+                    for (j, k) in out_kinds.iter().enumerate() {
+                        let z = self.zero_lane(*k);
+                        out[j] = self.b.ins().select(ok, out[j], z);
+                    }
+                }
+                Ok(Val::Lanes(out))
+            }
+        }
+    }
+
+    fn write_loc(&mut self, loc: &Loc, v: &Val) -> Result<()> {
+        match &loc.base {
+            LocBase::AggMem { addr, ty, valid } => {
+                let (addr, ty, valid) = (*addr, ty.clone(), *valid);
+                self.guarded(valid, |lw| lw.store_value(addr, &ty, v))
+            }
+            LocBase::Unsized { .. } => Err(unsupported("assigning to an unsized array")),
+            base => {
+                let (mut lanes, _) = self.base_lanes(base)?.expect("flat base");
+                let new = v.lanes();
+                for (cond, idx) in &loc.alts {
+                    for (j, &l) in idx.iter().enumerate() {
+                        lanes[l] = match cond {
+                            Some(c) => self.b.ins().select(*c, new[j], lanes[l]),
+                            None => new[j],
+                        };
+                    }
+                }
+                match base {
+                    LocBase::Vars(vars, _) => {
+                        for (var, l) in vars.iter().zip(&lanes) {
+                            self.b.def_var(*var, *l);
+                        }
+                        Ok(())
+                    }
+                    LocBase::FlatMem { addr, ty, valid } => {
+                        let (addr, ty, valid) = (*addr, ty.clone(), *valid);
+                        let val = Val::Lanes(lanes);
+                        self.guarded(valid, |lw| lw.store_value(addr, &ty, &val))
+                    }
+                    _ => Ok(()),
+                }
+            }
+        }
+    }
+
+    /// Runs `f` only when `valid` (if any) holds: out-of-bounds writes are dropped.
+    fn guarded(
+        &mut self,
+        valid: Option<Value>,
+        f: impl FnOnce(&mut Self) -> Result<()>,
+    ) -> Result<()> {
+        let Some(ok) = valid else { return f(self) };
+        let (wb, done) = (self.b.create_block(), self.b.create_block());
+        self.b.ins().brif(ok, wb, &[], done, &[]);
+        self.b.switch_to_block(wb);
+        f(self)?;
+        self.b.ins().jump(done, &[]);
+        self.b.switch_to_block(done);
+        Ok(())
+    }
+
+    // ---- values ------------------------------------------------------------------------------
+
+    fn field_of(&mut self, v: Val, bty: &Type, k: u32) -> Result<Val> {
+        let m = self.ir();
+        match v {
+            Val::Lanes(l) => {
+                let (start, fty) = field_lane_range(m, bty, k);
+                let n = flat_lanes(m, &fty).len();
+                Ok(Val::Lanes(l[start..start + n].to_vec()))
+            }
+            Val::Mem { addr, ty } => {
+                let fty = struct_field(m, &ty, k);
+                let a = self
+                    .b
+                    .ins()
+                    .iadd_imm_s(addr, i64::from(field_offset(m, &ty, k)));
+                self.load_value(a, &fty)
+            }
+            Val::Unsized { .. } => Err(unsupported("field of an array")),
+        }
+    }
+
+    fn index_of(&mut self, v: Val, bty: &Type, i: Value) -> Result<Val> {
+        let m = self.ir();
+        match v {
+            Val::Lanes(l) => {
+                let (count, ety) = index_parts(bty);
+                let per = flat_lanes(m, &ety).len();
+                let kinds = flat_lanes(m, &ety);
+                let mut out: Vec<Value> = kinds.iter().map(|k| self.zero_lane(*k)).collect();
+                for k in (0..count).rev() {
+                    let is_k = self.b.ins().icmp_imm_s(IntCC::Equal, i, k as i64);
+                    for j in 0..per {
+                        out[j] = self.b.ins().select(is_k, l[k * per + j], out[j]);
+                    }
+                }
+                Ok(Val::Lanes(out))
+            }
+            Val::Mem {
+                addr,
+                ty: Type::Array(elem, Some(n)),
+            } => {
+                let len = self.b.ins().iconst(types::I32, i64::from(n));
+                self.read_element(addr, len, &elem, i)
+            }
+            Val::Unsized { addr, len, elem } => self.read_element(addr, len, &elem, i),
+            Val::Mem { .. } => Err(unsupported("index of a struct")),
+        }
+    }
+
+    fn read_element(&mut self, addr: Value, len: Value, elem: &Type, i: Value) -> Result<Val> {
+        let m = self.ir();
+        let (a, ok) = self.element_addr(addr, i, len, elem);
+        let base = if is_flat(m, elem) {
+            LocBase::FlatMem {
+                addr: a,
+                ty: elem.clone(),
+                valid: Some(ok),
+            }
+        } else {
+            LocBase::AggMem {
+                addr: a,
+                ty: elem.clone(),
+                valid: Some(ok),
+            }
+        };
+        let alts = vec![(None, (0..flat_lanes(m, elem).len()).collect())];
+        self.read_loc(&Loc {
+            base,
+            alts,
+            ty: elem.clone(),
+        })
+    }
+
+    fn construct(&mut self, args: &[ExprId], ty: &Type) -> Result<Val> {
+        let m = self.ir();
+        match ty {
+            Type::Struct(_) | Type::Array(..) if !is_flat(m, ty) => {
+                let (size, align) = size_align(m, ty);
+                let addr = self.stack_alloc(size, align)?;
+                for (k, a) in args.iter().enumerate() {
+                    let (off, ety) = match ty {
+                        Type::Array(elem, _) => {
+                            (array_stride(m, elem) * k as u32, (**elem).clone())
+                        }
+                        _ => (field_offset(m, ty, k as u32), struct_field(m, ty, k as u32)),
+                    };
+                    let v = self.expr(*a)?;
+                    let at = self.b.ins().iadd_imm_s(addr, i64::from(off));
+                    self.store_value(at, &ety, &v)?;
+                }
+                Ok(Val::Mem {
+                    addr,
+                    ty: ty.clone(),
+                })
+            }
+            _ => {
+                let mut lanes = Vec::new();
+                for a in args {
+                    lanes.extend(self.lanes_of(*a)?);
+                }
+                let n = flat_lanes(m, ty).len();
+                if lanes.len() == 1 && n > 1 {
+                    lanes = vec![lanes[0]; n];
+                }
+                Ok(Val::Lanes(lanes))
+            }
+        }
+    }
+
+    fn convert(&mut self, v: Val, from: &Type, to: &Type) -> Result<Val> {
+        if from == to {
+            return Ok(v);
+        }
+        match (from, to) {
+            (Type::Array(elem, Some(n)), Type::Array(_, None)) => {
+                let Val::Mem { addr, .. } = v else {
+                    return Err(unsupported("array conversion"));
+                };
+                let len = self.b.ins().iconst(types::I32, i64::from(*n));
+                return Ok(Val::Unsized {
+                    addr,
+                    len,
+                    elem: (**elem).clone(),
+                });
+            }
+            (Type::Array(..), Type::Array(..)) => return Ok(v),
+            (Type::String, Type::Texture(_)) => {
+                return Err(unsupported("texture file names in compiled code"));
+            }
+            (Type::Enum(_) | Type::BsdfComponents, Type::Scalar(Scalar::Int))
+            | (Type::Scalar(Scalar::Int), Type::Enum(_) | Type::BsdfComponents) => return Ok(v),
+            (c, Type::Spectrum) if c.is_color() => {
+                let l = v.lanes().to_vec();
+                let out = self.stack_alloc(4 * metasl_ir::SPECTRUM_SAMPLES as u32, 4)?;
+                let p = self.ptr;
+                self.call_runtime(
+                    "color_to_spectrum",
+                    offset_of!(MslRuntimeTable, color_to_spectrum),
+                    &[types::F32, types::F32, types::F32, p],
+                    None,
+                    &[l[0], l[1], l[2], out],
+                );
+                return Ok(Val::Lanes(self.load_f32s(out, metasl_ir::SPECTRUM_SAMPLES)));
+            }
+            (Type::Spectrum, c) if c.is_color() => {
+                let s = self.spill_f32(v.lanes())?;
+                let out = self.stack_alloc(12, 4)?;
+                let p = self.ptr;
+                self.call_runtime(
+                    "spectrum_to_color",
+                    offset_of!(MslRuntimeTable, spectrum_to_color),
+                    &[p, p],
+                    None,
+                    &[s, out],
+                );
+                let mut lanes = self.load_f32s(out, 3);
+                if *to == Type::Color {
+                    lanes.push(self.b.ins().f32const(1.0));
+                }
+                return Ok(Val::Lanes(lanes));
+            }
+            _ => {}
+        }
+        let (Some(fs), Some(ts)) = (from.scalar(), to.scalar()) else {
+            let (Some(_), Some(_)) = (from.scalar().or(Some(Scalar::Int)), to.scalar()) else {
+                return Err(unsupported(&format!("conversion from {from} to {to}")));
+            };
+            // Enum/flags to a lane type: the int value converted.
+            return self.convert(v, &Type::INT, to);
+        };
+        let n = to.component_count().unwrap_or(1) as usize;
+        let lanes: Vec<Value> = v
+            .lanes()
+            .iter()
+            .map(|&x| self.convert_lane(x, fs, ts))
+            .collect();
+        let lanes = if lanes.len() == 1 && n > 1 {
+            vec![lanes[0]; n]
+        } else {
+            lanes
+        };
+        Ok(Val::Lanes(lanes))
+    }
+
+    fn convert_lane(&mut self, x: Value, from: Scalar, to: Scalar) -> Value {
+        use Scalar::*;
+        let f = |s: Scalar| matches!(s, Float | Half);
+        match (from, to) {
+            _ if from == to || (f(from) && f(to)) => x,
+            (Bool, Int) => self.b.ins().uextend(types::I32, x),
+            (Bool, Double) => {
+                let i = self.b.ins().uextend(types::I32, x);
+                self.b.ins().fcvt_from_sint(types::F64, i)
+            }
+            (Bool, _) => {
+                let i = self.b.ins().uextend(types::I32, x);
+                self.b.ins().fcvt_from_sint(types::F32, i)
+            }
+            (Int, Bool) => self.b.ins().icmp_imm_s(IntCC::NotEqual, x, 0),
+            (Int, Double) => self.b.ins().fcvt_from_sint(types::F64, x),
+            (Int, _) => self.b.ins().fcvt_from_sint(types::F32, x),
+            (Double, Bool) => {
+                let z = self.b.ins().f64const(0.0);
+                self.b.ins().fcmp(FloatCC::NotEqual, x, z)
+            }
+            (_, Bool) => {
+                let z = self.b.ins().f32const(0.0);
+                self.b.ins().fcmp(FloatCC::NotEqual, x, z)
+            }
+            (_, Int) => self.b.ins().fcvt_to_sint_sat(types::I32, x),
+            (Double, _) => self.b.ins().fdemote(types::F32, x),
+            (_, Double) => self.b.ins().fpromote(types::F64, x),
+            // float <-> half share the representation.
+            _ => x,
+        }
+    }
+
+    // ---- operators ---------------------------------------------------------------------------
+
+    fn binary(&mut self, op: BinaryOp, lhs: ExprId, rhs: ExprId, ty: &Type) -> Result<Val> {
+        let (lt, rt) = (self.node_ty(lhs).clone(), self.node_ty(rhs).clone());
+        if matches!(op, BinaryOp::And | BinaryOp::Or) && ty.is_scalar() {
+            // Short-circuit: the right operand runs only when it decides the result.
+            let a = self.scalar(lhs)?;
+            let (rb, merge) = (self.b.create_block(), self.b.create_block());
+            self.b.append_block_param(merge, types::I8);
+            if op == BinaryOp::And {
+                self.b.ins().brif(a, rb, &[], merge, &[a.into()]);
+            } else {
+                self.b.ins().brif(a, merge, &[a.into()], rb, &[]);
+            }
+            self.b.switch_to_block(rb);
+            let r = self.scalar(rhs)?;
+            self.b.ins().jump(merge, &[r.into()]);
+            self.b.switch_to_block(merge);
+            return Ok(Val::Lanes(vec![self.b.block_params(merge)[0]]));
+        }
+        let a = self.expr(lhs)?;
+        let b = self.expr(rhs)?;
+        self.binary_values(op, a, &lt, b, &rt, ty)
+    }
+
+    fn binary_values(
+        &mut self,
+        op: BinaryOp,
+        a: Val,
+        at: &Type,
+        b: Val,
+        bt: &Type,
+        ty: &Type,
+    ) -> Result<Val> {
+        use BinaryOp::*;
+        let (x, y) = (a.lanes().to_vec(), b.lanes().to_vec());
+        if op == MatMul {
+            return Ok(Val::Lanes(self.matmul(&x, at, &y, bt)));
+        }
+        let n = x.len().max(y.len());
+        let pick = |v: &[Value], i: usize| if v.len() == 1 { v[0] } else { v[i] };
+        let s = at.scalar();
+        if op.is_comparison() {
+            let cmp: Vec<Value> = (0..n)
+                .map(|i| self.compare(op, pick(&x, i), pick(&y, i), s))
+                .collect();
+            if ty.is_scalar() && cmp.len() > 1 {
+                // Spectrum, matrix (and other single-bool) equality: all equal / any differs.
+                let mut acc = cmp[0];
+                for c in &cmp[1..] {
+                    acc = if op == Ne {
+                        self.b.ins().bor(acc, *c)
+                    } else {
+                        self.b.ins().band(acc, *c)
+                    };
+                }
+                return Ok(Val::Lanes(vec![acc]));
+            }
+            return Ok(Val::Lanes(cmp));
+        }
+        let mut out = Vec::with_capacity(n);
+        for i in 0..n {
+            let (p, q) = (pick(&x, i), pick(&y, i));
+            out.push(match (op, s) {
+                (And, _) | (BitAnd, _) => self.b.ins().band(p, q),
+                (Or, _) | (BitOr, _) => self.b.ins().bor(p, q),
+                (Xor, _) | (BitXor, _) => self.b.ins().bxor(p, q),
+                (Add, Some(Scalar::Int)) | (Add, None) => self.b.ins().iadd(p, q),
+                (Sub, Some(Scalar::Int)) | (Sub, None) => self.b.ins().isub(p, q),
+                (Mul, Some(Scalar::Int)) | (Mul, None) => self.b.ins().imul(p, q),
+                (Div, Some(Scalar::Int)) => self.int_div(p, q, false),
+                (Rem, Some(Scalar::Int)) => self.int_div(p, q, true),
+                (Shl, _) => self.b.ins().ishl(p, q),
+                (Shr, _) => self.b.ins().sshr(p, q),
+                (Add, _) => self.b.ins().fadd(p, q),
+                (Sub, _) => self.b.ins().fsub(p, q),
+                (Mul, _) => self.b.ins().fmul(p, q),
+                (Div, _) => self.b.ins().fdiv(p, q),
+                (Rem, Some(Scalar::Double)) => return Err(unsupported("`%` on doubles")),
+                (Rem, _) => self.precise_call(PreciseFn::Fmod, &[p, q])?,
+                (MatMul, _) | (Eq | Ne | Lt | Le | Gt | Ge, _) => unreachable!("handled above"),
+            });
+        }
+        Ok(Val::Lanes(out))
+    }
+
+    fn compare(&mut self, op: BinaryOp, p: Value, q: Value, s: Option<Scalar>) -> Value {
+        use BinaryOp::*;
+        let float = matches!(s, Some(Scalar::Float | Scalar::Half | Scalar::Double));
+        if float {
+            let cc = match op {
+                Eq => FloatCC::Equal,
+                Ne => FloatCC::NotEqual,
+                Lt => FloatCC::LessThan,
+                Le => FloatCC::LessThanOrEqual,
+                Gt => FloatCC::GreaterThan,
+                _ => FloatCC::GreaterThanOrEqual,
+            };
+            self.b.ins().fcmp(cc, p, q)
+        } else {
+            let unsigned_bool = s == Some(Scalar::Bool);
+            let cc = match (op, unsigned_bool) {
+                (Eq, _) => IntCC::Equal,
+                (Ne, _) => IntCC::NotEqual,
+                (Lt, false) => IntCC::SignedLessThan,
+                (Le, false) => IntCC::SignedLessThanOrEqual,
+                (Gt, false) => IntCC::SignedGreaterThan,
+                (_, false) => IntCC::SignedGreaterThanOrEqual,
+                (Lt, true) => IntCC::UnsignedLessThan,
+                (Le, true) => IntCC::UnsignedLessThanOrEqual,
+                (Gt, true) => IntCC::UnsignedGreaterThan,
+                (_, true) => IntCC::UnsignedGreaterThanOrEqual,
+            };
+            self.b.ins().icmp(cc, p, q)
+        }
+    }
+
+    /// Integer `/` or `%` without traps: by zero gives 0, `INT_MIN / -1` gives `INT_MIN` (remainder 0).
+    fn int_div(&mut self, p: Value, q: Value, rem: bool) -> Value {
+        let zero = self.b.ins().iconst(types::I32, 0);
+        let one = self.b.ins().iconst(types::I32, 1);
+        let is_zero = self.b.ins().icmp_imm_s(IntCC::Equal, q, 0);
+        let is_m1 = self.b.ins().icmp_imm_s(IntCC::Equal, q, -1);
+        let is_min = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::Equal, p, i64::from(i32::MIN));
+        let overflow = self.b.ins().band(is_m1, is_min);
+        let bad = self.b.ins().bor(is_zero, overflow);
+        let safe_q = self.b.ins().select(bad, one, q);
+        let r = if rem {
+            self.b.ins().srem(p, safe_q)
+        } else {
+            self.b.ins().sdiv(p, safe_q)
+        };
+        // With the divisor replaced by 1 an overflow already gives INT_MIN (quotient) or 0 (remainder).
+        self.b.ins().select(is_zero, zero, r)
+    }
+
+    /// `M * v`, `v * M`, `A * B` (row-major), each sum accumulated from zero, left to right.
+    fn matmul(&mut self, x: &[Value], at: &Type, y: &[Value], bt: &Type) -> Vec<Value> {
+        let (r, k, c) = match (at, bt) {
+            (Type::Matrix(_, r, k), Type::Vector(..)) => (*r, *k, 1),
+            (Type::Vector(_, k), Type::Matrix(_, _, c)) => (1, *k, *c),
+            (Type::Matrix(_, r, k), Type::Matrix(_, _, c)) => (*r, *k, *c),
+            _ => (1, 1, 1),
+        };
+        let (r, k, c) = (usize::from(r), usize::from(k), usize::from(c));
+        let double = at.scalar() == Some(Scalar::Double);
+        let mut out = Vec::with_capacity(r * c);
+        for i in 0..r {
+            for j in 0..c {
+                let mut s = if double {
+                    self.b.ins().f64const(0.0)
+                } else {
+                    self.b.ins().f32const(0.0)
+                };
+                for t in 0..k {
+                    let p = self.b.ins().fmul(x[i * k + t], y[t * c + j]);
+                    s = self.b.ins().fadd(s, p);
+                }
+                out.push(s);
+            }
+        }
+        out
+    }
+
+    // ---- math helpers ------------------------------------------------------------------------
+
+    fn precise_call(&mut self, f: PreciseFn, args: &[Value]) -> Result<Value> {
+        let mut e = Emit::new(self.b, Width::Scalar, self.env.features);
+        self.precise
+            .emit(self.module, &mut e, f, args)
+            .ok_or_else(|| {
+                unsupported(&format!(
+                    "libm function {} was not registered",
+                    f.symbol().name
+                ))
+            })
+    }
+
+    fn fconst(&mut self, v: f32) -> Value {
+        self.b.ins().f32const(v)
+    }
+
+    fn fmin(&mut self, a: Value, b: Value) -> Value {
+        let lt = self.b.ins().fcmp(FloatCC::LessThan, a, b);
+        self.b.ins().select(lt, a, b)
+    }
+
+    fn fmax(&mut self, a: Value, b: Value) -> Value {
+        let gt = self.b.ins().fcmp(FloatCC::GreaterThan, a, b);
+        self.b.ins().select(gt, a, b)
+    }
+
+    fn saturate(&mut self, x: Value) -> Value {
+        let (z, o) = (self.fconst(0.0), self.fconst(1.0));
+        let m = self.fmax(x, z);
+        self.fmin(m, o)
+    }
+
+    fn dot(&mut self, a: &[Value], b: &[Value]) -> Value {
+        let mut s = self.b.ins().fmul(a[0], b[0]);
+        for i in 1..a.len() {
+            let p = self.b.ins().fmul(a[i], b[i]);
+            s = self.b.ins().fadd(s, p);
+        }
+        s
+    }
+
+    fn sqrt(&mut self, x: Value) -> Value {
+        self.b.ins().sqrt(x)
+    }
+
+    fn transcendental(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
+        if self.env.options.math == MathMode::Fast {
+            let mut e = Emit::new(self.b, Width::Scalar, self.env.features);
+            return Ok(match f {
+                Builtin::Sin => fastmath::sin(&mut e, args[0]),
+                Builtin::Cos => fastmath::cos(&mut e, args[0]),
+                Builtin::Tan => fastmath::tan(&mut e, args[0]),
+                Builtin::Asin => fastmath::asin(&mut e, args[0]),
+                Builtin::Acos => fastmath::acos(&mut e, args[0]),
+                Builtin::Atan => fastmath::atan(&mut e, args[0]),
+                Builtin::Atan2 => fastmath::atan2(&mut e, args[0], args[1]),
+                Builtin::Exp => fastmath::exp(&mut e, args[0]),
+                Builtin::Exp2 => fastmath::exp2(&mut e, args[0]),
+                Builtin::Log => fastmath::log(&mut e, args[0]),
+                Builtin::Log2 => fastmath::log2(&mut e, args[0]),
+                Builtin::Log10 => fastmath::log10(&mut e, args[0]),
+                Builtin::Pow => fastmath::pow(&mut e, args[0], args[1]),
+                Builtin::Rsqrt => fastmath::rsqrt(&mut e, args[0]),
+                _ => return Err(unsupported("fast math function")),
+            });
+        }
+        let pf = match f {
+            Builtin::Sin => PreciseFn::Sin,
+            Builtin::Cos => PreciseFn::Cos,
+            Builtin::Tan => PreciseFn::Tan,
+            Builtin::Asin => PreciseFn::Asin,
+            Builtin::Acos => PreciseFn::Acos,
+            Builtin::Atan => PreciseFn::Atan,
+            Builtin::Atan2 => PreciseFn::Atan2,
+            Builtin::Exp => PreciseFn::Exp,
+            Builtin::Exp2 => PreciseFn::Exp2,
+            Builtin::Log => PreciseFn::Log,
+            Builtin::Log2 => PreciseFn::Log2,
+            Builtin::Log10 => PreciseFn::Log10,
+            Builtin::Pow => PreciseFn::Pow,
+            Builtin::Rsqrt => {
+                let s = self.sqrt(args[0]);
+                let one = self.fconst(1.0);
+                return Ok(self.b.ins().fdiv(one, s));
+            }
+            _ => return Err(unsupported("precise math function")),
+        };
+        self.precise_call(pf, args)
+    }
+
+    /// Exact integer power with wrapping (dialect 5): binary exponentiation in a loop; a negative exponent
+    /// gives 0, except bases 1 (1) and -1 (+-1).
+    fn ipow(&mut self, base: Value, exp: Value) -> Value {
+        let header = self.b.create_block();
+        let body = self.b.create_block();
+        let exit = self.b.create_block();
+        for _ in 0..3 {
+            self.b.append_block_param(header, types::I32);
+        }
+        self.b.append_block_param(exit, types::I32);
+        let one = self.b.ins().iconst(types::I32, 1);
+        let neg = self.b.ins().icmp_imm_s(IntCC::SignedLessThan, exp, 0);
+        let zero = self.b.ins().iconst(types::I32, 0);
+        let e0 = self.b.ins().select(neg, zero, exp);
+        self.b
+            .ins()
+            .jump(header, &[one.into(), base.into(), e0.into()]);
+        self.b.switch_to_block(header);
+        let (r, bb, e) = (
+            self.b.block_params(header)[0],
+            self.b.block_params(header)[1],
+            self.b.block_params(header)[2],
+        );
+        let done = self.b.ins().icmp_imm_s(IntCC::Equal, e, 0);
+        self.b.ins().brif(done, exit, &[r.into()], body, &[]);
+        self.b.switch_to_block(body);
+        let bit = self.b.ins().band_imm_s(e, 1);
+        let odd = self.b.ins().icmp_imm_s(IntCC::NotEqual, bit, 0);
+        let rb = self.b.ins().imul(r, bb);
+        let r2 = self.b.ins().select(odd, rb, r);
+        let b2 = self.b.ins().imul(bb, bb);
+        let e2 = self.b.ins().ushr_imm_s(e, 1);
+        self.b
+            .ins()
+            .jump(header, &[r2.into(), b2.into(), e2.into()]);
+        self.b.switch_to_block(exit);
+        let pos = self.b.block_params(exit)[0];
+        // Negative exponents.
+        let is1 = self.b.ins().icmp_imm_s(IntCC::Equal, base, 1);
+        let ism1 = self.b.ins().icmp_imm_s(IntCC::Equal, base, -1);
+        let ebit = self.b.ins().band_imm_s(exp, 1);
+        let even = self.b.ins().icmp_imm_s(IntCC::Equal, ebit, 0);
+        let m1 = self.b.ins().iconst(types::I32, -1);
+        let sign = self.b.ins().select(even, one, m1);
+        let negv = self.b.ins().select(ism1, sign, zero);
+        let negv = self.b.ins().select(is1, one, negv);
+        self.b.ins().select(neg, negv, pos)
+    }
+
+    // ---- builtins ----------------------------------------------------------------------------
+
+    fn arg_values(&mut self, args: &[Arg]) -> Result<(Vec<Val>, Vec<Type>, Vec<Option<Loc>>)> {
+        let mut vals = Vec::new();
+        let mut tys = Vec::new();
+        let mut locs = Vec::new();
+        for a in args {
+            match a {
+                Arg::Value(e) => {
+                    tys.push(self.node_ty(*e).clone());
+                    vals.push(self.expr(*e)?);
+                    locs.push(None);
+                }
+                Arg::Place(p) => {
+                    let loc = self.place(p)?;
+                    tys.push(loc.ty.clone());
+                    vals.push(self.read_loc(&loc)?);
+                    locs.push(Some(loc));
+                }
+            }
+        }
+        Ok((vals, tys, locs))
+    }
+
+    fn builtin(&mut self, func: Builtin, args: &[Arg], ty: &Type) -> Result<Val> {
+        use Builtin::*;
+        let (vals, tys, locs) = self.arg_values(args)?;
+        let n = ty.component_count().unwrap_or(1) as usize;
+        let lanes = |i: usize| -> Vec<Value> {
+            let l = vals[i].lanes().to_vec();
+            if l.len() == 1 && n > 1 {
+                vec![l[0]; n]
+            } else {
+                l
+            }
+        };
+        let all_int = tys.iter().all(|t| t.is_int_based());
+        let one = |v: Vec<Value>| Ok(Val::Lanes(v));
+        match func {
+            Abs | Sign | Min | Max | Clamp | Pow if all_int => {
+                let ls: Vec<Vec<Value>> = (0..vals.len()).map(lanes).collect();
+                let mut out = Vec::with_capacity(n);
+                for i in 0..n {
+                    let x = |k: usize| ls[k][i];
+                    out.push(match func {
+                        Abs => self.b.ins().iabs(x(0)),
+                        Sign => {
+                            let (p, q) = (
+                                self.b.ins().icmp_imm_s(IntCC::SignedGreaterThan, x(0), 0),
+                                self.b.ins().icmp_imm_s(IntCC::SignedLessThan, x(0), 0),
+                            );
+                            let p = self.b.ins().uextend(types::I32, p);
+                            let q = self.b.ins().uextend(types::I32, q);
+                            self.b.ins().isub(p, q)
+                        }
+                        Min => {
+                            let lt = self.b.ins().icmp(IntCC::SignedLessThan, x(0), x(1));
+                            self.b.ins().select(lt, x(0), x(1))
+                        }
+                        Max => {
+                            let gt = self.b.ins().icmp(IntCC::SignedGreaterThan, x(0), x(1));
+                            self.b.ins().select(gt, x(0), x(1))
+                        }
+                        Clamp => {
+                            let gt = self.b.ins().icmp(IntCC::SignedGreaterThan, x(0), x(1));
+                            let m = self.b.ins().select(gt, x(0), x(1));
+                            let lt = self.b.ins().icmp(IntCC::SignedLessThan, m, x(2));
+                            self.b.ins().select(lt, m, x(2))
+                        }
+                        _ => self.ipow(x(0), x(1)),
+                    });
+                }
+                one(out)
+            }
+            Abs | Sign | Min | Max | Clamp | Pow => {
+                // Float computation; int results (a mixed int/float call) convert back saturating.
+                let ls: Vec<Vec<Value>> = (0..vals.len())
+                    .map(|k| {
+                        let s = tys[k].scalar().unwrap_or(Scalar::Float);
+                        lanes(k)
+                            .into_iter()
+                            .map(|v| self.convert_lane(v, s, Scalar::Float))
+                            .collect()
+                    })
+                    .collect();
+                let mut out = Vec::with_capacity(n);
+                for i in 0..n {
+                    let x = |k: usize| ls[k][i];
+                    let r = match func {
+                        Abs => self.b.ins().fabs(x(0)),
+                        Sign => {
+                            let (z, o, m) = (self.fconst(0.0), self.fconst(1.0), self.fconst(-1.0));
+                            let gt = self.b.ins().fcmp(FloatCC::GreaterThan, x(0), z);
+                            let lt = self.b.ins().fcmp(FloatCC::LessThan, x(0), z);
+                            let s = self.b.ins().select(lt, m, z);
+                            self.b.ins().select(gt, o, s)
+                        }
+                        Min => self.fmin(x(0), x(1)),
+                        Max => self.fmax(x(0), x(1)),
+                        Clamp => {
+                            let m = self.fmax(x(0), x(1));
+                            self.fmin(m, x(2))
+                        }
+                        _ => self.transcendental(Pow, &[x(0), x(1)])?,
+                    };
+                    out.push(if ty.is_int_based() {
+                        self.convert_lane(r, Scalar::Float, Scalar::Int)
+                    } else {
+                        r
+                    });
+                }
+                one(out)
+            }
+            Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt => {
+                let x = lanes(0);
+                let mut out = Vec::new();
+                for v in x {
+                    out.push(self.transcendental(func, &[v])?);
+                }
+                one(out)
+            }
+            Atan2 => {
+                let (y, x) = (lanes(0), lanes(1));
+                let mut out = Vec::new();
+                for i in 0..n {
+                    out.push(self.transcendental(Atan2, &[y[i], x[i]])?);
+                }
+                one(out)
+            }
+            Sqrt => one(lanes(0).into_iter().map(|v| self.sqrt(v)).collect()),
+            Ceil | Floor | Frac | Round => {
+                let mut out = Vec::new();
+                for v in lanes(0) {
+                    let mut e = self.emit();
+                    out.push(match func {
+                        Ceil => e.ceil(v),
+                        Floor => e.floor(v),
+                        Frac => {
+                            let f = e.floor(v);
+                            e.fsub(v, f)
+                        }
+                        _ => {
+                            let h = e.fadd_const(v, 0.5);
+                            e.floor(h)
+                        }
+                    });
+                }
+                one(out)
+            }
+            Saturate => one(lanes(0).into_iter().map(|v| self.saturate(v)).collect()),
+            Degrees | Radians => {
+                let k = if func == Degrees {
+                    180.0 / std::f32::consts::PI
+                } else {
+                    std::f32::consts::PI / 180.0
+                };
+                let c = self.fconst(k);
+                one(lanes(0)
+                    .into_iter()
+                    .map(|v| self.b.ins().fmul(v, c))
+                    .collect())
+            }
+            Step => {
+                let (e, x) = (lanes(0), lanes(1));
+                let (z, o) = (self.fconst(0.0), self.fconst(1.0));
+                one((0..n)
+                    .map(|i| {
+                        let lt = self.b.ins().fcmp(FloatCC::LessThan, x[i], e[i]);
+                        self.b.ins().select(lt, z, o)
+                    })
+                    .collect())
+            }
+            Fmod => {
+                let (a, b) = (lanes(0), lanes(1));
+                let mut out = Vec::new();
+                for i in 0..n {
+                    out.push(self.precise_call(PreciseFn::Fmod, &[a[i], b[i]])?);
+                }
+                one(out)
+            }
+            Lerp => {
+                let (p, q, x) = (lanes(0), lanes(1), lanes(2));
+                let o = self.fconst(1.0);
+                one((0..n)
+                    .map(|i| {
+                        let om = self.b.ins().fsub(o, x[i]);
+                        let l = self.b.ins().fmul(p[i], om);
+                        let r = self.b.ins().fmul(q[i], x[i]);
+                        self.b.ins().fadd(l, r)
+                    })
+                    .collect())
+            }
+            Smoothstep => {
+                let (lo, hi, x) = (lanes(0), lanes(1), lanes(2));
+                let (two, three) = (self.fconst(2.0), self.fconst(3.0));
+                one((0..n)
+                    .map(|i| {
+                        let num = self.b.ins().fsub(x[i], lo[i]);
+                        let den = self.b.ins().fsub(hi[i], lo[i]);
+                        let q = self.b.ins().fdiv(num, den);
+                        let t = self.saturate(q);
+                        let tt = self.b.ins().fmul(t, t);
+                        let t2 = self.b.ins().fmul(two, t);
+                        let k = self.b.ins().fsub(three, t2);
+                        self.b.ins().fmul(tt, k)
+                    })
+                    .collect())
+            }
+            Isnan => one(lanes(0)
+                .into_iter()
+                .map(|v| self.b.ins().fcmp(FloatCC::Unordered, v, v))
+                .collect()),
+            Isfinite => {
+                let inf = self.fconst(f32::INFINITY);
+                one(lanes(0)
+                    .into_iter()
+                    .map(|v| {
+                        let a = self.b.ins().fabs(v);
+                        self.b.ins().fcmp(FloatCC::LessThan, a, inf)
+                    })
+                    .collect())
+            }
+            All | Any => {
+                let s = tys[0].scalar().unwrap_or(Scalar::Bool);
+                let bools: Vec<Value> = vals[0]
+                    .lanes()
+                    .iter()
+                    .map(|&v| self.convert_lane(v, s, Scalar::Bool))
+                    .collect();
+                let mut acc = bools[0];
+                for b in &bools[1..] {
+                    acc = if func == All {
+                        self.b.ins().band(acc, *b)
+                    } else {
+                        self.b.ins().bor(acc, *b)
+                    };
+                }
+                one(vec![acc])
+            }
+            Modf => {
+                let x = lanes(0);
+                let mut frac = Vec::new();
+                let mut int = Vec::new();
+                for v in x {
+                    let mut e = self.emit();
+                    let t = e.trunc(v);
+                    let d = e.fsub(v, t);
+                    let a = e.abs(v);
+                    let inf = e.splat_const(f32::INFINITY);
+                    let is_inf = e.fcmp(crate::width::FloatCmp::Eq, a, inf);
+                    let z = e.splat_const(0.0);
+                    let d = e.select(is_inf, z, d);
+                    frac.push(e.copysign(d, v));
+                    int.push(t);
+                }
+                if let Some(Some(loc)) = locs.get(1) {
+                    self.write_loc(loc, &Val::Lanes(int))?;
+                }
+                one(frac)
+            }
+            Sincos => {
+                let x = vals[0].lanes().to_vec();
+                let mut s = Vec::new();
+                let mut c = Vec::new();
+                for v in x {
+                    s.push(self.transcendental(Sin, &[v])?);
+                    c.push(self.transcendental(Cos, &[v])?);
+                }
+                if let Some(Some(loc)) = locs.get(1) {
+                    self.write_loc(loc, &Val::Lanes(s))?;
+                }
+                if let Some(Some(loc)) = locs.get(2) {
+                    self.write_loc(loc, &Val::Lanes(c))?;
+                }
+                one(Vec::new())
+            }
+            Transpose => {
+                let Type::Matrix(_, r, c) = tys[0] else {
+                    return Err(unsupported("transpose"));
+                };
+                let (r, c) = (usize::from(r), usize::from(c));
+                let x = vals[0].lanes();
+                one((0..c)
+                    .flat_map(|j| (0..r).map(move |i| i * c + j))
+                    .map(|k| x[k])
+                    .collect())
+            }
+            Cross => {
+                let (p, q) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
+                let mut out = Vec::new();
+                for (a, b, c, d) in [(1, 2, 2, 1), (2, 0, 0, 2), (0, 1, 1, 0)] {
+                    let l = self.b.ins().fmul(p[a], q[b]);
+                    let r = self.b.ins().fmul(p[c], q[d]);
+                    out.push(self.b.ins().fsub(l, r));
+                }
+                one(out)
+            }
+            Dot => {
+                let (p, q) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
+                if tys[0].is_int_based() {
+                    let mut s = self.b.ins().iconst(types::I32, 0);
+                    for i in 0..p.len() {
+                        let m = self.b.ins().imul(p[i], q[i]);
+                        s = self.b.ins().iadd(s, m);
+                    }
+                    return one(vec![s]);
+                }
+                one(vec![self.dot(&p, &q)])
+            }
+            Length => {
+                let v = vals[0].lanes().to_vec();
+                let d = self.dot(&v, &v);
+                one(vec![self.sqrt(d)])
+            }
+            Distance => {
+                let (p, q) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
+                let d: Vec<Value> = p
+                    .iter()
+                    .zip(&q)
+                    .map(|(a, b)| self.b.ins().fsub(*a, *b))
+                    .collect();
+                let s = self.dot(&d, &d);
+                one(vec![self.sqrt(s)])
+            }
+            Normalize => {
+                let v = vals[0].lanes().to_vec();
+                let d = self.dot(&v, &v);
+                let len = self.sqrt(d);
+                let z = self.fconst(0.0);
+                let is_zero = self.b.ins().fcmp(FloatCC::Equal, len, z);
+                one(v
+                    .iter()
+                    .map(|x| {
+                        let q = self.b.ins().fdiv(*x, len);
+                        self.b.ins().select(is_zero, *x, q)
+                    })
+                    .collect())
+            }
+            Faceforward => {
+                let (nn, i, ng) = (
+                    vals[0].lanes().to_vec(),
+                    vals[1].lanes().to_vec(),
+                    vals[2].lanes().to_vec(),
+                );
+                let d = self.dot(&i, &ng);
+                let z = self.fconst(0.0);
+                let lt = self.b.ins().fcmp(FloatCC::LessThan, d, z);
+                one(nn
+                    .iter()
+                    .map(|x| {
+                        let neg = self.b.ins().fneg(*x);
+                        self.b.ins().select(lt, *x, neg)
+                    })
+                    .collect())
+            }
+            Reflect => {
+                let (i, nn) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
+                let dd = self.dot(&nn, &i);
+                let two = self.fconst(2.0);
+                let d = self.b.ins().fmul(two, dd);
+                one((0..3)
+                    .map(|k| {
+                        let m = self.b.ins().fmul(d, nn[k]);
+                        self.b.ins().fsub(i[k], m)
+                    })
+                    .collect())
+            }
+            Refract => {
+                let (i, nn, eta) = (
+                    vals[0].lanes().to_vec(),
+                    vals[1].lanes().to_vec(),
+                    vals[2].lanes()[0],
+                );
+                let c = self.dot(&nn, &i);
+                let o = self.fconst(1.0);
+                let cc = self.b.ins().fmul(c, c);
+                let omc = self.b.ins().fsub(o, cc);
+                let ee = self.b.ins().fmul(eta, eta);
+                let t = self.b.ins().fmul(ee, omc);
+                let k = self.b.ins().fsub(o, t);
+                let z = self.fconst(0.0);
+                let tir = self.b.ins().fcmp(FloatCC::LessThan, k, z);
+                let ec = self.b.ins().fmul(eta, c);
+                let sk = self.sqrt(k);
+                let s = self.b.ins().fadd(ec, sk);
+                one((0..3)
+                    .map(|j| {
+                        let a = self.b.ins().fmul(eta, i[j]);
+                        let bb = self.b.ins().fmul(s, nn[j]);
+                        let r = self.b.ins().fsub(a, bb);
+                        self.b.ins().select(tir, z, r)
+                    })
+                    .collect())
+            }
+            TransformToLocal => {
+                let d = vals[0].lanes().to_vec();
+                let mut out = Vec::new();
+                for k in 1..4 {
+                    let basis = vals[k].lanes().to_vec();
+                    out.push(self.dot(&d, &basis));
+                }
+                one(out)
+            }
+            TransformFromLocal => {
+                let (d, u, v, w) = (
+                    vals[0].lanes().to_vec(),
+                    vals[1].lanes().to_vec(),
+                    vals[2].lanes().to_vec(),
+                    vals[3].lanes().to_vec(),
+                );
+                one((0..3)
+                    .map(|k| {
+                        let a = self.b.ins().fmul(d[0], u[k]);
+                        let b = self.b.ins().fmul(d[1], v[k]);
+                        let c = self.b.ins().fmul(d[2], w[k]);
+                        let s = self.b.ins().fadd(a, b);
+                        self.b.ins().fadd(s, c)
+                    })
+                    .collect())
+            }
+            RotateBasis => {
+                let (u, v, a) = (
+                    vals[0].lanes().to_vec(),
+                    vals[1].lanes().to_vec(),
+                    vals[2].lanes()[0],
+                );
+                let s = self.transcendental(Sin, &[a])?;
+                let c = self.transcendental(Cos, &[a])?;
+                let nu: Vec<Value> = (0..3)
+                    .map(|k| {
+                        let p = self.b.ins().fmul(c, u[k]);
+                        let q = self.b.ins().fmul(s, v[k]);
+                        self.b.ins().fadd(p, q)
+                    })
+                    .collect();
+                let nv: Vec<Value> = (0..3)
+                    .map(|k| {
+                        let p = self.b.ins().fmul(c, v[k]);
+                        let q = self.b.ins().fmul(s, u[k]);
+                        self.b.ins().fsub(p, q)
+                    })
+                    .collect();
+                if let Some(Some(loc)) = locs.first() {
+                    self.write_loc(loc, &Val::Lanes(nu))?;
+                }
+                if let Some(Some(loc)) = locs.get(1) {
+                    self.write_loc(loc, &Val::Lanes(nv))?;
+                }
+                one(Vec::new())
+            }
+            Luminance => {
+                if tys[0] == Type::Spectrum {
+                    return self.spectrum_float(
+                        "spectrum_luminance",
+                        offset_of!(MslRuntimeTable, spectrum_luminance),
+                        &vals[0],
+                    );
+                }
+                let c = vals[0].lanes().to_vec();
+                let r = self.call_runtime(
+                    "color_luminance",
+                    offset_of!(MslRuntimeTable, color_luminance),
+                    &[types::F32, types::F32, types::F32],
+                    Some(types::F32),
+                    &[c[0], c[1], c[2]],
+                );
+                one(r.into_iter().collect())
+            }
+            EvalAtWavelength => {
+                let s = self.spill_f32(vals[0].lanes())?;
+                let w = vals[1].lanes()[0];
+                let p = self.ptr;
+                let r = self.call_runtime(
+                    "spectrum_eval",
+                    offset_of!(MslRuntimeTable, spectrum_eval),
+                    &[p, types::F32],
+                    Some(types::F32),
+                    &[s, w],
+                );
+                one(r.into_iter().collect())
+            }
+            MaxValue => self.spectrum_float(
+                "spectrum_max_value",
+                offset_of!(MslRuntimeTable, spectrum_max_value),
+                &vals[0],
+            ),
+            MinValue => self.spectrum_float(
+                "spectrum_min_value",
+                offset_of!(MslRuntimeTable, spectrum_min_value),
+                &vals[0],
+            ),
+            MaxValueWavelength => self.spectrum_float(
+                "spectrum_max_value_wavelength",
+                offset_of!(MslRuntimeTable, spectrum_max_value_wavelength),
+                &vals[0],
+            ),
+            MinValueWavelength => self.spectrum_float(
+                "spectrum_min_value_wavelength",
+                offset_of!(MslRuntimeTable, spectrum_min_value_wavelength),
+                &vals[0],
+            ),
+            BsdfInvalidSample => {
+                let f3 = self.spill_f32(vals[0].lanes())?;
+                let sp = self.spill_f32(vals[1].lanes())?;
+                let p = self.ptr;
+                let r = self.call_runtime(
+                    "bsdf_invalid_sample",
+                    offset_of!(MslRuntimeTable, bsdf_invalid_sample),
+                    &[p, p],
+                    Some(types::I32),
+                    &[f3, sp],
+                );
+                let sampled = self.load_f32s(f3, 3);
+                let weight = self.load_f32s(sp, metasl_ir::SPECTRUM_SAMPLES);
+                if let Some(Some(loc)) = locs.first() {
+                    self.write_loc(loc, &Val::Lanes(sampled))?;
+                }
+                if let Some(Some(loc)) = locs.get(1) {
+                    self.write_loc(loc, &Val::Lanes(weight))?;
+                }
+                one(r.into_iter().collect())
+            }
+            BsdfCheckType => {
+                let mut a: Vec<Value> = Vec::new();
+                for v in &vals[..3] {
+                    a.extend(v.lanes());
+                }
+                a.push(vals[3].lanes()[0]);
+                let mut params = vec![types::F32; 9];
+                params.push(types::I32);
+                let r = self.call_runtime(
+                    "bsdf_check_type",
+                    offset_of!(MslRuntimeTable, bsdf_check_type),
+                    &params,
+                    Some(types::I32),
+                    &a,
+                );
+                one(r.into_iter().collect())
+            }
+            BsdfComponentSum => {
+                let (pmf, plen) = self.array_arg(&vals[0])?;
+                let (tps, tlen) = self.array_arg(&vals[1])?;
+                let len = self.b.ins().umin(plen, tlen);
+                let allowed = vals[2].lanes()[0];
+                let p = self.ptr;
+                let r = self.call_runtime(
+                    "bsdf_component_sum",
+                    offset_of!(MslRuntimeTable, bsdf_component_sum),
+                    &[p, p, types::I32, types::I32],
+                    Some(types::F32),
+                    &[pmf, tps, len, allowed],
+                );
+                one(r.into_iter().collect())
+            }
+            BsdfChooseComponent => {
+                let (pmf, plen) = self.array_arg(&vals[0])?;
+                let (tps, tlen) = self.array_arg(&vals[1])?;
+                let len = self.b.ins().umin(plen, tlen);
+                let select = self.spill_f32(vals[2].lanes())?;
+                let allowed = vals[3].lanes()[0];
+                let norm = self.spill_f32(vals[4].lanes())?;
+                let p = self.ptr;
+                let r = self.call_runtime(
+                    "bsdf_choose_component",
+                    offset_of!(MslRuntimeTable, bsdf_choose_component),
+                    &[p, p, types::I32, p, types::I32, p],
+                    Some(types::I32),
+                    &[pmf, tps, len, select, allowed, norm],
+                );
+                let s = self.load_f32s(select, 1);
+                let nv = self.load_f32s(norm, 1);
+                if let Some(Some(loc)) = locs.get(2) {
+                    self.write_loc(loc, &Val::Lanes(s))?;
+                }
+                if let Some(Some(loc)) = locs.get(4) {
+                    self.write_loc(loc, &Val::Lanes(nv))?;
+                }
+                one(r.into_iter().collect())
+            }
+            Tex1D | Tex2D | Tex3D | TexCube => {
+                let handle = vals[0].lanes()[0];
+                let coords = vals[1].lanes().to_vec();
+                let ctx = self.host_context();
+                let out = self.stack_alloc(16, 4)?;
+                let z = self.fconst(0.0);
+                let p = self.ptr;
+                let (name, off, dims) = match func {
+                    Tex1D => ("tex1d", offset_of!(MslRuntimeTable, tex1d), 1),
+                    Tex2D => ("tex2d", offset_of!(MslRuntimeTable, tex2d), 2),
+                    Tex3D => ("tex3d", offset_of!(MslRuntimeTable, tex3d), 3),
+                    _ => ("tex_cube", offset_of!(MslRuntimeTable, tex_cube), 3),
+                };
+                // Coordinates, then d/dx and d/dy of each (zero in single-point code: mip level 0).
+                let mut a = vec![ctx, handle];
+                a.extend(&coords[..dims]);
+                a.extend(std::iter::repeat_n(z, 2 * dims));
+                a.push(out);
+                let mut params = vec![p, types::I32];
+                params.extend(std::iter::repeat_n(types::F32, 3 * dims));
+                params.push(p);
+                self.call_runtime(name, off, &params, None, &a);
+                one(self.load_f32s(out, 4))
+            }
+            Ddx | Ddy => Err(unsupported("ddx/ddy outside Expr::Derivative")),
+        }
+    }
+
+    fn spectrum_float(&mut self, name: &'static str, offset: usize, s: &Val) -> Result<Val> {
+        let addr = self.spill_f32(s.lanes())?;
+        let p = self.ptr;
+        let r = self.call_runtime(name, offset, &[p], Some(types::F32), &[addr]);
+        Ok(Val::Lanes(r.into_iter().collect()))
+    }
+
+    /// Pointer and length of an array argument for the runtime (float and flag arrays are 4-byte lanes).
+    fn array_arg(&mut self, v: &Val) -> Result<(Value, Value)> {
+        Ok(match v {
+            Val::Unsized { addr, len, .. } => (*addr, *len),
+            Val::Mem {
+                addr,
+                ty: Type::Array(_, Some(n)),
+            } => (*addr, self.b.ins().iconst(types::I32, i64::from(*n))),
+            _ => return Err(unsupported("array argument")),
+        })
+    }
+
+    // ---- derivatives -------------------------------------------------------------------------
+
+    /// Single-point `ddx`/`ddy`: forward-mode derivative from the state differentials (the interpreter's
+    /// rules: constants and loads have derivative zero; sums, products and quotients by their rules).
+    fn derivative(&mut self, e: ExprId, axis: Axis) -> Result<Val> {
+        let f = self.func();
+        let node = &f.exprs[e.index()];
+        let ty = node.ty.clone();
+        match &node.kind {
+            Expr::Literal(_) | Expr::Load(_) | Expr::Derivative { .. } | Expr::Call { .. } => {
+                self.zero(&ty)
+            }
+            Expr::State(v) => {
+                let block = if axis == Axis::X {
+                    self.state_dx
+                } else {
+                    self.state_dy
+                };
+                self.state_var(*v, block)
+            }
+            Expr::Unary {
+                op: UnaryOp::Neg,
+                arg,
+            } => {
+                let d = self.derivative(*arg, axis)?;
+                Ok(Val::Lanes(
+                    d.lanes().iter().map(|x| self.b.ins().fneg(*x)).collect(),
+                ))
+            }
+            Expr::Binary {
+                op: op @ (BinaryOp::Add | BinaryOp::Sub),
+                lhs,
+                rhs,
+            } => {
+                let (lt, rt) = (self.node_ty(*lhs).clone(), self.node_ty(*rhs).clone());
+                let (da, db) = (self.derivative(*lhs, axis)?, self.derivative(*rhs, axis)?);
+                self.binary_values(*op, da, &lt, db, &rt, &ty)
+            }
+            Expr::Binary {
+                op: op @ (BinaryOp::Mul | BinaryOp::MatMul),
+                lhs,
+                rhs,
+            } => {
+                let (lt, rt) = (self.node_ty(*lhs).clone(), self.node_ty(*rhs).clone());
+                let (a, b) = (self.expr(*lhs)?, self.expr(*rhs)?);
+                let (da, db) = (self.derivative(*lhs, axis)?, self.derivative(*rhs, axis)?);
+                let t1 = self.binary_values(*op, da, &lt, b, &rt, &ty)?;
+                let t2 = self.binary_values(*op, a, &lt, db, &rt, &ty)?;
+                self.binary_values(BinaryOp::Add, t1, &ty, t2, &ty, &ty)
+            }
+            Expr::Binary {
+                op: BinaryOp::Div,
+                lhs,
+                rhs,
+            } if !ty.is_int_based() => {
+                let (lt, rt) = (self.node_ty(*lhs).clone(), self.node_ty(*rhs).clone());
+                let (a, b) = (self.expr(*lhs)?, self.expr(*rhs)?);
+                let (da, db) = (self.derivative(*lhs, axis)?, self.derivative(*rhs, axis)?);
+                let t1 = self.binary_values(BinaryOp::Mul, da, &lt, b.clone(), &rt, &ty)?;
+                let t2 = self.binary_values(BinaryOp::Mul, a, &lt, db, &rt, &ty)?;
+                let num = self.binary_values(BinaryOp::Sub, t1, &ty, t2, &ty, &ty)?;
+                let bb = self.binary_values(BinaryOp::Mul, b.clone(), &rt, b, &rt, &rt)?;
+                self.binary_values(BinaryOp::Div, num, &ty, bb, &rt, &ty)
+            }
+            Expr::Convert { arg } => {
+                let from = self.node_ty(*arg).clone();
+                let d = self.derivative(*arg, axis)?;
+                self.convert(d, &from, &ty)
+            }
+            Expr::Swizzle { base, lanes } => {
+                let d = self.derivative(*base, axis)?;
+                Ok(Val::Lanes(
+                    lanes.iter().map(|&l| d.lanes()[l as usize]).collect(),
+                ))
+            }
+            Expr::Field { base, field } => {
+                let bty = self.node_ty(*base).clone();
+                let d = self.derivative(*base, axis)?;
+                self.field_of(d, &bty, *field)
+            }
+            Expr::Index { base, index } => {
+                let bty = self.node_ty(*base).clone();
+                let d = self.derivative(*base, axis)?;
+                let i = self.scalar(*index)?;
+                self.index_of(d, &bty, i)
+            }
+            Expr::Construct { args } => {
+                let mut lanes = Vec::new();
+                for a in args {
+                    let d = self.derivative(*a, axis)?;
+                    lanes.extend(d.lanes().iter().copied());
+                }
+                let n = ty.component_count().unwrap_or(1) as usize;
+                if lanes.len() == 1 && n > 1 {
+                    lanes = vec![lanes[0]; n];
+                }
+                Ok(Val::Lanes(lanes))
+            }
+            Expr::Select { cond, then, else_ } => {
+                let c = self.scalar(*cond)?;
+                let (tb, eb, merge) = (
+                    self.b.create_block(),
+                    self.b.create_block(),
+                    self.b.create_block(),
+                );
+                self.b.ins().brif(c, tb, &[], eb, &[]);
+                self.b.switch_to_block(tb);
+                let a = self.derivative(*then, axis)?;
+                let args = self.val_params(&a, &ty, merge)?;
+                self.b.ins().jump(merge, &args);
+                self.b.switch_to_block(eb);
+                let b = self.derivative(*else_, axis)?;
+                let bargs: Vec<cranelift_codegen::ir::BlockArg> =
+                    b.lanes().iter().map(|v| (*v).into()).collect();
+                self.b.ins().jump(merge, &bargs);
+                self.b.switch_to_block(merge);
+                Ok(Val::Lanes(self.b.block_params(merge).to_vec()))
+            }
+            _ => Err(unsupported(
+                "derivative of a non-linear expression (needs a quad kernel)",
+            )),
+        }
+    }
+}
+
+fn struct_field(m: &IrModule, ty: &Type, k: u32) -> Type {
+    match ty {
+        Type::Struct(id) => m.structs[id.index()].fields[k as usize].ty.clone(),
+        _ => Type::Void,
+    }
+}
+
+/// First lane and type of field `k` of a flat struct.
+fn field_lane_range(m: &IrModule, ty: &Type, k: u32) -> (usize, Type) {
+    let Type::Struct(id) = ty else {
+        return (0, Type::Void);
+    };
+    let fields = &m.structs[id.index()].fields;
+    let start = fields[..k as usize]
+        .iter()
+        .map(|f| flat_lanes(m, &f.ty).len())
+        .sum();
+    (start, fields[k as usize].ty.clone())
+}
+
+/// Element count and element type of an indexable flat type.
+fn index_parts(ty: &Type) -> (usize, Type) {
+    match ty {
+        Type::Vector(s, n) => (usize::from(*n), Type::Scalar(*s)),
+        Type::Color => (4, Type::FLOAT),
+        Type::Color3 => (3, Type::FLOAT),
+        Type::Matrix(s, r, c) => (usize::from(*r), Type::Vector(*s, *c)),
+        Type::Array(e, Some(n)) => (*n as usize, (**e).clone()),
+        _ => (1, ty.clone()),
+    }
+}
+
+fn literal_index(f: &Function, e: ExprId) -> Option<i64> {
+    match &f.exprs[e.index()].kind {
+        Expr::Literal(Literal::Int(v)) => Some(i64::from(*v)),
+        _ => None,
+    }
+}

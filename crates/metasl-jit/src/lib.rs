@@ -1,0 +1,888 @@
+//! The embedding API of MetaSL: compile shaders to native code with Cranelift and call them.
+//!
+//! ```text
+//! Engine (configuration: math mode, opt level, loop bound)
+//!   └─ compile(source, name) -> Unit          compiled code + reflection; Clone, Send + Sync
+//!        ├─ call(function, &[Value])           any global function, typed arguments
+//!        └─ instantiate(shader, inputs) -> Instance    inputs bound (defaults where unset)
+//!             └─ call_method(name, &StateBlock) / shade(&StateBlock)   outputs read back by name
+//! ```
+//!
+//! Values are [`metasl_interp::Value`], the same as the reference interpreter's, so the two engines are
+//! interchangeable in tests. A [`StateBlock`] holds every state variable (and its d/dx, d/dy) in the
+//! layout compiled code reads; fill it once and update fields per shading point.
+//!
+//! Safety model: compiled code is produced only from validated IR, never traps (dialect section 10),
+//! and reads and writes only the blocks this crate allocates with the sizes the layout computes. The
+//! `unsafe` calls into it live in [`Unit::run`] alone. Code memory is freed when the last [`Unit`] (or
+//! [`Instance`]) referring to it is dropped.
+
+#![allow(unsafe_code)]
+
+mod marshal;
+
+pub use marshal::{read_value, write_value};
+pub use metasl_codegen::{MathMode, OptLevel};
+pub use metasl_interp::Value;
+pub use metasl_ir::{StateVar, Type};
+
+use cranelift_jit::JITModule;
+use cranelift_module::{FuncId, Linkage};
+use metasl_codegen::layout::BlockLayout;
+use metasl_codegen::lower::{
+    CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, arg_layout, entry_signature,
+    instance_layout, lower_entry,
+};
+use metasl_codegen::precise::PreciseFn;
+use metasl_codegen::{CodegenError, CodegenOptions, Target, jit::Jit};
+use metasl_diagnostics::{Diagnostic, SourceMap, has_errors, render};
+use metasl_ir::{ConstValue, FunctionId, FunctionKind, Module, ParamMode, ShaderId, VarRole};
+use metasl_runtime::{MslRuntimeTable, TextureHandle, TextureStore};
+use metasl_syntax::{NoImports, SourceLoader, load_program_from_source};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// How an [`Engine`] compiles.
+#[derive(Clone, Debug)]
+pub struct EngineConfig {
+    /// Precise (libm, within 2 ulp) or fast (inline polynomials) transcendentals.
+    pub math: MathMode,
+    /// Cranelift optimisation level.
+    pub opt_level: OptLevel,
+    /// The fast-compile tier: no mid-end optimisation and the single-pass register allocator.
+    pub fast_compile: bool,
+    /// Bound on loop iterations per call: a call that runs longer ends with [`CallError::LoopLimit`]
+    /// instead of hanging the host (for untrusted shaders). `None`: no bound and no check emitted.
+    pub loop_bound: Option<u64>,
+    /// Folders where texture file names of input defaults are looked up.
+    pub texture_search_paths: Vec<PathBuf>,
+    /// Run Cranelift's IR verifier (default: in debug builds only).
+    pub verifier: bool,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            math: MathMode::Precise,
+            opt_level: OptLevel::Speed,
+            fast_compile: false,
+            loop_bound: None,
+            texture_search_paths: Vec::new(),
+            verifier: cfg!(debug_assertions),
+        }
+    }
+}
+
+/// Everything that can go wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The source has errors; `rendered` is the diagnostic text.
+    #[error("{rendered}")]
+    Compile {
+        /// The diagnostics.
+        diagnostics: Vec<Diagnostic>,
+        /// Rendered as `FILE:LINE:COL: error: ...` with snippets.
+        rendered: String,
+    },
+    /// Code generation failed (a limitation of the back end, or an internal error).
+    #[error("code generation failed: {0}")]
+    Codegen(#[from] CodegenError),
+    /// A call was made with the wrong name, arguments or types.
+    #[error(transparent)]
+    Call(#[from] CallError),
+}
+
+/// A call that could not be made or did not complete.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CallError {
+    /// No function, shader, method, input or output of that name.
+    #[error("no {what} named `{name}`")]
+    NotFound {
+        /// What was looked for.
+        what: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// Arguments do not fit the parameters.
+    #[error("wrong arguments for `{name}`: {why}")]
+    BadArguments {
+        /// The function.
+        name: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// The loop bound of the engine was exceeded.
+    #[error("the call ran more than {0} loop iterations and was stopped")]
+    LoopLimit(u64),
+    /// A texture named by an input could not be loaded.
+    #[error("texture for input `{input}`: {message}")]
+    Texture {
+        /// The input.
+        input: String,
+        /// The loader's message (with the path).
+        message: String,
+    },
+}
+
+/// Compiles MetaSL.
+#[derive(Clone, Debug)]
+pub struct Engine {
+    config: EngineConfig,
+    target: Target,
+}
+
+impl Engine {
+    /// An engine for the host CPU (ISA features detected with `cranelift_native`).
+    pub fn new(config: EngineConfig) -> Result<Engine, Error> {
+        let mut options = if config.fast_compile {
+            CodegenOptions::fast_compile()
+        } else {
+            CodegenOptions::default()
+        };
+        if !config.fast_compile {
+            options.opt_level = config.opt_level;
+        }
+        options.verifier = config.verifier;
+        let target = Target::host_jit(&options)?;
+        Ok(Engine { config, target })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EngineConfig {
+        &self.config
+    }
+
+    /// Compiles a program given as text (`name` appears in diagnostics); `#import` is not available
+    /// (use [`Engine::compile_with_imports`]).
+    pub fn compile(&self, source: &str, name: &str) -> Result<Unit, Error> {
+        self.compile_with_imports(source, name, &[], &NoImports)
+    }
+
+    /// Compiles a program whose imports are read through `loader` (searched in the file's folder, then
+    /// `include_dirs`).
+    pub fn compile_with_imports(
+        &self,
+        source: &str,
+        name: &str,
+        include_dirs: &[PathBuf],
+        loader: &dyn SourceLoader,
+    ) -> Result<Unit, Error> {
+        let mut sources = SourceMap::new();
+        let (program, mut diags) =
+            load_program_from_source(&mut sources, Path::new(name), source, include_dirs, loader);
+        if !has_errors(&diags) {
+            let (module, more) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
+            diags.extend(more);
+            if let Some(m) = module {
+                return self.compile_module(m);
+            }
+        }
+        let rendered = render(&sources, &diags);
+        Err(Error::Compile {
+            diagnostics: diags,
+            rendered,
+        })
+    }
+
+    /// Compiles a validated IR module (e.g. from [`metasl_sema::analyze`]).
+    pub fn compile_module(&self, module: Module) -> Result<Unit, Error> {
+        if let Err(e) = metasl_ir::validate(&module) {
+            return Err(CodegenError::Compile {
+                function: String::new(),
+                message: format!("invalid IR: {e}"),
+            }
+            .into());
+        }
+        let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
+            .iter()
+            .map(|s| (s.name, s.address))
+            .collect();
+        let mut jit = Jit::new(&self.target, &symbols)?;
+        let precise = jit.declare_precise_imports(&PreciseFn::ALL)?;
+        let sig = entry_signature(jit.module());
+        let mut ids: Vec<FuncId> = Vec::with_capacity(module.functions.len());
+        for i in 0..module.functions.len() {
+            ids.push(jit.declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)?);
+        }
+        let options = LowerOptions {
+            math: self.config.math,
+            loop_bound: self.config.loop_bound.is_some(),
+        };
+        let env = LowerEnv::new(&module, options, jit.features(), &precise);
+        for (i, id) in ids.iter().enumerate() {
+            jit.define_function(*id, |b, m| lower_entry(b, m, &env, FunctionId(i as u32)))
+                .map_err(|e| name_function(e, &module.functions[i].name))?;
+        }
+        let finalized = jit.finalize()?;
+        let entries = ids
+            .iter()
+            .map(|id| finalized.function_ptr(*id).map_or(0, |p| p as usize))
+            .collect();
+        Ok(Unit {
+            inner: Arc::new(UnitInner {
+                module,
+                entries,
+                code: Mutex::new(Some(finalized.into_module())),
+                loop_bound: self.config.loop_bound,
+                texture_search_paths: self.config.texture_search_paths.clone(),
+            }),
+        })
+    }
+}
+
+fn name_function(e: CodegenError, name: &str) -> CodegenError {
+    match e {
+        CodegenError::Compile { function, message } if function.is_empty() => {
+            CodegenError::Compile {
+                function: name.to_string(),
+                message,
+            }
+        }
+        other => other,
+    }
+}
+
+struct UnitInner {
+    module: Module,
+    /// Entry address of each IR function (as integers so the unit is `Send + Sync`).
+    entries: Vec<usize>,
+    /// The code memory, freed on drop.
+    code: Mutex<Option<JITModule>>,
+    loop_bound: Option<u64>,
+    texture_search_paths: Vec<PathBuf>,
+}
+
+impl Drop for UnitInner {
+    fn drop(&mut self) {
+        if let Ok(mut guard) = self.code.lock()
+            && let Some(module) = guard.take()
+        {
+            // SAFETY: this is the last owner of the unit: every `Unit` and `Instance` holds an `Arc` to it,
+            // so no entry address can be called any more.
+            unsafe { module.free_memory() };
+        }
+    }
+}
+
+/// A compiled program: callable code plus its reflection.
+#[derive(Clone)]
+pub struct Unit {
+    inner: Arc<UnitInner>,
+}
+
+/// 8-byte aligned scratch memory for a block.
+#[derive(Clone, Debug)]
+struct Buffer(Vec<u64>);
+
+impl Buffer {
+    fn new(size: u32) -> Buffer {
+        Buffer(vec![0u64; (size as usize).div_ceil(8).max(2)])
+    }
+    fn bytes(&self) -> &[u8] {
+        bytemuck::cast_slice(&self.0)
+    }
+    fn bytes_mut(&mut self) -> &mut [u8] {
+        bytemuck::cast_slice_mut(&mut self.0)
+    }
+    fn ptr(&mut self) -> *mut u8 {
+        self.0.as_mut_ptr().cast()
+    }
+}
+
+/// Every state variable with its d/dx and d/dy, laid out as compiled code reads them.
+#[derive(Clone, Debug)]
+pub struct StateBlock {
+    module_state: BlockLayout,
+    values: Buffer,
+    dx: Buffer,
+    dy: Buffer,
+}
+
+impl StateBlock {
+    /// A block holding the reference interpreter's default state (an eye ray hitting z = 0, normal +z).
+    pub fn new() -> StateBlock {
+        StateBlock::from_state(&metasl_interp::State::default())
+    }
+
+    /// The same values as an interpreter state.
+    pub fn from_state(state: &metasl_interp::State) -> StateBlock {
+        let m = Module::default();
+        let layout = BlockLayout::state(&m);
+        let mut s = StateBlock {
+            values: Buffer::new(layout.size),
+            dx: Buffer::new(layout.size),
+            dy: Buffer::new(layout.size),
+            module_state: layout,
+        };
+        for &v in StateVar::ALL {
+            s.set(v, state.get(v));
+            s.set_dx(v, state.dx(v));
+            s.set_dy(v, state.dy(v));
+        }
+        s
+    }
+
+    fn write(layout: &BlockLayout, buf: &mut Buffer, v: StateVar, value: &Value) {
+        let m = Module::default();
+        write_value(
+            &m,
+            buf.bytes_mut(),
+            layout.offsets[v.index()] as usize,
+            &v.ty(),
+            value,
+        );
+    }
+
+    /// Sets a state variable (a `Value` of its type; `String` variables are not visible to compiled code).
+    pub fn set(&mut self, v: StateVar, value: &Value) {
+        Self::write(&self.module_state, &mut self.values, v, value);
+    }
+
+    /// Sets d/dx of a state variable.
+    pub fn set_dx(&mut self, v: StateVar, value: &Value) {
+        Self::write(&self.module_state, &mut self.dx, v, value);
+    }
+
+    /// Sets d/dy of a state variable.
+    pub fn set_dy(&mut self, v: StateVar, value: &Value) {
+        Self::write(&self.module_state, &mut self.dy, v, value);
+    }
+
+    /// Sets a `float3` state variable without building a `Value` (the per-point fast path).
+    pub fn set_float3(&mut self, v: StateVar, x: [f32; 3]) {
+        let off = self.module_state.offsets[v.index()] as usize;
+        let bytes = self.values.bytes_mut();
+        for (i, c) in x.iter().enumerate() {
+            bytes[off + 4 * i..off + 4 * i + 4].copy_from_slice(&c.to_le_bytes());
+        }
+    }
+
+    /// Sets a `float` state variable.
+    pub fn set_float(&mut self, v: StateVar, x: f32) {
+        let off = self.module_state.offsets[v.index()] as usize;
+        self.values.bytes_mut()[off..off + 4].copy_from_slice(&x.to_le_bytes());
+    }
+
+    /// Sets texture coordinate `space` (`state::texture_coordinate[space]`, a `float4`).
+    pub fn set_texture_coordinate(&mut self, space: usize, uv: [f32; 4]) {
+        let off = self.module_state.offsets[StateVar::TextureCoordinate.index()] as usize
+            + 16 * space.min(3);
+        let bytes = self.values.bytes_mut();
+        for (i, c) in uv.iter().enumerate() {
+            bytes[off + 4 * i..off + 4 * i + 4].copy_from_slice(&c.to_le_bytes());
+        }
+    }
+
+    /// Reads a state variable back.
+    pub fn get(&self, v: StateVar) -> Value {
+        let m = Module::default();
+        read_value(
+            &m,
+            self.values.bytes(),
+            self.module_state.offsets[v.index()] as usize,
+            &v.ty(),
+        )
+    }
+}
+
+impl Default for StateBlock {
+    fn default() -> Self {
+        StateBlock::new()
+    }
+}
+
+/// A parameter of a function, as reflection shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamInfo {
+    /// Name.
+    pub name: String,
+    /// Type in MetaSL spelling.
+    pub ty: String,
+    /// `in`, `out` or `inout`.
+    pub mode: &'static str,
+}
+
+/// A global function of a unit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FunctionInfo {
+    /// Name.
+    pub name: String,
+    /// Parameters.
+    pub params: Vec<ParamInfo>,
+    /// Result type.
+    pub ret: String,
+}
+
+/// A shader input, output or member.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarInfo {
+    /// Name.
+    pub name: String,
+    /// Type in MetaSL spelling.
+    pub ty: String,
+    /// The default, when it is a constant.
+    pub default: Option<ConstValue>,
+    /// Annotations with their constant arguments.
+    pub annotations: Vec<metasl_ir::Annotation>,
+}
+
+/// A shader, BSDF or technique.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShaderInfo {
+    /// Name.
+    pub name: String,
+    /// `shader`, `bsdf` or `technique`.
+    pub kind: &'static str,
+    /// Inputs in declaration order.
+    pub inputs: Vec<VarInfo>,
+    /// Outputs.
+    pub outputs: Vec<VarInfo>,
+    /// Members.
+    pub members: Vec<VarInfo>,
+    /// Method signatures.
+    pub methods: Vec<FunctionInfo>,
+    /// Shader-level annotations.
+    pub annotations: Vec<metasl_ir::Annotation>,
+}
+
+fn function_info(m: &Module, f: &metasl_ir::Function) -> FunctionInfo {
+    FunctionInfo {
+        name: f.name.clone(),
+        params: f
+            .params
+            .iter()
+            .map(|p| ParamInfo {
+                name: p.name.clone(),
+                ty: m.type_name(&p.ty),
+                mode: p.mode.name(),
+            })
+            .collect(),
+        ret: m.type_name(&f.ret),
+    }
+}
+
+impl Unit {
+    /// The IR the unit was compiled from.
+    pub fn module(&self) -> &Module {
+        &self.inner.module
+    }
+
+    /// Global functions with their signatures.
+    pub fn functions(&self) -> Vec<FunctionInfo> {
+        let m = &self.inner.module;
+        m.functions
+            .iter()
+            .filter(|f| f.kind == FunctionKind::Global)
+            .map(|f| function_info(m, f))
+            .collect()
+    }
+
+    /// Shaders with their inputs (types, defaults, annotations), outputs and methods.
+    pub fn shaders(&self) -> Vec<ShaderInfo> {
+        let m = &self.inner.module;
+        m.shaders
+            .iter()
+            .map(|s| {
+                let vars = |role: VarRole| -> Vec<VarInfo> {
+                    s.vars
+                        .iter()
+                        .filter(|v| v.role == role)
+                        .map(|v| VarInfo {
+                            name: v.name.clone(),
+                            ty: m.type_name(&v.ty),
+                            default: v.default_value.clone(),
+                            annotations: v.annotations.clone(),
+                        })
+                        .collect()
+                };
+                ShaderInfo {
+                    name: s.name.clone(),
+                    kind: match s.kind {
+                        metasl_ir::ShaderKind::Shader => "shader",
+                        metasl_ir::ShaderKind::Bsdf => "bsdf",
+                        metasl_ir::ShaderKind::Technique => "technique",
+                    },
+                    inputs: vars(VarRole::Input),
+                    outputs: vars(VarRole::Output),
+                    members: vars(VarRole::Member),
+                    methods: s
+                        .methods
+                        .iter()
+                        .map(|id| function_info(m, m.function(*id)))
+                        .collect(),
+                    annotations: s.annotations.clone(),
+                }
+            })
+            .collect()
+    }
+
+    /// Runs the entry of `func` with the given blocks.
+    fn run(
+        &self,
+        func: FunctionId,
+        args: &mut Buffer,
+        instance: Option<&mut Buffer>,
+        state: &StateBlock,
+        table: &MslRuntimeTable,
+    ) -> Result<(), CallError> {
+        let entry = self.inner.entries[func.index()];
+        let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
+        let budget = self.inner.loop_bound.unwrap_or(u64::MAX);
+        let mut ctx = CallContext {
+            runtime: table,
+            state: state.values.0.as_ptr().cast(),
+            state_dx: state.dx.0.as_ptr().cast(),
+            state_dy: state.dy.0.as_ptr().cast(),
+            instance: instance_ptr,
+            args: args.ptr(),
+            loop_budget: budget,
+        };
+        // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
+        // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention); its
+        // code is alive while `self.inner` is. The context points to blocks of the sizes the layout of this
+        // module computes (argument block via `arg_layout`, instance block via `instance_layout`, state blocks
+        // via `BlockLayout::state`), which is all compiled code accesses besides its own stack and the
+        // runtime table, a valid `MslRuntimeTable` whose host context outlives the call.
+        let status = unsafe {
+            let f: extern "C" fn(*mut CallContext) -> u32 = std::mem::transmute(entry);
+            f(&mut ctx)
+        };
+        match status {
+            STATUS_OK => Ok(()),
+            STATUS_LOOP_LIMIT => Err(CallError::LoopLimit(budget)),
+            other => Err(CallError::BadArguments {
+                name: String::new(),
+                why: format!("unexpected status {other}"),
+            }),
+        }
+    }
+
+    fn arg_block(
+        &self,
+        func: FunctionId,
+        args: &[Value],
+    ) -> Result<(Buffer, Vec<Buffer>), CallError> {
+        let m = &self.inner.module;
+        let f = m.function(func);
+        if args.len() != f.params.len() {
+            return Err(CallError::BadArguments {
+                name: f.name.clone(),
+                why: format!(
+                    "{} arguments given, {} expected",
+                    args.len(),
+                    f.params.len()
+                ),
+            });
+        }
+        let layout = arg_layout(m, f);
+        let mut block = Buffer::new(layout.size);
+        let mut arrays = Vec::new();
+        for (i, (p, a)) in f.params.iter().zip(args).enumerate() {
+            let ok = match (&p.ty, a) {
+                (Type::Array(elem, None), Value::Array(items)) => {
+                    items.iter().all(|x| x.has_type(elem, m))
+                }
+                (t, v) if p.mode == ParamMode::Out => {
+                    v.has_type(t, m) || matches!(v, Value::Struct(x) if x.is_empty())
+                }
+                (t, v) => v.has_type(t, m),
+            };
+            if !ok {
+                return Err(CallError::BadArguments {
+                    name: f.name.clone(),
+                    why: format!(
+                        "argument {} (`{}`) must be a `{}`",
+                        i + 1,
+                        p.name,
+                        m.type_name(&p.ty)
+                    ),
+                });
+            }
+            let off = layout.offsets[i] as usize;
+            if let (Type::Array(elem, None), Value::Array(items)) = (&p.ty, a) {
+                let arr_ty = Type::array((**elem).clone(), Some(items.len().max(1) as u32));
+                let mut data = Buffer::new(marshal::byte_size(m, &arr_ty) as u32);
+                write_value(m, data.bytes_mut(), 0, &arr_ty, a);
+                let ptr = data.ptr() as usize as u64;
+                block.bytes_mut()[off..off + 8].copy_from_slice(&ptr.to_le_bytes());
+                block.bytes_mut()[off + 8..off + 12]
+                    .copy_from_slice(&(items.len() as u32).to_le_bytes());
+                arrays.push(data);
+            } else {
+                write_value(m, block.bytes_mut(), off, &p.ty, a);
+            }
+        }
+        Ok((block, arrays))
+    }
+
+    fn find_global(&self, name: &str, args: &[Value]) -> Result<FunctionId, CallError> {
+        let m = &self.inner.module;
+        let candidates: Vec<usize> = m
+            .functions
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.kind == FunctionKind::Global && f.name == name)
+            .map(|(i, _)| i)
+            .collect();
+        if candidates.is_empty() {
+            return Err(CallError::NotFound {
+                what: "function",
+                name: name.to_string(),
+            });
+        }
+        // With overloads, the one whose parameter types the arguments have.
+        let fits = candidates.iter().copied().find(|&i| {
+            let f = &m.functions[i];
+            f.params.len() == args.len()
+                && f.params
+                    .iter()
+                    .zip(args)
+                    .all(|(p, a)| p.mode == ParamMode::Out || a.has_type(&p.ty, m))
+        });
+        Ok(FunctionId(fits.unwrap_or(candidates[0]) as u32))
+    }
+
+    /// Calls a global function: returns its result and the final values of its `out`/`inout` parameters.
+    pub fn call(&self, name: &str, args: &[Value]) -> Result<(Value, Vec<Value>), CallError> {
+        let func = self.find_global(name, args)?;
+        self.call_id(func, args, &StateBlock::new())
+    }
+
+    /// Calls any IR function by id (global functions and constant initialisers), with a state.
+    pub fn call_id(
+        &self,
+        func: FunctionId,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        let m = &self.inner.module;
+        let f = m.function(func);
+        if let FunctionKind::Method(_) = f.kind {
+            return Err(CallError::BadArguments {
+                name: f.name.clone(),
+                why: "a method needs an instance".into(),
+            });
+        }
+        let (mut block, _arrays) = self.arg_block(func, args)?;
+        let store = TextureStore::new();
+        let table = MslRuntimeTable::builtin(&store);
+        self.run(func, &mut block, None, state, &table)?;
+        Ok(read_results(m, f, &block))
+    }
+
+    /// Creates an instance of a shader with inputs bound by name (defaults where unset). Texture inputs
+    /// take a file name (`Value::String`) or a texture already in the instance's store; defaults naming a
+    /// file are loaded now, so a file that cannot be read is reported here, with its path.
+    pub fn instantiate(
+        &self,
+        shader: &str,
+        inputs: &[(&str, Value)],
+    ) -> Result<Instance, CallError> {
+        let m = &self.inner.module;
+        let sid = m.find_shader(shader).ok_or_else(|| CallError::NotFound {
+            what: "shader",
+            name: shader.to_string(),
+        })?;
+        let s = &m.shaders[sid.index()];
+        let layout = instance_layout(m, s);
+        let mut block = Buffer::new(layout.size);
+        let mut store =
+            TextureStore::with_search_paths(self.inner.texture_search_paths.iter().cloned());
+        for (name, _) in inputs {
+            if !s
+                .vars
+                .iter()
+                .any(|v| v.name == *name && v.role == VarRole::Input)
+            {
+                return Err(CallError::NotFound {
+                    what: "input",
+                    name: name.to_string(),
+                });
+            }
+        }
+        for (i, var) in s.vars.iter().enumerate() {
+            let given = inputs
+                .iter()
+                .find(|(n, _)| *n == var.name)
+                .map(|(_, v)| v.clone());
+            let value = match (&var.ty, given) {
+                (Type::Texture(kind), Some(Value::String(file))) => {
+                    Value::Texture(load_texture(&mut store, &var.name, &file, *kind)?)
+                }
+                (Type::Texture(_), Some(v @ Value::Texture(_))) => v,
+                (t, Some(v)) => {
+                    if !v.has_type(t, m) {
+                        return Err(CallError::BadArguments {
+                            name: var.name.clone(),
+                            why: format!("input `{}` must be a `{}`", var.name, m.type_name(t)),
+                        });
+                    }
+                    v
+                }
+                (Type::Texture(kind), None) => match &var.default_value {
+                    Some(ConstValue::String(file)) if !file.is_empty() => {
+                        Value::Texture(load_texture(&mut store, &var.name, file, *kind)?)
+                    }
+                    _ => Value::Texture(TextureHandle::UNBOUND),
+                },
+                (_, None) => match var.default {
+                    Some(init) => self.call_id(init, &[], &StateBlock::new())?.0,
+                    None => Value::zero(&var.ty, m),
+                },
+            };
+            write_value(
+                m,
+                block.bytes_mut(),
+                layout.offsets[i] as usize,
+                &var.ty,
+                &value,
+            );
+        }
+        Ok(Instance {
+            unit: self.clone(),
+            shader: sid,
+            block,
+            store: Arc::new(store),
+        })
+    }
+}
+
+fn load_texture(
+    store: &mut TextureStore,
+    input: &str,
+    file: &str,
+    kind: metasl_ir::TextureKind,
+) -> Result<TextureHandle, CallError> {
+    let kind = match kind {
+        metasl_ir::TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
+        metasl_ir::TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
+        metasl_ir::TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
+        metasl_ir::TextureKind::Cube => metasl_runtime::TextureKind::Cube,
+    };
+    store
+        .load(file, kind, &Default::default())
+        .map_err(|e| CallError::Texture {
+            input: input.to_string(),
+            message: e.to_string(),
+        })
+}
+
+fn read_results(m: &Module, f: &metasl_ir::Function, block: &Buffer) -> (Value, Vec<Value>) {
+    let layout = arg_layout(m, f);
+    let ret = read_value(
+        m,
+        block.bytes(),
+        layout.offsets[f.params.len()] as usize,
+        &f.ret,
+    );
+    let outs = f
+        .params
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.mode != ParamMode::In)
+        .map(|(i, p)| read_value(m, block.bytes(), layout.offsets[i] as usize, &p.ty))
+        .collect();
+    (ret, outs)
+}
+
+/// A shader with its inputs bound: call its methods per shading point, read its outputs.
+///
+/// An instance is `Send`; share one across threads by cloning it (each clone has its own variables,
+/// while code and textures are shared).
+#[derive(Clone)]
+pub struct Instance {
+    unit: Unit,
+    shader: ShaderId,
+    block: Buffer,
+    store: Arc<TextureStore>,
+}
+
+impl Instance {
+    fn method(&self, name: &str) -> Result<FunctionId, CallError> {
+        let m = &self.unit.inner.module;
+        m.shaders[self.shader.index()]
+            .methods
+            .iter()
+            .copied()
+            .find(|id| m.function(*id).name == name)
+            .ok_or_else(|| CallError::NotFound {
+                what: "method",
+                name: name.to_string(),
+            })
+    }
+
+    /// Calls a method with arguments; returns its result and `out`/`inout` values.
+    pub fn call_method(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        let func = self.method(name)?;
+        let m = &self.unit.inner.module;
+        let (mut block, _arrays) = self.unit.arg_block(func, args)?;
+        let table = MslRuntimeTable::builtin(&self.store);
+        self.unit
+            .run(func, &mut block, Some(&mut self.block), state, &table)?;
+        Ok(read_results(m, m.function(func), &block))
+    }
+
+    /// Calls `main()` for one shading point.
+    pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        self.call_method("main", &[], state).map(|_| ())
+    }
+
+    /// The current value of a shader variable (output, input or member) by name.
+    pub fn get(&self, name: &str) -> Option<Value> {
+        let m = &self.unit.inner.module;
+        let s = &m.shaders[self.shader.index()];
+        let i = s.vars.iter().position(|v| v.name == name)?;
+        let layout = instance_layout(m, s);
+        Some(read_value(
+            m,
+            self.block.bytes(),
+            layout.offsets[i] as usize,
+            &s.vars[i].ty,
+        ))
+    }
+
+    /// Reads a `float` or vector/color output into `out` without building a `Value` (the per-point fast
+    /// path); returns false when the name is unknown or the output has no float lanes.
+    pub fn read_floats(&self, name: &str, out: &mut [f32]) -> bool {
+        let m = &self.unit.inner.module;
+        let s = &m.shaders[self.shader.index()];
+        let Some(i) = s.vars.iter().position(|v| v.name == name) else {
+            return false;
+        };
+        if s.vars[i].ty.scalar() != Some(metasl_ir::Scalar::Float) {
+            return false;
+        }
+        let off = instance_layout(m, s).offsets[i] as usize;
+        let bytes = self.block.bytes();
+        for (k, o) in out.iter_mut().enumerate() {
+            let at = off + 4 * k;
+            if let Some(b) = bytes.get(at..at + 4) {
+                *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+        }
+        true
+    }
+
+    /// The unit this instance belongs to.
+    pub fn unit(&self) -> &Unit {
+        &self.unit
+    }
+}
+
+/// State layout of a module (the same for every module; exposed for hosts that fill blocks themselves).
+pub fn state_layout() -> BlockLayout {
+    BlockLayout::state(&Module::default())
+}
+
+#[doc(hidden)]
+pub fn _assert_send_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<Unit>();
+    check::<Engine>();
+    check::<StateBlock>();
+}

@@ -33,7 +33,7 @@ enum Format {
 enum Engine {
     /// The reference interpreter.
     Interp,
-    /// The Cranelift JIT (not available in this build yet).
+    /// The Cranelift JIT.
     Jit,
 }
 
@@ -70,7 +70,7 @@ enum Command {
     /// Evaluate an expression in the scope of a file's globals and print its value.
     Eval {
         /// The engine that runs the expression.
-        #[arg(long, value_enum, default_value = "interp")]
+        #[arg(long, value_enum, default_value = "jit")]
         engine: Engine,
         /// Use the fast (approximate) math mode (JIT engine only).
         #[arg(long)]
@@ -186,43 +186,37 @@ fn main() -> ExitCode {
                 None => ExitCode::from(1),
             }
         }
-        Command::Eval {
-            engine,
-            fast_math,
-            file,
-            expression,
-            common,
-        } => {
-            if engine == Engine::Jit || fast_math {
-                eprintln!(
-                    "metaslc: error: the JIT engine is not available in this build yet; use `--engine interp`"
-                );
+        Command::Eval { engine, fast_math, file, expression, common } => {
+            if fast_math && engine == Engine::Interp {
+                eprintln!("metaslc: error: `--fast-math` applies to the JIT engine only");
                 return ExitCode::from(2);
             }
             let mut sources = SourceMap::new();
             let source = file.as_deref().map(Source::Path);
-            let (compiled, diags) = metasl::compile_expression(
-                &mut sources,
-                source,
-                &expression,
-                &FsLoader,
-                &options(&common),
-            );
+            let (compiled, diags) =
+                metasl::compile_expression(&mut sources, source, &expression, &FsLoader, &options(&common));
             report(&common, &sources, &diags);
-            let Some((module, func)) = compiled else {
-                return ExitCode::from(1);
-            };
-            let interp = match metasl_interp::Interpreter::new(&module) {
-                Ok(i) => i,
-                Err(e) => {
-                    eprintln!("<expression>: error: {e}");
-                    return ExitCode::from(1);
+            let Some((module, func)) = compiled else { return ExitCode::from(1) };
+            let ty = module.function(func).ret.clone();
+            let result = match engine {
+                Engine::Interp => metasl_interp::Interpreter::new(&module)
+                    .and_then(|i| i.call_function(func, &[]))
+                    .map(|(v, _)| v)
+                    .map_err(|e| e.to_string()),
+                Engine::Jit => {
+                    let math = if fast_math { metasl::MathMode::Fast } else { metasl::MathMode::Precise };
+                    let config = metasl::EngineConfig { math, ..Default::default() };
+                    metasl::Engine::new(config)
+                        .and_then(|e| e.compile_module(module.clone()))
+                        .map_err(|e| e.to_string())
+                        .and_then(|unit| {
+                            unit.call_id(func, &[], &metasl::StateBlock::new()).map(|(v, _)| v).map_err(|e| e.to_string())
+                        })
                 }
             };
-            match interp.call_function(func, &[]) {
-                Ok((value, _)) => {
-                    let ty = &module.function(func).ret;
-                    println!("{}", metasl_interp::format_value(&value, ty, &module));
+            match result {
+                Ok(value) => {
+                    println!("{}", metasl_interp::format_value(&value, &ty, &module));
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

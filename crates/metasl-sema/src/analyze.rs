@@ -212,6 +212,17 @@ pub(crate) fn run(
     eval: Option<&ast::Expr>,
     options: &Options,
 ) -> (Option<Module>, Option<FunctionId>, Vec<Diagnostic>) {
+    let (module, eval, mut diags) = run_unsorted(program, eval, options);
+    // Declarations are checked before bodies; authors read diagnostics top to bottom.
+    diags.sort_by_key(|d| d.span.map(|s| (s.file, s.start)));
+    (module, eval, diags)
+}
+
+fn run_unsorted(
+    program: &Program,
+    eval: Option<&ast::Expr>,
+    options: &Options,
+) -> (Option<Module>, Option<FunctionId>, Vec<Diagnostic>) {
     let mut cx = Ctx {
         diags: Vec::new(),
         module: Module::default(),

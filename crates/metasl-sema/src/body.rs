@@ -7,7 +7,7 @@
 
 use crate::analyze::{Ctx, GlobalName, is_reserved_global, suggest};
 use crate::overload::{Resolution, candidate_note, describe, resolve};
-use crate::types::{binary_typing, builtin_type, common_type, implicit_cost};
+use crate::types::{binary_typing, builtin_type, implicit_cost};
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
     Arg, Axis, BinaryOp, Block, Builtin, Expr, ExprId, ExprNode, Function, FunctionId,
@@ -59,6 +59,9 @@ struct LocalBinding {
     id: LocalId,
     ty: Type,
     is_const: bool,
+    span: Span,
+    /// Declared, but its type or initialiser had an error: uses are skipped silently (already reported).
+    poisoned: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -188,11 +191,17 @@ impl<'c> FnLower<'c> {
                             id: local,
                             ty: ty.clone(),
                             is_const: false,
+                            span: sig.span,
+                            poisoned: false,
                         },
                     );
                 }
                 if let Some(body) = &def.body {
-                    let block = lw.block(&body.stmts);
+                    // The body shares the parameters' scope: redeclaring a parameter is an error.
+                    let mut block = Vec::new();
+                    for st in &body.stmts {
+                        lw.stmt(st, &mut block);
+                    }
                     if lw.f.ret != Type::Void && !always_returns(&block) {
                         let span = body.span.end_point();
                         let span = Span {
@@ -489,6 +498,7 @@ impl<'c> FnLower<'c> {
     fn local_decl(&mut self, decl: &ast::VarDecl, out: &mut Block) {
         for d in &decl.declarators {
             let Some(mut ty) = self.cx.resolve_type(&decl.ty, &d.dims, true) else {
+                self.poison(d);
                 continue;
             };
             if let (Type::Array(elem, None), Some(ast::ExprKind::InitList(items))) =
@@ -516,20 +526,19 @@ impl<'c> FnLower<'c> {
                         .with_span_label("expected an array or an initialiser list"),
                     );
                 }
+                self.poison(d);
                 continue;
             }
             if ty == Type::Void || ty.is_unsized_array() {
+                let t = self.tn(&ty);
                 self.error(
                     Diagnostic::error(
-                        format!(
-                            "variable `{}` cannot have type `{}`",
-                            d.name.name,
-                            self.tn(&ty)
-                        ),
+                        format!("variable `{}` cannot have type `{t}`", d.name.name),
                         d.name.span,
                     )
                     .with_span_label("invalid type for a variable"),
                 );
+                self.poison(d);
                 continue;
             }
             if !d.annotations.is_empty() {
@@ -541,7 +550,11 @@ impl<'c> FnLower<'c> {
             let value = match &d.init {
                 Some(init) => match self.expr_as(init, &ty, "the initialiser") {
                     Some(v) => Some(v),
-                    None => continue,
+                    None => {
+                        // Declared with its written type, so later uses report nothing more.
+                        self.bind_local(d, ty, None, decl.is_const, out);
+                        continue;
+                    }
                 },
                 None if decl.is_const => {
                     self.error(
@@ -551,11 +564,25 @@ impl<'c> FnLower<'c> {
                         )
                         .with_span_label("add `= value`"),
                     );
-                    continue;
+                    None
                 }
                 None => None,
             };
             self.bind_local(d, ty, value, decl.is_const, out);
+        }
+    }
+
+    /// Declares a name whose declaration failed: its uses are skipped without further errors.
+    fn poison(&mut self, d: &ast::Declarator) {
+        if let Some(scope) = self.scopes.last_mut() {
+            let b = LocalBinding {
+                id: LocalId(0),
+                ty: Type::Void,
+                is_const: true,
+                span: d.name.span,
+                poisoned: true,
+            };
+            scope.entry(d.name.name.clone()).or_insert(b);
         }
     }
 
@@ -567,17 +594,15 @@ impl<'c> FnLower<'c> {
         is_const: bool,
         out: &mut Block,
     ) {
-        if self
-            .scopes
-            .last()
-            .is_some_and(|s| s.contains_key(&d.name.name))
-        {
+        if let Some(prev) = self.scopes.last().and_then(|s| s.get(&d.name.name)) {
+            let prev = prev.span;
             self.error(
                 Diagnostic::error(
                     format!("`{}` is already declared in this scope", d.name.name),
                     d.name.span,
                 )
-                .with_span_label("declared again"),
+                .with_span_label("declared again")
+                .with_label(prev, "first declared here"),
             );
             return;
         }
@@ -591,7 +616,16 @@ impl<'c> FnLower<'c> {
         let id = self.new_local(&d.name.name, ty.clone());
         out.push(Stmt::Init { local: id, value });
         if let Some(scope) = self.scopes.last_mut() {
-            scope.insert(d.name.name.clone(), LocalBinding { id, ty, is_const });
+            scope.insert(
+                d.name.name.clone(),
+                LocalBinding {
+                    id,
+                    ty,
+                    is_const,
+                    span: d.name.span,
+                    poisoned: false,
+                },
+            );
         }
     }
 
@@ -626,11 +660,16 @@ impl<'c> FnLower<'c> {
                 let inner = self.sub_block(body);
                 self.breakables.pop();
                 if let Some(cond) = cond {
-                    let mut body = vec![Stmt::If {
-                        cond,
-                        then: Vec::new(),
-                        else_: vec![Stmt::Break],
-                    }];
+                    // `while (true)` has no exit test, so a body that returns makes the loop return.
+                    let mut body = if is_true(c) {
+                        Vec::new()
+                    } else {
+                        vec![Stmt::If {
+                            cond,
+                            then: Vec::new(),
+                            else_: vec![Stmt::Break],
+                        }]
+                    };
                     body.extend(inner);
                     out.push(Stmt::Loop {
                         body,
@@ -645,6 +684,13 @@ impl<'c> FnLower<'c> {
                 let Some(cond) = self.cond(c, "a `do ... while` condition") else {
                     return;
                 };
+                if is_true(c) {
+                    out.push(Stmt::Loop {
+                        body: inner,
+                        continuing: Vec::new(),
+                    });
+                    return;
+                }
                 // `continue` must test the condition too, so the test sits at the top of the loop body and
                 // is skipped on the first pass: `first = true; loop { if (!first && !c) break; first = false; body }`.
                 let first = self.new_local("do_while.first", Type::BOOL);
@@ -744,13 +790,16 @@ impl<'c> FnLower<'c> {
                 let ret = self.f.ret.clone();
                 match (value, &ret) {
                     (None, Type::Void) => out.push(Stmt::Return(None)),
-                    (None, _) => self.error(
-                        Diagnostic::error(
-                            format!("`return` needs a value of type `{}`", self.tn(&ret)),
-                            s.span,
-                        )
-                        .with_span_label("missing value"),
-                    ),
+                    (None, _) => {
+                        self.error(
+                            Diagnostic::error(
+                                format!("`return` needs a value of type `{}`", self.tn(&ret)),
+                                s.span,
+                            )
+                            .with_span_label("missing value"),
+                        );
+                        out.push(Stmt::Return(None));
+                    }
                     (Some(e), Type::Void) => {
                         let _ = self.expr(e);
                         self.error(
@@ -758,11 +807,11 @@ impl<'c> FnLower<'c> {
                                 .with_span_label("remove this value"),
                         );
                     }
-                    (Some(e), _) => {
-                        if let Some(v) = self.expr_as(e, &ret, "the return value") {
-                            out.push(Stmt::Return(Some(v)));
-                        }
-                    }
+                    (Some(e), _) => match self.expr_as(e, &ret, "the return value") {
+                        Some(v) => out.push(Stmt::Return(Some(v))),
+                        // Already reported; the path still returns, so no "missing return" follows.
+                        None => out.push(Stmt::Return(None)),
+                    },
                 }
             }
         }
@@ -966,8 +1015,6 @@ impl<'c> FnLower<'c> {
                     a.1.clone()
                 } else if implicit_cost(&a.1, &b.1).is_some() {
                     b.1.clone()
-                } else if let Some(t) = common_type(&a.1, &b.1) {
-                    t
                 } else {
                     let (ta, tb) = (self.tn(&a.1), self.tn(&b.1));
                     self.error(
@@ -1002,6 +1049,9 @@ impl<'c> FnLower<'c> {
 
     fn name(&mut self, id: &ast::Ident) -> Option<Typed> {
         if let Some(b) = self.lookup_local(&id.name).cloned() {
+            if b.poisoned {
+                return None;
+            }
             return Some((
                 self.push(Expr::Load(Place::local(b.id)), b.ty.clone(), id.span),
                 b.ty,
@@ -1133,9 +1183,15 @@ impl<'c> FnLower<'c> {
             U::Neg | U::Not | U::BitNot => {
                 // `-2147483648` is INT_MIN, although `2147483648` alone does not fit in an int.
                 if op == U::Neg
-                    && let ast::ExprKind::Int { value: 2_147_483_648, decimal: true } = arg.kind
+                    && let ast::ExprKind::Int {
+                        value: 2_147_483_648,
+                        decimal: true,
+                    } = arg.kind
                 {
-                    return Some((self.push(Expr::Literal(Literal::Int(i32::MIN)), Type::INT, span), Type::INT));
+                    return Some((
+                        self.push(Expr::Literal(Literal::Int(i32::MIN)), Type::INT, span),
+                        Type::INT,
+                    ));
                 }
                 let v = self.expr(arg)?;
                 let ok = match op {
@@ -1213,7 +1269,15 @@ impl<'c> FnLower<'c> {
         )
         .with_span_label(format!("`{tl}` {} `{tr}`", op.as_str()));
         use ast::BinaryOp as A;
-        if matches!(op, A::And | A::Or | A::Xor) {
+        if let (A::Mul, Type::Matrix(_, _, c), Type::Vector(_, n)) = (op, l, r) {
+            d = d.with_note(format!(
+                "a `{tl}` times a column vector needs a vector of {c} components (its columns), found {n}"
+            ));
+        } else if let (A::Mul, Type::Vector(_, n), Type::Matrix(_, rows, _)) = (op, l, r) {
+            d = d.with_note(format!(
+                "a row vector times a `{tr}` needs {rows} components (its rows), found {n}"
+            ));
+        } else if matches!(op, A::And | A::Or | A::Xor) {
             d = d.with_note("logical operators take `bool` operands");
         } else if l.component_count().is_some()
             && r.component_count().is_some()
@@ -1320,9 +1384,7 @@ impl<'c> FnLower<'c> {
                 let (tp, tr) = (self.tn(&ty), self.tn(&t.result));
                 self.error(
                     Diagnostic::error(
-                        format!(
-                            "`{what}` would change the type of the target from `{tp}` to `{tr}`"
-                        ),
+                        format!("{what} would change the type of the target from `{tp}` to `{tr}`"),
                         span,
                     )
                     .with_span_label("result does not fit the target"),
@@ -1360,6 +1422,9 @@ impl<'c> FnLower<'c> {
         match &e.kind {
             K::Name(id) => {
                 if let Some(b) = self.lookup_local(&id.name).cloned() {
+                    if b.poisoned {
+                        return PlaceResult::Failed;
+                    }
                     if b.is_const
                         && let Some(w) = write
                     {
@@ -1806,7 +1871,10 @@ impl<'c> FnLower<'c> {
         }
         let mut d = Diagnostic::error(format!("unknown function `{}`", name.name), name.span)
             .with_span_label("not a function");
+        let type_names = crate::types::builtin_type_names();
         let mut names: Vec<&str> = Builtin::ALL.iter().map(|b| b.name()).collect();
+        names.extend(type_names.iter().map(String::as_str));
+        names.extend(self.cx.types.keys().map(String::as_str));
         names.extend(self.cx.functions.keys().map(String::as_str));
         if let Some(s) = self.shader.and_then(|s| self.cx.methods.get(s.index())) {
             names.extend(s.keys().map(String::as_str));
@@ -1817,6 +1885,18 @@ impl<'c> FnLower<'c> {
         }
         if self.lookup_local(&name.name).is_some() {
             d = d.with_note(format!("`{}` is a variable", name.name));
+        }
+        let owner = self
+            .cx
+            .methods
+            .iter()
+            .position(|m| m.contains_key(&name.name));
+        if let Some(si) = owner.filter(|si| self.shader.map(|s| s.index()) != Some(*si)) {
+            let shader = &self.cx.module.shaders[si].name;
+            d = d.with_note(format!(
+                "`{}` is a method of shader `{shader}`; only that shader's methods can call it",
+                name.name
+            ));
         }
         self.error(d);
         None
@@ -1860,11 +1940,16 @@ impl<'c> FnLower<'c> {
                     )
                 };
                 let note = candidate_note(&self.cx.module, &name.name, sigs, None, args.len());
-                self.error(
-                    Diagnostic::error(msg, span)
-                        .with_span_label(format!("called with ({})", shown.join(", ")))
-                        .with_note(note),
-                );
+                let mut d = Diagnostic::error(msg, span)
+                    .with_span_label(format!("called with ({})", shown.join(", ")))
+                    .with_note(note);
+                if sigs.iter().any(|s| {
+                    s.params.len() == args.len()
+                        && s.params.iter().any(|(_, m)| *m != ParamMode::In)
+                }) {
+                    d = d.with_note("`out` and `inout` arguments must be variables of exactly the parameter's type");
+                }
+                self.error(d);
                 return None;
             }
             Resolution::Ambiguous(idx) => {
@@ -2154,6 +2239,11 @@ enum PlaceResult {
     Place(Place, Type),
     NotPlace,
     Failed,
+}
+
+/// Whether a condition is the literal `true` (a loop without an exit test).
+fn is_true(e: &ast::Expr) -> bool {
+    matches!(e.kind, ast::ExprKind::Bool(true))
 }
 
 /// Whether control cannot fall off the end of `block`.

@@ -31,6 +31,23 @@ pub(crate) struct Parser<'a> {
 
 type Prec = u8;
 
+/// Whether a name is probably a type (a built-in type name, or capitalised as MetaSL types are), to tell
+/// "parameter without a name" from "parameter without a type".
+fn looks_like_type(name: &str) -> bool {
+    const BUILTIN: [&str; 8] = [
+        "bool",
+        "int",
+        "float",
+        "half",
+        "double",
+        "void",
+        "texture",
+        "Bsdf_components",
+    ];
+    name.starts_with(|c: char| c.is_ascii_uppercase())
+        || BUILTIN.iter().any(|b| name.starts_with(b))
+}
+
 fn binary_op(p: Punct) -> Option<(BinaryOp, Prec)> {
     Some(match p {
         Punct::OrOr => (BinaryOp::Or, 1),
@@ -685,6 +702,19 @@ impl<'a> Parser<'a> {
         if ty.name.name.is_empty() {
             return None;
         }
+        if matches!(self.kind(), TokenKind::Punct(Punct::Comma | Punct::RParen))
+            && !looks_like_type(&ty.name.name)
+        {
+            // `f(float a, b)`: `b` was read as the type.
+            self.error(
+                Diagnostic::error(
+                    format!("parameter `{}` needs a type", ty.name.name),
+                    ty.name.span,
+                )
+                .with_span_label("write the type before the name, e.g. `float b`"),
+            );
+            return None;
+        }
         let name = self.expect_ident("a parameter name");
         if name.name.is_empty() {
             return None;
@@ -751,7 +781,7 @@ impl<'a> Parser<'a> {
     fn parse_block(&mut self) -> Block {
         let start = self.span();
         self.expect(Punct::LBrace);
-        let stmts = self.parse_stmts_until_brace();
+        let stmts = self.parse_stmts_until_brace(false);
         self.expect(Punct::RBrace);
         Block {
             stmts,
@@ -759,10 +789,11 @@ impl<'a> Parser<'a> {
         }
     }
 
-    fn parse_stmts_until_brace(&mut self) -> Vec<Stmt> {
+    /// Statements up to `}` (or, in a switch body, up to the next `case`/`default` label).
+    fn parse_stmts_until_brace(&mut self, in_switch: bool) -> Vec<Stmt> {
         let mut stmts = Vec::new();
         while !self.is(Punct::RBrace) && !self.at_eof() {
-            if self.is_kw(Keyword::Case) || self.is_kw(Keyword::Default) {
+            if in_switch && (self.is_kw(Keyword::Case) || self.is_kw(Keyword::Default)) {
                 return stmts;
             }
             let before = self.pos;
@@ -883,6 +914,21 @@ impl<'a> Parser<'a> {
                 self.bump();
                 StmtKind::Error
             }
+            TokenKind::Ident(w)
+                if w == "foreach" && matches!(self.nth(1), TokenKind::Punct(Punct::LParen)) =>
+            {
+                let span = self.span();
+                self.error(
+                    Diagnostic::error("`foreach` light loops are not supported", span)
+                        .with_span_label("not supported")
+                        .with_note("metasl has no light iterators; loop over lights the host passes as inputs"),
+                );
+                self.bump();
+                self.parse_paren_expr();
+                self.quiet = true;
+                let _ = self.parse_stmt();
+                StmtKind::Empty
+            }
             _ if self.is_decl_start() => match self.parse_var_decl(false) {
                 Some(d) => {
                     if !self.expect_semi("declaration") {
@@ -992,7 +1038,7 @@ impl<'a> Parser<'a> {
                     }
                 }
                 let span = start.to(self.prev_span());
-                let body = self.parse_stmts_until_brace();
+                let body = self.parse_stmts_until_brace(true);
                 cases.push(SwitchCase { labels, body, span });
             } else {
                 let span = self.span();

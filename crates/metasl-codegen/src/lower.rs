@@ -293,6 +293,9 @@ struct Frame {
     targets: Vec<(Block, Option<Block>)>,
 }
 
+/// Evaluated builtin arguments: values, their types, and the places of `out`/`inout` arguments.
+type ArgValues = (Vec<Val>, Vec<Type>, Vec<Option<Loc>>);
+
 /// A resolved place: a base and, within a flat base, the selected lanes (alternatives guarded by
 /// conditions when an index is dynamic; no alternative matching means out of bounds).
 struct Loc {
@@ -2040,7 +2043,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     // ---- builtins ----------------------------------------------------------------------------
 
-    fn arg_values(&mut self, args: &[Arg]) -> Result<(Vec<Val>, Vec<Type>, Vec<Option<Loc>>)> {
+    fn arg_values(&mut self, args: &[Arg]) -> Result<ArgValues> {
         let mut vals = Vec::new();
         let mut tys = Vec::new();
         let mut locs = Vec::new();
@@ -2062,6 +2065,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok((vals, tys, locs))
     }
 
+    // Lane loops index several argument vectors in step; an index reads clearer than zipped iterators.
+    #[allow(clippy::needless_range_loop)]
     fn builtin(&mut self, func: Builtin, args: &[Arg], ty: &Type) -> Result<Val> {
         use Builtin::*;
         let (vals, tys, locs) = self.arg_values(args)?;

@@ -16,6 +16,21 @@
 //! (reads give zero, writes are dropped), locals start at zero. With a loop bound, every loop back-edge
 //! decrements `CallContext::loop_budget` and ends the call with [`STATUS_LOOP_LIMIT`] when it runs out.
 //!
+//! # How each builtin is lowered (one `match` over [`Builtin`] in `Lower::builtin`)
+//!
+//! | builtins | lowering | why |
+//! |---|---|---|
+//! | abs min max clamp saturate step sign lerp smoothstep frac round floor ceil sqrt rsqrt dot cross length distance normalize faceforward reflect refract transform_* transpose all any isnan isfinite degrees radians, int pow | Cranelift instructions, inline | exact formulas; min/max as compare + select (one `minss`/`maxss`); floor/ceil use `roundss` with SSE4.1, else the exact integer sequence of [`crate::width`] (never a libcall) |
+//! | sin cos tan asin acos atan atan2 exp exp2 log log2 log10 float pow, sincos, rotate_basis, modf | precise: libm through registered imports (`sinf` ...); fast: inline polynomials of [`crate::fastmath`] | libm is within 2 ulp; fast mode beats glibc by 1.5-2x at f32x4 (see crates/metasl-codegen/README.md) |
+//! | fmod, `%` on floats | libm `fmodf` | exact, as the interpreter's |
+//! | luminance(Color3/Color), bsdf_check_type, bsdf_invalid_sample | inline, the runtime's formula | measured 1.3-1.8 ns inline against 2.7-3.0 ns through the table (runtime/README.md) |
+//! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum, bsdf_choose_component | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
+//! | tex1D tex2D tex3D texCUBE | call through [`MslRuntimeTable`] | the host may replace the texture system |
+//! | ddx ddy | `Expr::Derivative`: forward-mode from the state differentials | single-point kernels |
+//!
+//! Fused multiply-add is not emitted: the dialect pins formulas such as `lerp` operation by operation,
+//! and the interpreter rounds each step.
+//!
 //! The lowering mirrors the reference interpreter's evaluation order and formulas operation by
 //! operation (no fused multiply-add, sums left to right), so results agree bit for bit except where a
 //! transcendental comes from a different implementation.
@@ -2501,15 +2516,19 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         &vals[0],
                     );
                 }
+                // Inline (measured: 1.3 ns against 2.7 ns through the table); the runtime's formula and
+                // operation order, so both engines agree bit for bit.
                 let c = vals[0].lanes().to_vec();
-                let r = self.call_runtime(
-                    "color_luminance",
-                    offset_of!(MslRuntimeTable, color_luminance),
-                    &[types::F32, types::F32, types::F32],
-                    Some(types::F32),
-                    &[c[0], c[1], c[2]],
+                let (kr, kg, kb) = (
+                    self.fconst(0.2126),
+                    self.fconst(0.7152),
+                    self.fconst(0.0722),
                 );
-                one(r.into_iter().collect())
+                let r = self.b.ins().fmul(kr, c[0]);
+                let g = self.b.ins().fmul(kg, c[1]);
+                let b = self.b.ins().fmul(kb, c[2]);
+                let rg = self.b.ins().fadd(r, g);
+                one(vec![self.b.ins().fadd(rg, b)])
             }
             EvalAtWavelength => {
                 let s = self.spill_f32(vals[0].lanes())?;
@@ -2545,42 +2564,42 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 &vals[0],
             ),
             BsdfInvalidSample => {
-                let f3 = self.spill_f32(vals[0].lanes())?;
-                let sp = self.spill_f32(vals[1].lanes())?;
-                let p = self.ptr;
-                let r = self.call_runtime(
-                    "bsdf_invalid_sample",
-                    offset_of!(MslRuntimeTable, bsdf_invalid_sample),
-                    &[p, p],
-                    Some(types::I32),
-                    &[f3, sp],
-                );
-                let sampled = self.load_f32s(f3, 3);
-                let weight = self.load_f32s(sp, metasl_ir::SPECTRUM_SAMPLES);
+                // Inline: zero both arguments, return `bsdf::no_components`.
+                let z = self.fconst(0.0);
                 if let Some(Some(loc)) = locs.first() {
-                    self.write_loc(loc, &Val::Lanes(sampled))?;
+                    self.write_loc(loc, &Val::Lanes(vec![z; 3]))?;
                 }
                 if let Some(Some(loc)) = locs.get(1) {
-                    self.write_loc(loc, &Val::Lanes(weight))?;
+                    self.write_loc(loc, &Val::Lanes(vec![z; metasl_ir::SPECTRUM_SAMPLES]))?;
                 }
-                one(r.into_iter().collect())
+                one(vec![self.b.ins().iconst(
+                    types::I32,
+                    i64::from(metasl_ir::bsdf::NO_COMPONENTS),
+                )])
             }
             BsdfCheckType => {
-                let mut a: Vec<Value> = Vec::new();
-                for v in &vals[..3] {
-                    a.extend(v.lanes());
-                }
-                a.push(vals[3].lanes()[0]);
-                let mut params = vec![types::F32; 9];
-                params.push(types::I32);
-                let r = self.call_runtime(
-                    "bsdf_check_type",
-                    offset_of!(MslRuntimeTable, bsdf_check_type),
-                    &params,
-                    Some(types::I32),
-                    &a,
+                // Inline (measured: 1.8 ns against 3.0 ns through the table), the runtime's formula.
+                let (nn, fixed, sampled) = (
+                    vals[0].lanes().to_vec(),
+                    vals[1].lanes().to_vec(),
+                    vals[2].lanes().to_vec(),
                 );
-                one(r.into_iter().collect())
+                let allowed = vals[3].lanes()[0];
+                let z = self.fconst(0.0);
+                let df = self.dot(&nn, &fixed);
+                let ds = self.dot(&nn, &sampled);
+                let pf = self.b.ins().fcmp(FloatCC::GreaterThan, df, z);
+                let ps = self.b.ins().fcmp(FloatCC::GreaterThan, ds, z);
+                let same = self.b.ins().icmp(IntCC::Equal, pf, ps);
+                let refl = self
+                    .b
+                    .ins()
+                    .band_imm_s(allowed, i64::from(metasl_ir::bsdf::REFLECTION));
+                let trans = self
+                    .b
+                    .ins()
+                    .band_imm_s(allowed, i64::from(metasl_ir::bsdf::TRANSMISSION));
+                one(vec![self.b.ins().select(same, refl, trans)])
             }
             BsdfComponentSum => {
                 let (pmf, plen) = self.array_arg(&vals[0])?;

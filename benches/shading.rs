@@ -1,0 +1,983 @@
+//! Shading benchmarks: MetaSL shaders run through the Cranelift JIT (precise and fast math) against the
+//! same algorithms written in plain Rust with glam, plus compile time and embedding-API call overhead.
+//!
+//! ```text
+//! CARGO_TARGET_DIR=/work/target-bench cargo bench --bench shading
+//! CARGO_TARGET_DIR=/work/target-bench cargo bench --bench shading -- per_point   # one group only
+//! ```
+//!
+//! Groups:
+//! * `per_point/<shader>/{jit_precise,jit_fast,native}`: one iteration shades all `N` points; the JIT
+//!   loop writes the point into a `StateBlock` (`set_float3` / `set_texture_coordinate`), calls
+//!   `Instance::shade` and reads the outputs with `Instance::read_floats`; the native loop calls the
+//!   Rust function on the point. Inputs and outputs go through `black_box` in both loops.
+//! * `api/*`: the embedding API's per-call cost on an (almost) empty shader and an identity global
+//!   function, so shading work can be told apart from call overhead.
+//! * `compile/<shader>/{precise,fast,fast_compile}`: `Engine::compile` from source to a callable unit.
+//!
+//! Before measuring, every shader is run on all `N` points in both math modes and compared with the
+//! native version; the benchmark panics when they disagree beyond the stated tolerance.
+//!
+//! `docs/benchmarks.md` has the figures and their analysis.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use glam::{Vec3, Vec4};
+use metasl::interp::Value;
+use metasl::jit::StateVar;
+use metasl::{Engine, EngineConfig, Instance, MathMode, StateBlock, Unit};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Shading points per benchmark iteration (and points checked against native).
+const N: usize = 512;
+
+// ---------------------------------------------------------------------------------------------------
+// Inputs
+// ---------------------------------------------------------------------------------------------------
+
+/// One shading point: everything any of the shaders reads from the state.
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    normal: [f32; 3],
+    direction: [f32; 3],
+    position: [f32; 3],
+    /// Texture coordinate 0; for the BSDF shader `x`, `y` are random numbers and `z` a component mask.
+    uv: [f32; 4],
+}
+
+/// A deterministic, irregular set of points: normals over the upper hemisphere (not unit length, so
+/// `normalize` does work), view directions towards the surface, positions in a cube, coordinates in
+/// the unit square jittered off the pattern edges.
+fn points() -> Vec<Point> {
+    let mut seed = 0x2545_f491_u32;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed >> 8) as f32 / 16_777_216.0
+    };
+    (0..N)
+        .map(|i| {
+            let (a, b) = (i % 32, i / 32);
+            let theta = (a as f32 + rnd()) / 32.0 * 1.45;
+            let phi = (b as f32 + rnd()) / (N / 32) as f32 * std::f32::consts::TAU;
+            let len = 0.5 + rnd();
+            let normal = [
+                len * theta.sin() * phi.cos(),
+                len * theta.sin() * phi.sin(),
+                len * theta.cos(),
+            ];
+            let vt = rnd() * 1.3;
+            let vp = rnd() * std::f32::consts::TAU;
+            let direction = [-vt.sin() * vp.cos(), -vt.sin() * vp.sin(), -vt.cos()];
+            let position = [
+                2.0 * rnd() - 1.0,
+                2.0 * rnd() - 1.0,
+                2.0 * rnd() - 1.0,
+            ];
+            let uv = [rnd(), rnd(), (i % 8) as f32, 0.0];
+            Point {
+                normal,
+                direction,
+                position,
+                uv,
+            }
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------------
+// MetaSL library semantics (dialect section 5), written out so the native code computes the same thing
+// ---------------------------------------------------------------------------------------------------
+
+#[inline]
+fn min_h(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+#[inline]
+fn max_h(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+#[inline]
+fn saturate(x: f32) -> f32 {
+    min_h(max_h(x, 0.0), 1.0)
+}
+#[inline]
+fn normalize(v: Vec3) -> Vec3 {
+    let l = v.dot(v).sqrt();
+    if l == 0.0 { v } else { v / l }
+}
+#[inline]
+fn reflect(i: Vec3, n: Vec3) -> Vec3 {
+    i - 2.0 * n.dot(i) * n
+}
+#[inline]
+fn lerp(a: f32, b: f32, x: f32) -> f32 {
+    a * (1.0 - x) + b * x
+}
+#[inline]
+fn lerp3(a: Vec3, b: Vec3, x: f32) -> Vec3 {
+    a * (1.0 - x) + b * x
+}
+#[inline]
+fn frac(x: f32) -> f32 {
+    x - x.floor()
+}
+#[inline]
+fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
+    let t = saturate((x - a) / (b - a));
+    t * t * (3.0 - 2.0 * t)
+}
+#[inline]
+fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+// ---------------------------------------------------------------------------------------------------
+// 1. Phong / Blinn-Phong surface
+// ---------------------------------------------------------------------------------------------------
+
+const PHONG_SRC: &str = r#"
+shader Bench_phong {
+  input:
+    Color3 diffuse_color = Color3(0.8, 0.3, 0.2);
+    Color3 specular_color = Color3(1.0, 0.95, 0.9);
+    float shininess = 40.0;
+    float ior = 1.5;
+    float3 light_direction = float3(0.3, 0.8, 0.52);
+  output:
+    Color result;
+
+  float schlick(float cos_theta) {
+      float r0 = (ior - 1.0) / (ior + 1.0);
+      r0 = r0 * r0;
+      return r0 + (1.0 - r0) * pow(1.0 - saturate(cos_theta), 5.0);
+  }
+
+  void main() {
+      float3 n = normalize(state::normal);
+      float3 l = normalize(light_direction);
+      float3 v = -normalize(state::direction);
+      float ndotl = saturate(dot(n, l));
+      float3 r = reflect(-l, n);
+      float phong = pow(saturate(dot(r, v)), shininess);
+      float3 h = normalize(l + v);
+      float blinn = pow(saturate(dot(n, h)), 4.0 * shininess);
+      float spec = ndotl > 0.0 ? 0.5 * (phong + blinn) * schlick(dot(h, v)) : 0.0;
+      Color3 c = diffuse_color * ndotl + specular_color * spec;
+      result = Color(c, 1.0);
+  }
+};
+"#;
+
+struct PhongInputs {
+    diffuse_color: Vec3,
+    specular_color: Vec3,
+    shininess: f32,
+    ior: f32,
+    light_direction: Vec3,
+}
+
+const PHONG: PhongInputs = PhongInputs {
+    diffuse_color: Vec3::new(0.8, 0.3, 0.2),
+    specular_color: Vec3::new(1.0, 0.95, 0.9),
+    shininess: 40.0,
+    ior: 1.5,
+    light_direction: Vec3::new(0.3, 0.8, 0.52),
+};
+
+#[inline]
+fn phong_native(s: &PhongInputs, p: &Point) -> [f32; 4] {
+    let schlick = |cos_theta: f32| {
+        let mut r0 = (s.ior - 1.0) / (s.ior + 1.0);
+        r0 = r0 * r0;
+        r0 + (1.0 - r0) * (1.0 - saturate(cos_theta)).powf(5.0)
+    };
+    let n = normalize(Vec3::from(p.normal));
+    let l = normalize(s.light_direction);
+    let v = -normalize(Vec3::from(p.direction));
+    let ndotl = saturate(n.dot(l));
+    let r = reflect(-l, n);
+    let phong = saturate(r.dot(v)).powf(s.shininess);
+    let h = normalize(l + v);
+    let blinn = saturate(n.dot(h)).powf(4.0 * s.shininess);
+    let spec = if ndotl > 0.0 {
+        0.5 * (phong + blinn) * schlick(h.dot(v))
+    } else {
+        0.0
+    };
+    let c = s.diffuse_color * ndotl + s.specular_color * spec;
+    [c.x, c.y, c.z, 1.0]
+}
+
+fn phong_state(st: &mut StateBlock, p: &Point) {
+    st.set_float3(StateVar::Normal, p.normal);
+    st.set_float3(StateVar::Direction, p.direction);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// 2. Marble: integer-hash value noise, fbm with a sin/cos domain warp per octave, sin/pow/exp/log tone
+// ---------------------------------------------------------------------------------------------------
+
+const MARBLE_SRC: &str = r#"
+/* Integer lattice hash: exact in every engine, so noise differences stay as small as the
+   differences of the smooth parts around it. */
+int hash3i(int x, int y, int z) {
+    int h = x * 73856093 ^ y * 19349663 ^ z * 83492791;
+    h = (h ^ (h >> 13)) * 1274126177;
+    return h ^ (h >> 16);
+}
+
+float lattice(float3 c) {
+    int h = hash3i(int(c.x), int(c.y), int(c.z));
+    return float(h & 0xFFFFFF) / 16777216.0;
+}
+
+float value_noise(float3 p) {
+    float3 i = floor(p);
+    float3 f = p - i;
+    float3 u = f * f * (3.0 - 2.0 * f);
+    float n000 = lattice(i);
+    float n100 = lattice(i + float3(1, 0, 0));
+    float n010 = lattice(i + float3(0, 1, 0));
+    float n110 = lattice(i + float3(1, 1, 0));
+    float n001 = lattice(i + float3(0, 0, 1));
+    float n101 = lattice(i + float3(1, 0, 1));
+    float n011 = lattice(i + float3(0, 1, 1));
+    float n111 = lattice(i + float3(1, 1, 1));
+    float x00 = lerp(n000, n100, u.x);
+    float x10 = lerp(n010, n110, u.x);
+    float x01 = lerp(n001, n101, u.x);
+    float x11 = lerp(n011, n111, u.x);
+    return lerp(lerp(x00, x10, u.y), lerp(x01, x11, u.y), u.z);
+}
+
+/* Fractal sum with a transcendental domain warp: three sin/cos per octave. */
+float fbm(float3 p, int octaves) {
+    float sum = 0.0;
+    float amplitude = 0.5;
+    float3 q = p;
+    for (int k = 0; k < octaves; ++k) {
+        sum += amplitude * value_noise(q);
+        float3 warp = float3(sin(q.y * 1.7), cos(q.z * 1.3), sin(q.x * 2.1));
+        q = q * 2.03 + warp * 0.35;
+        amplitude *= 0.5;
+    }
+    return sum;
+}
+
+shader Bench_marble {
+  input:
+    Color3 base_color = Color3(0.92, 0.9, 0.85);
+    Color3 vein_color = Color3(0.25, 0.22, 0.3);
+    float scale = 3.0;
+    int octaves = 5;
+    float turbulence_amount = 6.0;
+    float vein_sharpness = 3.0;
+  output:
+    Color result;
+
+  void main() {
+      float3 p = state::position * scale;
+      float t = fbm(p, octaves);
+      float veins = 0.5 + 0.5 * sin(p.x * 2.0 + turbulence_amount * t);
+      veins = pow(veins, vein_sharpness);
+      float fade = exp(-1.5 * t);
+      float tone = log(1.0 + 4.0 * veins) / log(5.0);
+      Color3 c = lerp(vein_color, base_color, tone) * (0.75 + 0.25 * fade);
+      result = Color(c, 1.0);
+  }
+};
+"#;
+
+struct MarbleInputs {
+    base_color: Vec3,
+    vein_color: Vec3,
+    scale: f32,
+    octaves: i32,
+    turbulence_amount: f32,
+    vein_sharpness: f32,
+}
+
+const MARBLE: MarbleInputs = MarbleInputs {
+    base_color: Vec3::new(0.92, 0.9, 0.85),
+    vein_color: Vec3::new(0.25, 0.22, 0.3),
+    scale: 3.0,
+    octaves: 5,
+    turbulence_amount: 6.0,
+    vein_sharpness: 3.0,
+};
+
+#[inline]
+fn hash3i(x: i32, y: i32, z: i32) -> i32 {
+    let mut h = x.wrapping_mul(73856093) ^ y.wrapping_mul(19349663) ^ z.wrapping_mul(83492791);
+    h = (h ^ (h >> 13)).wrapping_mul(1274126177);
+    h ^ (h >> 16)
+}
+
+#[inline]
+fn lattice(c: Vec3) -> f32 {
+    let h = hash3i(c.x as i32, c.y as i32, c.z as i32);
+    (h & 0xFFFFFF) as f32 / 16777216.0
+}
+
+#[inline]
+fn value_noise(p: Vec3) -> f32 {
+    let i = p.floor();
+    let f = p - i;
+    let u = f * f * (3.0 - 2.0 * f);
+    let n000 = lattice(i);
+    let n100 = lattice(i + Vec3::new(1.0, 0.0, 0.0));
+    let n010 = lattice(i + Vec3::new(0.0, 1.0, 0.0));
+    let n110 = lattice(i + Vec3::new(1.0, 1.0, 0.0));
+    let n001 = lattice(i + Vec3::new(0.0, 0.0, 1.0));
+    let n101 = lattice(i + Vec3::new(1.0, 0.0, 1.0));
+    let n011 = lattice(i + Vec3::new(0.0, 1.0, 1.0));
+    let n111 = lattice(i + Vec3::new(1.0, 1.0, 1.0));
+    let x00 = lerp(n000, n100, u.x);
+    let x10 = lerp(n010, n110, u.x);
+    let x01 = lerp(n001, n101, u.x);
+    let x11 = lerp(n011, n111, u.x);
+    lerp(lerp(x00, x10, u.y), lerp(x01, x11, u.y), u.z)
+}
+
+#[inline]
+fn fbm(p: Vec3, octaves: i32) -> f32 {
+    let mut sum = 0.0;
+    let mut amplitude = 0.5;
+    let mut q = p;
+    for _ in 0..octaves {
+        sum += amplitude * value_noise(q);
+        let warp = Vec3::new((q.y * 1.7).sin(), (q.z * 1.3).cos(), (q.x * 2.1).sin());
+        q = q * 2.03 + warp * 0.35;
+        amplitude *= 0.5;
+    }
+    sum
+}
+
+#[inline]
+fn marble_native(s: &MarbleInputs, pt: &Point) -> [f32; 4] {
+    let p = Vec3::from(pt.position) * s.scale;
+    let t = fbm(p, s.octaves);
+    let mut veins = 0.5 + 0.5 * (p.x * 2.0 + s.turbulence_amount * t).sin();
+    veins = veins.powf(s.vein_sharpness);
+    let fade = (-1.5 * t).exp();
+    let tone = (1.0 + 4.0 * veins).ln() / 5.0f32.ln();
+    let c = lerp3(s.vein_color, s.base_color, tone) * (0.75 + 0.25 * fade);
+    [c.x, c.y, c.z, 1.0]
+}
+
+fn marble_state(st: &mut StateBlock, p: &Point) {
+    st.set_float3(StateVar::Position, p.position);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// 3. Tiles: multi-level checker (for loop, fmod, if) under a running-bond brick pattern (frac, ||)
+// ---------------------------------------------------------------------------------------------------
+
+const TILES_SRC: &str = r#"
+shader Bench_tiles {
+  input:
+    Color3 color_a = Color3(0.9, 0.85, 0.8);
+    Color3 color_b = Color3(0.2, 0.25, 0.3);
+    Color3 mortar_color = Color3(0.55, 0.55, 0.5);
+    float brick_width = 0.125;
+    float brick_height = 0.05;
+    float mortar = 0.006;
+    int levels = 4;
+  output:
+    Color result;
+
+  void main() {
+      float2 uv = state::texture_coordinate[0].xy;
+      float check = 0.0;
+      float w = 0.5;
+      float freq = 2.0;
+      for (int k = 0; k < levels; ++k) {
+          float2 st = uv * freq;
+          float parity = fmod(floor(st.x) + floor(st.y), 2.0);
+          if (parity < 0.0)
+              parity += 2.0;
+          if (parity >= 1.0)
+              check += w;
+          else
+              check -= 0.5 * w;
+          w *= 0.5;
+          freq *= 2.0;
+      }
+      float row = floor(uv.y / brick_height);
+      float u = uv.x / brick_width;
+      if (fmod(abs(row), 2.0) >= 1.0)
+          u += 0.5;
+      float su = frac(u) * brick_width;
+      float sv = frac(uv.y / brick_height) * brick_height;
+      Color3 c;
+      float alpha;
+      if (su < mortar || sv < mortar || su > brick_width - mortar) {
+          c = mortar_color;
+          alpha = 0.0;
+      } else {
+          float edge = min(min(su, brick_width - su), min(sv, brick_height - sv));
+          c = lerp(color_b, color_a, saturate(0.5 + check))
+              * (0.8 + 0.2 * smoothstep(0.0, 4.0 * mortar, edge));
+          alpha = 1.0;
+      }
+      result = Color(c, alpha);
+  }
+};
+"#;
+
+struct TilesInputs {
+    color_a: Vec3,
+    color_b: Vec3,
+    mortar_color: Vec3,
+    brick_width: f32,
+    brick_height: f32,
+    mortar: f32,
+    levels: i32,
+}
+
+const TILES: TilesInputs = TilesInputs {
+    color_a: Vec3::new(0.9, 0.85, 0.8),
+    color_b: Vec3::new(0.2, 0.25, 0.3),
+    mortar_color: Vec3::new(0.55, 0.55, 0.5),
+    brick_width: 0.125,
+    brick_height: 0.05,
+    mortar: 0.006,
+    levels: 4,
+};
+
+#[inline]
+fn tiles_native(s: &TilesInputs, p: &Point) -> [f32; 4] {
+    let (ux, uy) = (p.uv[0], p.uv[1]);
+    let mut check = 0.0f32;
+    let mut w = 0.5f32;
+    let mut freq = 2.0f32;
+    for _ in 0..s.levels {
+        let (sx, sy) = (ux * freq, uy * freq);
+        let mut parity = (sx.floor() + sy.floor()) % 2.0;
+        if parity < 0.0 {
+            parity += 2.0;
+        }
+        if parity >= 1.0 {
+            check += w;
+        } else {
+            check -= 0.5 * w;
+        }
+        w *= 0.5;
+        freq *= 2.0;
+    }
+    let row = (uy / s.brick_height).floor();
+    let mut u = ux / s.brick_width;
+    if row.abs() % 2.0 >= 1.0 {
+        u += 0.5;
+    }
+    let su = frac(u) * s.brick_width;
+    let sv = frac(uy / s.brick_height) * s.brick_height;
+    let (c, alpha) = if su < s.mortar || sv < s.mortar || su > s.brick_width - s.mortar {
+        (s.mortar_color, 0.0)
+    } else {
+        let edge = min_h(
+            min_h(su, s.brick_width - su),
+            min_h(sv, s.brick_height - sv),
+        );
+        (
+            lerp3(s.color_b, s.color_a, saturate(0.5 + check))
+                * (0.8 + 0.2 * smoothstep(0.0, 4.0 * s.mortar, edge)),
+            1.0,
+        )
+    };
+    [c.x, c.y, c.z, alpha]
+}
+
+fn tiles_state(st: &mut StateBlock, p: &Point) {
+    st.set_texture_coordinate(0, p.uv);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// 4. BSDF component selection: pmf and Bsdf_components arrays, bsdf_choose_component, bsdf_component_sum
+// ---------------------------------------------------------------------------------------------------
+
+const BSDF_SRC: &str = r#"
+const int LOBES = 4;
+
+shader Bench_bsdf_select {
+  input:
+    Color3 diffuse_color = Color3(0.6, 0.5, 0.4);
+    Color3 glossy_color = Color3(0.2, 0.2, 0.25);
+    Color3 transmission_color = Color3(0.3, 0.4, 0.3);
+    float ior = 1.45;
+  output:
+    float4 selection;
+    float2 sums;
+
+  /* Fresnel-weighted selection probabilities of four lobes; `specular` scales the mirror lobe. */
+  void lobes(float cos_theta, float specular, out float pmf[LOBES], out Bsdf_components types[LOBES]) {
+      float r0 = (ior - 1.0) / (ior + 1.0);
+      r0 = r0 * r0;
+      float fr = r0 + (1.0 - r0) * pow(1.0 - saturate(cos_theta), 5.0);
+      pmf[0] = luminance(diffuse_color) * (1.0 - fr);
+      pmf[1] = luminance(glossy_color) * (1.0 - fr) + 0.25 * fr;
+      pmf[2] = fr * specular;
+      pmf[3] = luminance(transmission_color) * (1.0 - fr);
+      types[0] = bsdf::diffuse_reflection;
+      types[1] = bsdf::glossy_reflection;
+      types[2] = bsdf::specular_reflection;
+      types[3] = bsdf::diffuse_transmission;
+  }
+
+  void main() {
+      float4 xi = state::texture_coordinate[0];
+      float pmf[LOBES];
+      Bsdf_components types[LOBES];
+      lobes(dot(normalize(state::normal), -state::direction), xi.y, pmf, types);
+      int mask = int(xi.z);
+      Bsdf_components allowed = bsdf::no_components;
+      if ((mask & 1) != 0)
+          allowed = allowed | bsdf::diffuse;
+      if ((mask & 2) != 0)
+          allowed = allowed | bsdf::glossy;
+      if ((mask & 4) != 0)
+          allowed = allowed | bsdf::specular;
+      float select = xi.x;
+      float norm;
+      int k = bsdf_choose_component(pmf, types, select, allowed, norm);
+      selection = float4(float(k), select, norm, 0.0);
+      sums = float2(bsdf_component_sum(pmf, types, allowed & bsdf::reflection),
+                    bsdf_component_sum(pmf, types, allowed & bsdf::transmission));
+  }
+};
+"#;
+
+/// `Bsdf_components` flags (dialect section 7).
+mod bsdf {
+    pub const NO_COMPONENTS: u32 = 0;
+    pub const DIFFUSE_REFLECTION: u32 = 1;
+    pub const GLOSSY_REFLECTION: u32 = 2;
+    pub const SPECULAR_REFLECTION: u32 = 4;
+    pub const DIFFUSE_TRANSMISSION: u32 = 8;
+    pub const REFLECTION: u32 = 7;
+    pub const TRANSMISSION: u32 = 56;
+    pub const DIFFUSE: u32 = 9;
+    pub const GLOSSY: u32 = 18;
+    pub const SPECULAR: u32 = 36;
+}
+
+/// Dialect section 7: sum of `pmf[i]` with `(types[i] & allowed) != 0`.
+#[inline]
+fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
+    let mut sum = 0.0;
+    for (p, t) in pmf.iter().zip(types) {
+        if t & allowed != 0 {
+            sum += *p;
+        }
+    }
+    sum
+}
+
+/// Dialect section 7: norm = the component sum; -1 when it is not positive; otherwise the first
+/// enabled component whose running sum exceeds `select * norm` (the last enabled positive one if
+/// rounding runs past the end), with `select` rescaled into [0, 1) within that component.
+#[inline]
+fn bsdf_choose_component(
+    pmf: &[f32],
+    types: &[u32],
+    select: &mut f32,
+    allowed: u32,
+    norm: &mut f32,
+) -> i32 {
+    let total = bsdf_component_sum(pmf, types, allowed);
+    *norm = total;
+    if !(total > 0.0) {
+        return -1;
+    }
+    let target = *select * total;
+    let mut running = 0.0f32;
+    let mut chosen = None;
+    for (i, (p, t)) in pmf.iter().zip(types).enumerate() {
+        if t & allowed == 0 {
+            continue;
+        }
+        let before = running;
+        running += *p;
+        if *p > 0.0 {
+            chosen = Some((i, before));
+            if running > target {
+                break;
+            }
+        }
+    }
+    let Some((i, before)) = chosen else {
+        return -1;
+    };
+    let r = (target - before) / pmf[i];
+    *select = if !(r >= 0.0) {
+        0.0
+    } else if r >= 1.0 {
+        1.0 - f32::EPSILON / 2.0 // the largest float below 1
+    } else {
+        r
+    };
+    i as i32
+}
+
+struct BsdfInputs {
+    diffuse_color: Vec3,
+    glossy_color: Vec3,
+    transmission_color: Vec3,
+    ior: f32,
+}
+
+const BSDF: BsdfInputs = BsdfInputs {
+    diffuse_color: Vec3::new(0.6, 0.5, 0.4),
+    glossy_color: Vec3::new(0.2, 0.2, 0.25),
+    transmission_color: Vec3::new(0.3, 0.4, 0.3),
+    ior: 1.45,
+};
+
+#[inline]
+fn bsdf_native(s: &BsdfInputs, p: &Point) -> [f32; 6] {
+    let xi = Vec4::from(p.uv);
+    let cos_theta = normalize(Vec3::from(p.normal)).dot(-Vec3::from(p.direction));
+    let mut r0 = (s.ior - 1.0) / (s.ior + 1.0);
+    r0 = r0 * r0;
+    let fr = r0 + (1.0 - r0) * (1.0 - saturate(cos_theta)).powf(5.0);
+    let pmf = [
+        luminance(s.diffuse_color) * (1.0 - fr),
+        luminance(s.glossy_color) * (1.0 - fr) + 0.25 * fr,
+        fr * xi.y,
+        luminance(s.transmission_color) * (1.0 - fr),
+    ];
+    let types = [
+        bsdf::DIFFUSE_REFLECTION,
+        bsdf::GLOSSY_REFLECTION,
+        bsdf::SPECULAR_REFLECTION,
+        bsdf::DIFFUSE_TRANSMISSION,
+    ];
+    let mask = xi.z as i32;
+    let mut allowed = bsdf::NO_COMPONENTS;
+    if mask & 1 != 0 {
+        allowed |= bsdf::DIFFUSE;
+    }
+    if mask & 2 != 0 {
+        allowed |= bsdf::GLOSSY;
+    }
+    if mask & 4 != 0 {
+        allowed |= bsdf::SPECULAR;
+    }
+    let mut select = xi.x;
+    let mut norm = 0.0;
+    let k = bsdf_choose_component(&pmf, &types, &mut select, allowed, &mut norm);
+    [
+        k as f32,
+        select,
+        norm,
+        0.0,
+        bsdf_component_sum(&pmf, &types, allowed & bsdf::REFLECTION),
+        bsdf_component_sum(&pmf, &types, allowed & bsdf::TRANSMISSION),
+    ]
+}
+
+fn bsdf_state(st: &mut StateBlock, p: &Point) {
+    st.set_float3(StateVar::Normal, p.normal);
+    st.set_float3(StateVar::Direction, p.direction);
+    st.set_texture_coordinate(0, p.uv);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Call overhead: an (almost) empty shader and an identity global function
+// ---------------------------------------------------------------------------------------------------
+
+const EMPTY_SRC: &str = r#"
+float3 identity(float3 x) { return x; }
+
+shader Bench_empty {
+  output:
+    Color result;
+  void main() { result = Color(1.0); }
+};
+"#;
+
+// ---------------------------------------------------------------------------------------------------
+// Harness
+// ---------------------------------------------------------------------------------------------------
+
+fn engine(math: MathMode, fast_compile: bool) -> Engine {
+    Engine::new(EngineConfig {
+        math,
+        fast_compile,
+        ..EngineConfig::default()
+    })
+    .expect("engine for the host")
+}
+
+fn compile(engine: &Engine, src: &str, name: &str) -> Unit {
+    match engine.compile(src, name) {
+        Ok(u) => u,
+        Err(e) => panic!("{name} does not compile:\n{e}"),
+    }
+}
+
+/// Outputs `(name, lanes)` read after each `shade`, concatenated; at most 8 floats.
+type Outputs = &'static [(&'static str, usize)];
+
+/// Shades one point with the JIT and reads the outputs into `out`.
+#[inline]
+fn jit_point(
+    inst: &mut Instance,
+    st: &mut StateBlock,
+    set: fn(&mut StateBlock, &Point),
+    outputs: Outputs,
+    p: &Point,
+    out: &mut [f32; 8],
+) {
+    set(st, p);
+    inst.shade(st).expect("shade");
+    let mut at = 0;
+    for &(name, lanes) in outputs {
+        inst.read_floats(name, &mut out[at..at + lanes]);
+        at += lanes;
+    }
+}
+
+/// Tolerances for one math mode: |jit - native| <= abs + rel * |native|.
+#[derive(Clone, Copy)]
+struct Tol {
+    abs: f32,
+    rel: f32,
+}
+
+struct Shader<F> {
+    /// Benchmark and file name.
+    name: &'static str,
+    src: &'static str,
+    shader: &'static str,
+    outputs: Outputs,
+    set_state: fn(&mut StateBlock, &Point),
+    native: F,
+    precise_tol: Tol,
+    fast_tol: Tol,
+}
+
+/// Checks JIT against native on every point and panics on a disagreement; returns the maximum
+/// absolute difference.
+fn check<F: Fn(&Point) -> [f32; 8]>(
+    s: &Shader<F>,
+    inst: &mut Instance,
+    pts: &[Point],
+    tol: Tol,
+    mode: &str,
+) -> f32 {
+    let mut st = StateBlock::new();
+    let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    let mut max_diff = 0.0f32;
+    for (i, p) in pts.iter().enumerate() {
+        let mut got = [0.0f32; 8];
+        jit_point(inst, &mut st, s.set_state, s.outputs, p, &mut got);
+        let want = (s.native)(p);
+        for k in 0..lanes {
+            let d = (got[k] - want[k]).abs();
+            if !(d <= tol.abs + tol.rel * want[k].abs()) {
+                panic!(
+                    "{} ({mode}): JIT and native disagree at point {i} {p:?}, lane {k}:\n  jit    {:?}\n  native {:?}",
+                    s.name,
+                    &got[..lanes],
+                    &want[..lanes]
+                );
+            }
+            max_diff = max_diff.max(d);
+        }
+    }
+    max_diff
+}
+
+fn per_point<F: Fn(&Point) -> [f32; 8]>(c: &mut Criterion, s: Shader<F>) {
+    let pts = points();
+    let mut precise = compile(&engine(MathMode::Precise, false), s.src, s.name)
+        .instantiate(s.shader, &[])
+        .expect("instantiate");
+    let mut fast = compile(&engine(MathMode::Fast, false), s.src, s.name)
+        .instantiate(s.shader, &[])
+        .expect("instantiate");
+    let dp = check(&s, &mut precise, &pts, s.precise_tol, "precise");
+    let df = check(&s, &mut fast, &pts, s.fast_tol, "fast");
+    eprintln!(
+        "check {}: {} points agree; max |jit - native| precise {dp:.3e}, fast {df:.3e}",
+        s.name,
+        pts.len()
+    );
+
+    let mut g = c.benchmark_group(format!("per_point/{}", s.name));
+    g.throughput(Throughput::Elements(pts.len() as u64));
+    for (label, inst) in [("jit_precise", &mut precise), ("jit_fast", &mut fast)] {
+        let mut st = StateBlock::new();
+        g.bench_function(label, |b| {
+            b.iter(|| {
+                let mut out = [0.0f32; 8];
+                for p in black_box(&pts[..]) {
+                    jit_point(inst, &mut st, s.set_state, s.outputs, black_box(p), &mut out);
+                    black_box(&out);
+                }
+            })
+        });
+    }
+    g.bench_function("native", |b| {
+        b.iter(|| {
+            for p in black_box(&pts[..]) {
+                black_box((s.native)(black_box(p)));
+            }
+        })
+    });
+    g.finish();
+}
+
+fn bench_per_point(c: &mut Criterion) {
+    fn pad<const K: usize>(x: [f32; K]) -> [f32; 8] {
+        let mut o = [0.0; 8];
+        o[..K].copy_from_slice(&x);
+        o
+    }
+    let colour: Outputs = &[("result", 4)];
+    per_point(
+        c,
+        Shader {
+            name: "phong",
+            src: PHONG_SRC,
+            shader: "Bench_phong",
+            outputs: colour,
+            set_state: phong_state,
+            native: |p: &Point| pad(phong_native(&PHONG, p)),
+            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
+            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+        },
+    );
+    per_point(
+        c,
+        Shader {
+            name: "marble",
+            src: MARBLE_SRC,
+            shader: "Bench_marble",
+            outputs: colour,
+            set_state: marble_state,
+            native: |p: &Point| pad(marble_native(&MARBLE, p)),
+            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
+            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+        },
+    );
+    per_point(
+        c,
+        Shader {
+            name: "tiles",
+            src: TILES_SRC,
+            shader: "Bench_tiles",
+            outputs: colour,
+            set_state: tiles_state,
+            native: |p: &Point| pad(tiles_native(&TILES, p)),
+            precise_tol: Tol { abs: 1e-6, rel: 1e-6 },
+            fast_tol: Tol { abs: 1e-6, rel: 1e-6 },
+        },
+    );
+    per_point(
+        c,
+        Shader {
+            name: "bsdf_select",
+            src: BSDF_SRC,
+            shader: "Bench_bsdf_select",
+            outputs: &[("selection", 4), ("sums", 2)],
+            set_state: bsdf_state,
+            native: |p: &Point| pad(bsdf_native(&BSDF, p)),
+            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
+            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+        },
+    );
+}
+
+fn bench_api(c: &mut Criterion) {
+    let pts = points();
+    let unit = compile(&engine(MathMode::Precise, false), EMPTY_SRC, "empty");
+    let mut inst = unit.instantiate("Bench_empty", &[]).expect("instantiate");
+    let mut g = c.benchmark_group("api");
+    g.throughput(Throughput::Elements(pts.len() as u64));
+    let st = StateBlock::new();
+    g.bench_function("shade_empty", |b| {
+        b.iter(|| {
+            for _ in black_box(&pts[..]) {
+                inst.shade(black_box(&st)).expect("shade");
+            }
+        })
+    });
+    let mut st = StateBlock::new();
+    g.bench_function("shade_empty+state+read", |b| {
+        b.iter(|| {
+            let mut out = [0.0f32; 8];
+            for p in black_box(&pts[..]) {
+                jit_point(&mut inst, &mut st, phong_state, &[("result", 4)], black_box(p), &mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("state_update_only", |b| {
+        b.iter(|| {
+            for p in black_box(&pts[..]) {
+                phong_state(&mut st, black_box(p));
+                black_box(&st);
+            }
+        })
+    });
+    g.bench_function("read_floats_only", |b| {
+        b.iter(|| {
+            let mut out = [0.0f32; 4];
+            for _ in black_box(&pts[..]) {
+                black_box(inst.read_floats(black_box("result"), &mut out));
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("call_identity_float3", |b| {
+        b.iter(|| {
+            for p in black_box(&pts[..]) {
+                let r = unit
+                    .call("identity", &[Value::Floats(p.normal.to_vec())])
+                    .expect("call");
+                black_box(r);
+            }
+        })
+    });
+    g.finish();
+}
+
+fn bench_compile(c: &mut Criterion) {
+    let configs = [
+        ("precise", engine(MathMode::Precise, false)),
+        ("fast", engine(MathMode::Fast, false)),
+        ("fast_compile", engine(MathMode::Precise, true)),
+    ];
+    for (name, src) in [
+        ("phong", PHONG_SRC),
+        ("marble", MARBLE_SRC),
+        ("tiles", TILES_SRC),
+        ("bsdf_select", BSDF_SRC),
+        ("empty", EMPTY_SRC),
+    ] {
+        let mut g = c.benchmark_group(format!("compile/{name}"));
+        for (label, e) in &configs {
+            compile(e, src, name);
+            g.bench_function(*label, |b| b.iter(|| compile(e, black_box(src), name)));
+        }
+        g.finish();
+    }
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1))
+}
+
+criterion_group! {
+    name = benches;
+    config = config();
+    targets = bench_api, bench_per_point, bench_compile
+}
+criterion_main!(benches);

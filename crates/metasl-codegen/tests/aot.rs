@@ -1,0 +1,143 @@
+//! The lowering is generic over `cranelift_module::Module`: the same `lower_entry` that feeds the JIT
+//! builds an object file with `cranelift-object`, which the system `cc` links into a shared library that
+//! is loaded and called, and agrees with the reference interpreter.
+#![allow(unsafe_code)]
+
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+use cranelift_module::{Linkage, Module, default_libcall_names};
+use cranelift_object::{ObjectBuilder, ObjectModule};
+use metasl_codegen::layout::BlockLayout;
+use metasl_codegen::lower::{
+    CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_signature, lower_entry,
+};
+use metasl_codegen::precise::{PreciseFn, PreciseImports};
+use metasl_codegen::{CodegenOptions, Target};
+use metasl_diagnostics::SourceMap;
+use metasl_interp::{Interpreter, Value};
+use metasl_ir::{FunctionId, Module as IrModule};
+use metasl_runtime::{MslRuntimeTable, TextureStore};
+use std::path::Path;
+use std::process::Command;
+
+const SOURCE: &str = r#"
+float wave(float x, int n) {
+    float s = 0.0;
+    for (int i = 1; i <= n; i++) { s += sin(x * float(i)) / float(i); }
+    return s + pow(2.0, x) + floor(x * 3.5);
+}
+"#;
+
+fn front_end() -> IrModule {
+    let mut sm = SourceMap::new();
+    let id = sm.add("wave.msl", SOURCE);
+    let (ast, diags) = metasl_syntax::parse_text(id, SOURCE);
+    assert!(diags.is_empty(), "{diags:?}");
+    let program = metasl_syntax::Program {
+        files: vec![metasl_syntax::ParsedFile {
+            id,
+            path: "wave.msl".into(),
+            ast,
+        }],
+    };
+    let (module, diags) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
+    module.unwrap_or_else(|| panic!("{}", metasl_diagnostics::render(&sm, &diags)))
+}
+
+#[test]
+fn object_file_links_loads_and_agrees_with_the_interpreter() {
+    let ir = front_end();
+    let func = ir.find_function("wave").expect("wave");
+    let target = Target::host_aot(&CodegenOptions::default()).expect("AOT target");
+    let builder = ObjectBuilder::new(target.owned_isa(), "metasl_wave", default_libcall_names())
+        .expect("builder");
+    let mut module = ObjectModule::new(builder);
+    let precise = PreciseImports::declare(&mut module, &PreciseFn::ALL).expect("imports");
+    let sig = entry_signature(&module);
+    let env = LowerEnv::new(&ir, LowerOptions::default(), target.features(), &precise);
+    let mut ids = Vec::new();
+    for i in 0..ir.functions.len() {
+        let id = module
+            .declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)
+            .expect("declare");
+        let mut ctx = module.make_context();
+        ctx.func.signature = sig.clone();
+        let mut fbc = FunctionBuilderContext::new();
+        {
+            let mut b = FunctionBuilder::new(&mut ctx.func, &mut fbc);
+            lower_entry(&mut b, &mut module, &env, FunctionId(i as u32)).expect("lower");
+            b.seal_all_blocks();
+            b.finalize(module.target_config());
+        }
+        module.define_function(id, &mut ctx).expect("define");
+        ids.push(id);
+    }
+    let object = module.finish().emit().expect("emit");
+    assert!(object.len() > 100);
+
+    let dir = std::env::temp_dir().join(format!("metasl-aot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let obj_path = dir.join("wave.o");
+    let lib_path = dir.join("libwave.so");
+    std::fs::write(&obj_path, &object).unwrap();
+    let status = Command::new("cc")
+        .args(["-shared", "-o"])
+        .arg(&lib_path)
+        .arg(&obj_path)
+        .arg("-lm")
+        .status()
+        .expect("run cc");
+    assert!(status.success(), "cc failed to link the object");
+
+    // SAFETY: the library was just built from our object file; loading runs no initialisers of its own.
+    let lib = unsafe { libloading::Library::new(&lib_path) }.expect("dlopen");
+    let name = format!("metasl_fn_{}", func.0);
+    // SAFETY: the symbol is an entry with `entry_signature`: `extern "C" fn(*mut CallContext) -> u32`.
+    let entry: libloading::Symbol<extern "C" fn(*mut CallContext) -> u32> =
+        unsafe { lib.get(name.as_bytes()) }.expect("symbol");
+
+    let interp = Interpreter::new(&ir).unwrap();
+    let f = ir.function(func);
+    let layout = arg_layout(&ir, f);
+    let state = vec![0u64; BlockLayout::state(&ir).size as usize / 8 + 1];
+    let store = TextureStore::new();
+    let table = MslRuntimeTable::builtin(&store);
+    for (x, n) in [(0.0f32, 0i32), (0.5, 3), (-1.25, 7), (2.0, 1), (10.0, 20)] {
+        let mut args = vec![0u64; layout.size as usize / 8 + 1];
+        let bytes: &mut [u8] = unsafe_bytes(&mut args);
+        bytes[layout.offsets[0] as usize..][..4].copy_from_slice(&x.to_le_bytes());
+        bytes[layout.offsets[1] as usize..][..4].copy_from_slice(&n.to_le_bytes());
+        let mut ctx = CallContext {
+            runtime: &table,
+            state: state.as_ptr().cast(),
+            state_dx: state.as_ptr().cast(),
+            state_dy: state.as_ptr().cast(),
+            instance: std::ptr::null_mut(),
+            args: args.as_mut_ptr().cast(),
+            loop_budget: u64::MAX,
+        };
+        assert_eq!(entry(&mut ctx), STATUS_OK);
+        let bytes = unsafe_bytes(&mut args);
+        let off = layout.offsets[2] as usize;
+        let got = f32::from_le_bytes(bytes[off..off + 4].try_into().unwrap());
+        let (want, _) = interp
+            .call_function(func, &[Value::Float(x), Value::Int(n)])
+            .unwrap();
+        let Value::Float(want) = want else {
+            panic!("float result")
+        };
+        // libm's sinf/powf in both; the interpreter rounds f64 results: a few ulp apart at most.
+        assert!(
+            (got - want).abs() <= 4.0 * f32::EPSILON * want.abs().max(1.0),
+            "wave({x}, {n}): aot {got}, interp {want}"
+        );
+    }
+    drop(lib);
+    let _ = std::fs::remove_dir_all(Path::new(&dir));
+}
+
+fn unsafe_bytes(words: &mut [u64]) -> &mut [u8] {
+    let len = words.len() * 8;
+    // SAFETY: `u64` storage reinterpreted as bytes: same allocation, no invalid bit patterns for `u8`,
+    // and the returned slice borrows `words` mutably for its whole life.
+    unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) }
+}

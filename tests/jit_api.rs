@@ -1,0 +1,1285 @@
+//! Acceptance tests of the JIT embedding API (`metasl::Engine`, `Unit`, `Instance`, `StateBlock`):
+//!
+//! - concurrency: one compiled shader and one global function called from 8 threads at once (each
+//!   with its own `Instance` clone and `StateBlock`) give the single-threaded results; `Unit` and
+//!   `Engine` are `Send + Sync`, `Instance` is `Send`;
+//! - memory: compiling, instantiating, shading and dropping 10,000 small shaders keeps the resident
+//!   set within 32 MiB of its size after a warm-up of 200 (a leak of one 4 KiB page per unit would
+//!   be 39 MiB);
+//! - errors instead of undefined behaviour: wrong argument counts and types, unknown names, compile
+//!   errors rendered as `FILE:LINE:COL: error:`;
+//! - the loop bound (`EngineConfig::loop_bound`): infinite and long loops end with
+//!   `CallError::LoopLimit`, loops within the bound complete, and without a bound long loops complete;
+//! - defined behaviour of compiled code (dialect section 10) with runtime operands;
+//! - fast math: `MathMode::Fast` sin/cos/exp/log/pow stay within the bounds of the accuracy table in
+//!   `crates/metasl-codegen/src/fastmath.rs` (checked against the table's text), and fast mode is bit
+//!   for bit identical to precise mode on code without transcendentals;
+//! - reflection: `Unit::shaders()` and `Unit::functions()`.
+//!
+//! The tests of this file take [`serial`] so the memory measurement sees no other test's
+//! allocations.
+
+use metasl::interp::Value;
+use metasl::ir::{Annotation, ConstValue, StateVar, Type};
+use metasl::jit::Error;
+use metasl::{CallError, Engine, EngineConfig, Instance, MathMode, StateBlock, Unit};
+use std::sync::{Mutex, MutexGuard};
+
+fn serial() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn engine_with(config: EngineConfig) -> Engine {
+    Engine::new(config).expect("host JIT engine")
+}
+
+fn compile(source: &str) -> Unit {
+    compile_with(EngineConfig::default(), source)
+}
+
+fn compile_with(config: EngineConfig, source: &str) -> Unit {
+    match engine_with(config).compile(source, "test.msl") {
+        Ok(u) => u,
+        Err(e) => panic!("does not compile: {e}\n{source}"),
+    }
+}
+
+fn call(unit: &Unit, name: &str, args: &[Value]) -> Value {
+    unit.call(name, args)
+        .unwrap_or_else(|e| panic!("{name}{args:?}: {e}"))
+        .0
+}
+
+fn bits(v: &Value) -> Vec<u64> {
+    match v {
+        Value::Float(f) => vec![u64::from(f.to_bits())],
+        Value::Floats(fs) => fs.iter().map(|f| u64::from(f.to_bits())).collect(),
+        Value::Int(i) => vec![*i as u32 as u64],
+        Value::Ints(is) => is.iter().map(|i| *i as u32 as u64).collect(),
+        Value::Bool(b) => vec![u64::from(*b)],
+        Value::Array(items) | Value::Struct(items) => items.iter().flat_map(bits).collect(),
+        other => panic!("unexpected value {other:?}"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Concurrency
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn unit_engine_and_instance_are_thread_safe_types() {
+    fn send_sync<T: Send + Sync>() {}
+    fn send<T: Send>() {}
+    send_sync::<Unit>();
+    send_sync::<Engine>();
+    send_sync::<StateBlock>();
+    send::<Instance>();
+}
+
+const CONCURRENT: &str = r#"
+float wave(float x, int n) {
+    float s = 0.0;
+    for (int t = 1; t <= n; t++) s += sin(x * t) / t;
+    return s;
+}
+
+shader Bands {
+  input:
+    float scale = 4.0;
+    int terms = 6;
+  output:
+    float value;
+    float3 color;
+    int hits;
+  int count;
+  void main() {
+      float3 p = state::position * scale;
+      value = wave(p.x, terms) + wave(p.y, terms) * 0.5;
+      color = float3(frac(p.x), frac(p.y), value);
+      count++;
+      hits = count;
+  }
+};
+"#;
+
+fn shade_points(inst: &mut Instance, points: std::ops::Range<u32>) -> Vec<u64> {
+    let mut state = StateBlock::new();
+    let mut out = Vec::new();
+    for i in points {
+        let x = i as f32 * 0.013 - 1.0;
+        state.set_float3(StateVar::Position, [x, x * 0.7 + 0.2, -x]);
+        inst.shade(&state).unwrap();
+        for name in ["value", "color", "hits"] {
+            out.extend(bits(&inst.get(name).unwrap()));
+        }
+    }
+    out
+}
+
+#[test]
+fn one_unit_shared_by_eight_threads_gives_single_threaded_results() {
+    let _g = serial();
+    let unit = compile(CONCURRENT);
+    let base = unit
+        .instantiate("Bands", &[("terms", Value::Int(9))])
+        .unwrap();
+    const THREADS: u32 = 8;
+    const POINTS: u32 = 300;
+    // Single-threaded reference: each "thread" gets its own clone and its own range of points.
+    let expected: Vec<Vec<u64>> = (0..THREADS)
+        .map(|t| shade_points(&mut base.clone(), t * 7..t * 7 + POINTS))
+        .collect();
+    let expected_fn: Vec<u64> = (0..POINTS)
+        .flat_map(|i| {
+            bits(&call(
+                &unit,
+                "wave",
+                &[Value::Float(i as f32 * 0.1), Value::Int(7)],
+            ))
+        })
+        .collect();
+    let (got, got_fn): (Vec<Vec<u64>>, Vec<Vec<u64>>) = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..THREADS)
+            .map(|t| {
+                let mut inst = base.clone();
+                let unit = &unit;
+                s.spawn(move || {
+                    let shaded = shade_points(&mut inst, t * 7..t * 7 + POINTS);
+                    let called: Vec<u64> = (0..POINTS)
+                        .flat_map(|i| {
+                            bits(&call(
+                                unit,
+                                "wave",
+                                &[Value::Float(i as f32 * 0.1), Value::Int(7)],
+                            ))
+                        })
+                        .collect();
+                    (shaded, called)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).unzip()
+    });
+    assert_eq!(got, expected, "shading results differ between threads");
+    for g in &got_fn {
+        assert_eq!(g, &expected_fn, "function results differ between threads");
+    }
+    // The clones had their own members: the original instance was never shaded.
+    assert_eq!(base.get("hits"), Some(Value::Int(0)));
+    // Clones in threads each counted their own calls.
+    assert_eq!(
+        got[0][got[0].len() - 1],
+        u64::from(POINTS),
+        "the last `hits` of a clone"
+    );
+}
+
+#[test]
+fn units_compiled_concurrently_by_one_engine_work() {
+    let _g = serial();
+    let engine = engine_with(EngineConfig::default());
+    let results: Vec<i32> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..6)
+            .map(|t| {
+                let engine = &engine;
+                s.spawn(move || {
+                    let src = format!("int g(int x) {{ return x * {t} + {}; }}", t * 100);
+                    let unit = engine.compile(&src, "t.msl").unwrap();
+                    match unit.call("g", &[Value::Int(3)]).unwrap().0 {
+                        Value::Int(v) => v,
+                        other => panic!("{other:?}"),
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let want: Vec<i32> = (0..6).map(|t| 3 * t + t * 100).collect();
+    assert_eq!(results, want);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Memory
+// ---------------------------------------------------------------------------------------------
+
+/// Resident set size in bytes, from `/proc/self/statm` (second field, in pages of 4 KiB on the
+/// Linux targets this project runs on).
+#[cfg(target_os = "linux")]
+fn rss_bytes() -> u64 {
+    let statm = std::fs::read_to_string("/proc/self/statm").expect("/proc/self/statm");
+    let pages: u64 = statm
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .expect("resident field of statm");
+    pages * 4096
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn compiling_and_dropping_10000_shaders_does_not_grow_memory() {
+    let _g = serial();
+    let engine = engine_with(EngineConfig::default());
+    let state = StateBlock::new();
+    let round = |n: u32| {
+        // A different constant every time, so nothing can be shared between units.
+        let src = format!(
+            "shader S {{ input: float g = {n}.5; output: float o; int c; \
+             void main() {{ c++; o = g * 2.0 + float(c); }} }};"
+        );
+        let unit = engine.compile(&src, "s.msl").unwrap();
+        let mut inst = unit.instantiate("S", &[]).unwrap();
+        inst.shade(&state).unwrap();
+        assert_eq!(inst.get("o"), Some(Value::Float(n as f32 * 2.0 + 2.0)));
+    };
+    for n in 0..200 {
+        round(n);
+    }
+    let before = rss_bytes();
+    let start = std::time::Instant::now();
+    for n in 200..10_200 {
+        round(n);
+    }
+    let elapsed = start.elapsed();
+    let after = rss_bytes();
+    let growth = after.saturating_sub(before);
+    eprintln!(
+        "10,000 compile+instantiate+shade+drop rounds: {:.1} s, RSS {} KiB -> {} KiB (growth {} KiB)",
+        elapsed.as_secs_f64(),
+        before / 1024,
+        after / 1024,
+        growth / 1024
+    );
+    assert!(
+        growth < 32 << 20,
+        "RSS grew by {} KiB over 10,000 compiled and dropped units",
+        growth / 1024
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors instead of undefined behaviour
+// ---------------------------------------------------------------------------------------------
+
+const API: &str = r#"
+float add(float a, float b) { return a + b; }
+int add(int a, int b) { return a + b; }
+void split(float x, out int whole, inout float rest) { whole = int(x); rest = rest + x - float(whole); }
+float total(float xs[]) { float s = 0.0; for (int t = 0; t < 3; t++) s += xs[t]; return s; }
+float3 scale3(float3 v, float k) { return v * k; }
+
+shader Api {
+  input:
+    float gain = 1.5;
+    int count = 2;
+    float3 tint = float3(1.0, 0.0, 0.5);
+    texture2D tex;
+  output:
+    float result;
+  void main() { result = gain * float(count) + tint.z; }
+  float twice(float x) { return 2.0 * x * gain; }
+};
+"#;
+
+fn bad_args(e: CallError) -> String {
+    match e {
+        CallError::BadArguments { why, .. } => why,
+        other => panic!("expected BadArguments, got {other:?}"),
+    }
+}
+
+#[test]
+fn calls_with_wrong_arguments_are_errors() {
+    let _g = serial();
+    let unit = compile(API);
+    // Overloads are chosen by argument types.
+    assert_eq!(
+        call(&unit, "add", &[Value::Float(1.5), Value::Float(2.0)]),
+        Value::Float(3.5)
+    );
+    assert_eq!(
+        call(&unit, "add", &[Value::Int(1), Value::Int(2)]),
+        Value::Int(3)
+    );
+    // Wrong counts.
+    let e = unit.call("add", &[Value::Float(1.0)]).unwrap_err();
+    assert!(bad_args(e).contains("1 arguments given, 2 expected"));
+    assert!(matches!(
+        unit.call("scale3", &[]),
+        Err(CallError::BadArguments { .. })
+    ));
+    // Wrong types: a scalar for a vector, a vector of the wrong width, a bool for a float.
+    for args in [
+        vec![Value::Float(1.0), Value::Float(2.0)],
+        vec![Value::Floats(vec![1.0, 2.0]), Value::Float(2.0)],
+        vec![Value::Floats(vec![1.0, 2.0, 3.0]), Value::Bool(true)],
+        vec![Value::Ints(vec![1, 2, 3]), Value::Float(2.0)],
+    ] {
+        let e = unit.call("scale3", &args).unwrap_err();
+        assert!(bad_args(e).contains("must be a"), "{args:?}");
+    }
+    // Mixed arguments matching no overload of `add`.
+    assert!(matches!(
+        unit.call("add", &[Value::Float(1.0), Value::Int(2)]),
+        Err(CallError::BadArguments { .. })
+    ));
+    // Unsized array parameter: any length of the right element type; elements of another type fail.
+    assert_eq!(
+        call(
+            &unit,
+            "total",
+            &[Value::Array(vec![
+                Value::Float(1.0),
+                Value::Float(2.0),
+                Value::Float(4.0)
+            ])]
+        ),
+        Value::Float(7.0)
+    );
+    // A shorter array than the loop reads: the missing elements read as zero (out of bounds).
+    assert_eq!(
+        call(&unit, "total", &[Value::Array(vec![Value::Float(5.0)])]),
+        Value::Float(5.0)
+    );
+    assert!(matches!(
+        unit.call("total", &[Value::Array(vec![Value::Int(1)])]),
+        Err(CallError::BadArguments { .. })
+    ));
+    assert!(matches!(
+        unit.call("total", &[Value::Float(1.0)]),
+        Err(CallError::BadArguments { .. })
+    ));
+    // out / inout: the out value passed in is ignored, both come back.
+    let (ret, outs) = unit
+        .call(
+            "split",
+            &[Value::Float(2.75), Value::Int(99), Value::Float(10.0)],
+        )
+        .unwrap();
+    assert_eq!(ret, Value::Struct(vec![]));
+    assert_eq!(outs, vec![Value::Int(2), Value::Float(10.75)]);
+    assert!(matches!(
+        unit.call(
+            "split",
+            &[Value::Float(2.75), Value::Float(1.0), Value::Float(10.0)]
+        ),
+        Err(CallError::BadArguments { .. })
+    ));
+    // Unknown names.
+    assert_eq!(
+        unit.call("nope", &[]).unwrap_err(),
+        CallError::NotFound {
+            what: "function",
+            name: "nope".into()
+        }
+    );
+    // A method is not a global function.
+    assert!(matches!(
+        unit.call("twice", &[Value::Float(1.0)]),
+        Err(CallError::NotFound { .. })
+    ));
+    let method = unit
+        .module()
+        .functions
+        .iter()
+        .position(|f| f.name == "twice")
+        .unwrap();
+    assert!(matches!(
+        unit.call_id(
+            metasl::ir::FunctionId(method as u32),
+            &[Value::Float(1.0)],
+            &StateBlock::new()
+        ),
+        Err(CallError::BadArguments { .. })
+    ));
+}
+
+#[test]
+fn instances_with_wrong_inputs_and_methods_are_errors() {
+    let _g = serial();
+    let unit = compile(API);
+    assert_eq!(
+        unit.instantiate("Nope", &[]).err(),
+        Some(CallError::NotFound {
+            what: "shader",
+            name: "Nope".into()
+        })
+    );
+    assert_eq!(
+        unit.instantiate("Api", &[("nope", Value::Float(1.0))])
+            .err(),
+        Some(CallError::NotFound {
+            what: "input",
+            name: "nope".into()
+        })
+    );
+    // An output is not an input.
+    assert!(matches!(
+        unit.instantiate("Api", &[("result", Value::Float(1.0))]),
+        Err(CallError::NotFound { what: "input", .. })
+    ));
+    for (name, v) in [
+        ("gain", Value::Int(1)),
+        ("count", Value::Float(1.0)),
+        ("tint", Value::Floats(vec![1.0, 2.0])),
+        ("tint", Value::Float(1.0)),
+        ("gain", Value::String("x".into())),
+    ] {
+        assert!(
+            matches!(
+                unit.instantiate("Api", &[(name, v.clone())]),
+                Err(CallError::BadArguments { .. })
+            ),
+            "{name} = {v:?}"
+        );
+    }
+    // A texture input naming a file that does not exist is reported at instantiation.
+    assert!(matches!(
+        unit.instantiate(
+            "Api",
+            &[("tex", Value::String("/nonexistent/x.png".into()))]
+        ),
+        Err(CallError::Texture { .. })
+    ));
+    let mut inst = unit
+        .instantiate("Api", &[("count", Value::Int(4))])
+        .unwrap();
+    let state = StateBlock::new();
+    inst.shade(&state).unwrap();
+    assert_eq!(inst.get("result"), Some(Value::Float(6.5)));
+    assert_eq!(inst.get("nope"), None);
+    assert_eq!(
+        inst.call_method("nope", &[], &state).unwrap_err(),
+        CallError::NotFound {
+            what: "method",
+            name: "nope".into()
+        }
+    );
+    assert!(matches!(
+        inst.call_method("twice", &[], &state),
+        Err(CallError::BadArguments { .. })
+    ));
+    assert!(matches!(
+        inst.call_method("twice", &[Value::Int(1)], &state),
+        Err(CallError::BadArguments { .. })
+    ));
+    assert!(matches!(
+        inst.call_method("main", &[Value::Float(1.0)], &state),
+        Err(CallError::BadArguments { .. })
+    ));
+    assert_eq!(
+        inst.call_method("twice", &[Value::Float(2.0)], &state)
+            .unwrap()
+            .0,
+        Value::Float(6.0)
+    );
+    // The instance is still usable after the errors.
+    inst.shade(&state).unwrap();
+    assert_eq!(inst.get("result"), Some(Value::Float(6.5)));
+}
+
+#[test]
+fn compile_errors_are_rendered_with_file_line_and_column() {
+    let _g = serial();
+    let engine = engine_with(EngineConfig::default());
+    let cases = [
+        // Syntax error.
+        ("float f( { return 1.0; }", "broken.msl", "broken.msl:1:"),
+        // Type error on line 2.
+        (
+            "float g() { return 1.0; }\nint h() { return g() + true; }",
+            "types.msl",
+            "types.msl:2:",
+        ),
+        // Unknown name on line 3.
+        (
+            "\n\nfloat k() { return undefined_thing; }",
+            "names.msl",
+            "names.msl:3:",
+        ),
+    ];
+    for (src, name, prefix) in cases {
+        match engine.compile(src, name) {
+            Err(Error::Compile {
+                diagnostics,
+                rendered,
+            }) => {
+                assert!(!diagnostics.is_empty());
+                assert!(
+                    rendered.contains(prefix) && rendered.contains(": error:"),
+                    "rendered diagnostics lack `{prefix}COL: error:`:\n{rendered}"
+                );
+                let line = rendered.lines().find(|l| l.starts_with(prefix)).unwrap();
+                let col = line[prefix.len()..].split(':').next().unwrap();
+                assert!(col.parse::<u32>().is_ok(), "no column in `{line}`");
+                // Display of the error is the rendered text.
+                let e = engine.compile(src, name).err().unwrap();
+                assert_eq!(e.to_string(), rendered);
+            }
+            Err(other) => panic!("expected Error::Compile, got {other:?}"),
+            Ok(_) => panic!("`{src}` compiled"),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Loop bound
+// ---------------------------------------------------------------------------------------------
+
+const LOOPS: &str = r#"
+int spin() { while (true) {} }
+int nested(int n) { int c = 0; for (int x = 0; x < n; x++) for (int y = 0; y < n; y++) c++; return c; }
+int counted(int n) { int c = 0; int t = 0; while (t < n) { t++; c += 2; } return c; }
+float long_sum(int n) { float s = 0.0; for (int t = 0; t < n; t++) s += 1.0; return s; }
+shader Spinner {
+  input:
+    int n = 5;
+  output:
+    int out_n;
+  void main() { int t = 0; while (t < n) { t++; } out_n = t; }
+};
+"#;
+
+#[test]
+fn loop_bound_stops_infinite_and_long_loops() {
+    let _g = serial();
+    let bounded = compile_with(
+        EngineConfig {
+            loop_bound: Some(10_000),
+            ..EngineConfig::default()
+        },
+        LOOPS,
+    );
+    assert_eq!(
+        bounded.call("spin", &[]).unwrap_err(),
+        CallError::LoopLimit(10_000)
+    );
+    assert_eq!(
+        bounded.call("nested", &[Value::Int(1000)]).unwrap_err(),
+        CallError::LoopLimit(10_000)
+    );
+    assert_eq!(
+        bounded
+            .call("counted", &[Value::Int(i32::MAX)])
+            .unwrap_err(),
+        CallError::LoopLimit(10_000)
+    );
+    // Within the bound: completes, and the budget is per call, not cumulative.
+    for _ in 0..5 {
+        assert_eq!(
+            call(&bounded, "nested", &[Value::Int(50)]),
+            Value::Int(2500)
+        );
+        assert_eq!(
+            call(&bounded, "counted", &[Value::Int(9000)]),
+            Value::Int(18000)
+        );
+    }
+    // A method too; the instance works again after hitting the limit.
+    let mut inst = bounded
+        .instantiate("Spinner", &[("n", Value::Int(1 << 30))])
+        .unwrap();
+    let state = StateBlock::new();
+    assert_eq!(inst.shade(&state), Err(CallError::LoopLimit(10_000)));
+    let mut ok = bounded.instantiate("Spinner", &[]).unwrap();
+    ok.shade(&state).unwrap();
+    assert_eq!(ok.get("out_n"), Some(Value::Int(5)));
+}
+
+#[test]
+fn without_a_bound_long_finite_loops_complete() {
+    let _g = serial();
+    let unbounded = compile(LOOPS);
+    assert_eq!(
+        call(&unbounded, "counted", &[Value::Int(20_000_000)]),
+        Value::Int(40_000_000)
+    );
+    assert_eq!(
+        call(&unbounded, "nested", &[Value::Int(3000)]),
+        Value::Int(9_000_000)
+    );
+    // 2^24 + 1000 additions of 1.0 saturate at 2^24 in f32.
+    assert_eq!(
+        call(&unbounded, "long_sum", &[Value::Int((1 << 24) + 1000)]),
+        Value::Float(16_777_216.0)
+    );
+    let mut inst = unbounded
+        .instantiate("Spinner", &[("n", Value::Int(5_000_000))])
+        .unwrap();
+    inst.shade(&StateBlock::new()).unwrap();
+    assert_eq!(inst.get("out_n"), Some(Value::Int(5_000_000)));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Defined behaviour in compiled code (dialect section 10), with runtime operands
+// ---------------------------------------------------------------------------------------------
+
+const DEFINED: &str = r#"
+int idiv(int a, int b) { return a / b; }
+int irem(int a, int b) { return a % b; }
+int4 idiv4(int4 a, int4 b) { return a / b; }
+int4 irem4(int4 a, int4 b) { return a % b; }
+void idiv_assign(inout int a, int b) { a /= b; }
+int to_int(float x) { return int(x); }
+int4 to_int4(float4 x) { return int4(x); }
+float read_at(int i) { float a[3] = {1.0, 2.0, 3.0}; return a[i]; }
+float3 read_vec_at(int i) { float3 a[2]; a[0] = float3(1.0); a[1] = float3(2.0, 3.0, 4.0); return a[i]; }
+float write_at(int i) {
+    float before = 10.0; float a[3]; float after = 20.0;
+    a[0] = 1.0; a[1] = 2.0; a[2] = 4.0;
+    a[i] = 100.0;
+    a[i] += 1000.0;
+    return a[0] + a[1] + a[2] + before + after;
+}
+int param_array(int i) { int a[4] = {1, 2, 3, 4}; int b[4] = a; b[i] = 50; return b[0] + b[1] + b[2] + b[3] + a[i]; }
+float loop_locals(int n) {
+    float s = 0.0;
+    for (int t = 0; t < n; t++) {
+        float acc;
+        int cnt;
+        float3 v;
+        float arr[3];
+        acc += 1.0; cnt += 2; v.y += 3.0; arr[t % 3] += 4.0;
+        s += acc + float(cnt) + v.y + arr[0] + arr[1] + arr[2];
+    }
+    return s;
+}
+void out_zero(out float x, out int3 y) { x = x + 1.0; y.y = y.x + 5; }
+"#;
+
+#[test]
+fn integer_division_edge_cases_are_defined() {
+    let _g = serial();
+    let unit = compile(DEFINED);
+    let int = |name: &str, a: i32, b: i32| call(&unit, name, &[Value::Int(a), Value::Int(b)]);
+    assert_eq!(int("idiv", 7, 0), Value::Int(0));
+    assert_eq!(int("idiv", i32::MIN, 0), Value::Int(0));
+    assert_eq!(int("idiv", i32::MIN, -1), Value::Int(i32::MIN));
+    assert_eq!(int("idiv", -7, 2), Value::Int(-3));
+    assert_eq!(int("irem", 7, 0), Value::Int(0));
+    assert_eq!(int("irem", i32::MIN, -1), Value::Int(0));
+    assert_eq!(int("irem", -7, 2), Value::Int(-1));
+    assert_eq!(
+        call(
+            &unit,
+            "idiv4",
+            &[
+                Value::Ints(vec![7, i32::MIN, i32::MIN, -9]),
+                Value::Ints(vec![0, -1, 0, 4])
+            ]
+        ),
+        Value::Ints(vec![0, i32::MIN, 0, -2])
+    );
+    assert_eq!(
+        call(
+            &unit,
+            "irem4",
+            &[
+                Value::Ints(vec![7, i32::MIN, i32::MIN, -9]),
+                Value::Ints(vec![0, -1, 0, 4])
+            ]
+        ),
+        Value::Ints(vec![0, 0, 0, -1])
+    );
+    let (_, outs) = unit
+        .call("idiv_assign", &[Value::Int(i32::MIN), Value::Int(-1)])
+        .unwrap();
+    assert_eq!(outs, vec![Value::Int(i32::MIN)]);
+    let (_, outs) = unit
+        .call("idiv_assign", &[Value::Int(5), Value::Int(0)])
+        .unwrap();
+    assert_eq!(outs, vec![Value::Int(0)]);
+}
+
+#[test]
+fn float_to_int_saturates_and_nan_gives_zero() {
+    let _g = serial();
+    let unit = compile(DEFINED);
+    for (x, want) in [
+        (f32::NAN, 0),
+        (-f32::NAN, 0),
+        (f32::INFINITY, i32::MAX),
+        (f32::NEG_INFINITY, i32::MIN),
+        (3.0e9, i32::MAX),
+        (-3.0e9, i32::MIN),
+        (2_147_483_520.0, 2_147_483_520),
+        (2_147_483_648.0, i32::MAX),
+        (-2_147_483_648.0, i32::MIN),
+        (-2.7, -2),
+        (2.7, 2),
+        (-0.0, 0),
+        (1.0e-45, 0),
+    ] {
+        assert_eq!(
+            call(&unit, "to_int", &[Value::Float(x)]),
+            Value::Int(want),
+            "int({x})"
+        );
+    }
+    assert_eq!(
+        call(
+            &unit,
+            "to_int4",
+            &[Value::Floats(vec![f32::NAN, 1.0e10, -1.0e10, -5.5])]
+        ),
+        Value::Ints(vec![0, i32::MAX, i32::MIN, -5])
+    );
+}
+
+#[test]
+fn out_of_bounds_reads_give_zero_and_writes_are_dropped() {
+    let _g = serial();
+    let unit = compile(DEFINED);
+    for (i, want) in [
+        (0, 1.0),
+        (2, 3.0),
+        (3, 0.0),
+        (-1, 0.0),
+        (1 << 20, 0.0),
+        (i32::MIN, 0.0),
+        (i32::MAX, 0.0),
+    ] {
+        assert_eq!(
+            call(&unit, "read_at", &[Value::Int(i)]),
+            Value::Float(want),
+            "a[{i}]"
+        );
+    }
+    assert_eq!(
+        call(&unit, "read_vec_at", &[Value::Int(1)]),
+        Value::Floats(vec![2.0, 3.0, 4.0])
+    );
+    assert_eq!(
+        call(&unit, "read_vec_at", &[Value::Int(2)]),
+        Value::Floats(vec![0.0; 3])
+    );
+    assert_eq!(
+        call(&unit, "read_vec_at", &[Value::Int(-1)]),
+        Value::Floats(vec![0.0; 3])
+    );
+    // In bounds: a[1] = 100 + 1000. Out of bounds: both writes dropped, neighbours intact.
+    assert_eq!(
+        call(&unit, "write_at", &[Value::Int(1)]),
+        Value::Float(1135.0)
+    );
+    for i in [3, -1, 100, i32::MIN, i32::MAX] {
+        assert_eq!(
+            call(&unit, "write_at", &[Value::Int(i)]),
+            Value::Float(37.0),
+            "a[{i}] = ..."
+        );
+    }
+    // b is a copy: writing b[i] leaves a alone.
+    assert_eq!(
+        call(&unit, "param_array", &[Value::Int(2)]),
+        Value::Int(1 + 2 + 50 + 4 + 3)
+    );
+    assert_eq!(call(&unit, "param_array", &[Value::Int(9)]), Value::Int(10));
+}
+
+#[test]
+fn locals_and_out_parameters_start_at_zero() {
+    let _g = serial();
+    let unit = compile(DEFINED);
+    // Every iteration: acc 1, cnt 2, v.y 3, one array element 4 -> 10 per iteration.
+    assert_eq!(
+        call(&unit, "loop_locals", &[Value::Int(5)]),
+        Value::Float(50.0)
+    );
+    let (_, outs) = unit
+        .call(
+            "out_zero",
+            &[Value::Float(99.0), Value::Ints(vec![7, 7, 7])],
+        )
+        .unwrap();
+    assert_eq!(outs, vec![Value::Float(1.0), Value::Ints(vec![0, 5, 0])]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fast math
+// ---------------------------------------------------------------------------------------------
+
+const TRANSCENDENTAL: &str = r#"
+float f_sin(float x) { return sin(x); }
+float f_cos(float x) { return cos(x); }
+float f_exp(float x) { return exp(x); }
+float f_log(float x) { return log(x); }
+float f_pow(float x, float y) { return pow(x, y); }
+float4 f_sin4(float4 x) { return sin(x); }
+"#;
+
+/// Bounds in ulp from the accuracy table of `crates/metasl-codegen/src/fastmath.rs`: (function,
+/// domain as written in the table, max ulp).
+const FAST_BOUNDS: &[(&str, &str, u64)] = &[
+    ("sin", "[-π, π]", 1),
+    ("sin", "\\|x\\| <= 8192π", 2),
+    ("cos", "[-π, π]", 1),
+    ("cos", "\\|x\\| <= 8192π", 2),
+    ("exp", "[-103.9, 88.7]", 1),
+    ("log", "(0, inf)", 1),
+    ("pow", "x in [2^-10, 2^10], \\|y\\| <= 4", 3),
+    ("pow", "normal results, \\|y\\| <= 64", 29),
+];
+
+fn fast_bound(f: &str, domain: &str) -> u64 {
+    FAST_BOUNDS
+        .iter()
+        .find(|(n, d, _)| *n == f && *d == domain)
+        .map(|b| b.2)
+        .unwrap()
+}
+
+#[test]
+fn fast_math_bounds_are_the_documented_ones() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/crates/metasl-codegen/src/fastmath.rs"
+    );
+    let text = std::fs::read_to_string(path).unwrap();
+    for (f, domain, ulp) in FAST_BOUNDS {
+        let row = format!("//! | {f} | {domain} | {ulp} ulp |");
+        assert!(
+            text.lines().any(|l| l.starts_with(&row)),
+            "fastmath.rs no longer documents `{row}`: update this test's bounds"
+        );
+    }
+}
+
+fn ulp_distance(a: f32, b: f32) -> u64 {
+    let key = |x: f32| {
+        let i = x.to_bits() as i32;
+        if i < 0 {
+            i64::from(i32::MIN) - i64::from(i)
+        } else {
+            i64::from(i)
+        }
+    };
+    (key(a) - key(b)).unsigned_abs()
+}
+
+fn as_f32(v: Value) -> f32 {
+    match v {
+        Value::Float(f) => f,
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Worst ulp error of `name` over `xs` against the f64 function rounded to f32.
+fn worst_ulp(unit: &Unit, name: &str, points: &[(f32, f32)], exact: fn(f64, f64) -> f64) -> u64 {
+    let mut worst = 0;
+    for &(x, y) in points {
+        let args: Vec<Value> = if name == "f_pow" {
+            vec![Value::Float(x), Value::Float(y)]
+        } else {
+            vec![Value::Float(x)]
+        };
+        let got = as_f32(call(unit, name, &args));
+        let want = exact(f64::from(x), f64::from(y)) as f32;
+        let d = if got.is_nan() && want.is_nan() {
+            0
+        } else {
+            ulp_distance(got, want)
+        };
+        assert!(
+            !got.is_nan() || want.is_nan(),
+            "{name}({x}, {y}) = NaN, exact {want}"
+        );
+        worst = worst.max(d);
+    }
+    worst
+}
+
+fn linspace(lo: f32, hi: f32, n: usize) -> Vec<(f32, f32)> {
+    (0..n)
+        .map(|i| (lo + (hi - lo) * i as f32 / (n - 1) as f32, 0.0))
+        .collect()
+}
+
+#[test]
+fn fast_math_transcendentals_stay_within_the_documented_bounds() {
+    let _g = serial();
+    let fast = compile_with(
+        EngineConfig {
+            math: MathMode::Fast,
+            ..EngineConfig::default()
+        },
+        TRANSCENDENTAL,
+    );
+    let pi = std::f32::consts::PI;
+    let mut report = Vec::new();
+    let mut check =
+        |name: &str, f: &str, domain: &str, pts: Vec<(f32, f32)>, exact: fn(f64, f64) -> f64| {
+            let worst = worst_ulp(&fast, name, &pts, exact);
+            let bound = fast_bound(f, domain);
+            report.push(format!("{f} on {domain}: {worst} ulp (bound {bound})"));
+            assert!(
+                worst <= bound,
+                "fast {f} on {domain}: {worst} ulp, documented bound {bound}"
+            );
+        };
+    check(
+        "f_sin",
+        "sin",
+        "[-π, π]",
+        linspace(-pi, pi, 4001),
+        |x, _| x.sin(),
+    );
+    check(
+        "f_sin",
+        "sin",
+        "\\|x\\| <= 8192π",
+        linspace(-8192.0 * pi, 8192.0 * pi, 4001),
+        |x, _| x.sin(),
+    );
+    check(
+        "f_cos",
+        "cos",
+        "[-π, π]",
+        linspace(-pi, pi, 4001),
+        |x, _| x.cos(),
+    );
+    check(
+        "f_cos",
+        "cos",
+        "\\|x\\| <= 8192π",
+        linspace(-8192.0 * pi, 8192.0 * pi, 4001),
+        |x, _| x.cos(),
+    );
+    check(
+        "f_exp",
+        "exp",
+        "[-103.9, 88.7]",
+        linspace(-103.9, 88.7, 4001),
+        |x, _| x.exp(),
+    );
+    // log over every binade: bit patterns from the smallest subnormal to the largest finite.
+    let log_pts: Vec<(f32, f32)> = (0..4000u32)
+        .map(|i| (f32::from_bits(1 + i * (0x7f7f_ffff / 4000)), 0.0))
+        .collect();
+    check("f_log", "log", "(0, inf)", log_pts, |x, _| x.ln());
+    let mut pow_pts = Vec::new();
+    for xi in 0..60 {
+        let x = 2f32.powf(-10.0 + 20.0 * xi as f32 / 59.0);
+        for yi in 0..41 {
+            pow_pts.push((x, -4.0 + 8.0 * yi as f32 / 40.0));
+        }
+    }
+    check(
+        "f_pow",
+        "pow",
+        "x in [2^-10, 2^10], \\|y\\| <= 4",
+        pow_pts,
+        f64::powf,
+    );
+    // |y| <= 64 with normal results: x in [0.25, 4] keeps x^y within 2^+-128.
+    let mut pow_wide = Vec::new();
+    for xi in 0..40 {
+        let x = 0.25 + 3.75 * xi as f32 / 39.0;
+        for yi in 0..41 {
+            let y = -64.0 + 128.0 * yi as f32 / 40.0;
+            let r = f64::from(x).powf(f64::from(y));
+            if r > f64::from(f32::MIN_POSITIVE) && r < f64::from(f32::MAX) {
+                pow_wide.push((x, y));
+            }
+        }
+    }
+    check(
+        "f_pow",
+        "pow",
+        "normal results, \\|y\\| <= 64",
+        pow_wide,
+        f64::powf,
+    );
+    eprintln!("fast math worst errors: {}", report.join("; "));
+    // The vector form agrees lane for lane with the scalar one.
+    let xs = [0.5f32, -2.0, 100.0, 1.0e-3];
+    let v = call(&fast, "f_sin4", &[Value::Floats(xs.to_vec())]);
+    let lanes: Vec<Value> = xs
+        .iter()
+        .map(|x| call(&fast, "f_sin", &[Value::Float(*x)]))
+        .collect();
+    assert_eq!(
+        bits(&v),
+        lanes.iter().flat_map(bits).collect::<Vec<_>>(),
+        "sin(float4) vs sin(float)"
+    );
+}
+
+#[test]
+fn fast_math_special_values() {
+    let _g = serial();
+    let fast = compile_with(
+        EngineConfig {
+            math: MathMode::Fast,
+            ..EngineConfig::default()
+        },
+        TRANSCENDENTAL,
+    );
+    let f1 = |name: &str, x: f32| as_f32(call(&fast, name, &[Value::Float(x)]));
+    let pow = |x: f32, y: f32| as_f32(call(&fast, "f_pow", &[Value::Float(x), Value::Float(y)]));
+    assert_eq!(f1("f_sin", 0.0).to_bits(), 0.0f32.to_bits());
+    assert_eq!(f1("f_sin", -0.0).to_bits(), (-0.0f32).to_bits());
+    assert_eq!(f1("f_cos", 0.0), 1.0);
+    assert!(f1("f_sin", f32::INFINITY).is_nan());
+    assert!(f1("f_cos", f32::NAN).is_nan());
+    for x in [1.0e30f32, -3.0e38, 1.0e7] {
+        let s = f1("f_sin", x);
+        assert!((-1.0..=1.0).contains(&s), "sin({x}) = {s}");
+    }
+    assert_eq!(f1("f_exp", f32::NEG_INFINITY), 0.0);
+    assert_eq!(f1("f_exp", f32::INFINITY), f32::INFINITY);
+    assert_eq!(f1("f_exp", 89.0), f32::INFINITY);
+    assert_eq!(f1("f_exp", -104.0), 0.0);
+    assert_eq!(f1("f_log", 0.0), f32::NEG_INFINITY);
+    assert_eq!(f1("f_log", -0.0), f32::NEG_INFINITY);
+    assert!(f1("f_log", -1.0).is_nan());
+    assert_eq!(f1("f_log", f32::INFINITY), f32::INFINITY);
+    assert_eq!(f1("f_log", 1.0), 0.0);
+    assert_eq!(pow(f32::NAN, 0.0), 1.0);
+    assert_eq!(pow(1.0, f32::NAN), 1.0);
+    assert_eq!(pow(0.0, 2.0), 0.0);
+    assert_eq!(pow(0.0, -2.0), f32::INFINITY);
+    assert_eq!(pow(f32::INFINITY, 2.0), f32::INFINITY);
+    assert_eq!(pow(f32::INFINITY, -2.0), 0.0);
+    assert!(pow(-2.0, 0.5).is_nan());
+}
+
+/// Programs without transcendentals: fast mode must not change a single bit.
+const NON_TRANSCENDENTAL: &str = r#"
+float arith(float a, float b) { return (a * b + a / b - b) % 3.5 + sqrt(abs(a)) * floor(b) - ceil(a) + round(b) + frac(a); }
+float blend(float a, float b) { return lerp(a, b, 0.3) + smoothstep(a, b, 0.5) + step(a, b) + clamp(a, -1.0, b) + saturate(b) + sign(a) + fmod(a, b); }
+float3 geo(float3 u, float3 v) { return normalize(u) * dot(u, v) + cross(u, v) * length(v) + float3(distance(u, v)) + min(u, v) - max(u, v); }
+int ints(int x, int y) { return (x * y + x / y - x % y) ^ (x << (y & 7)) ^ (x >> 3) + abs(x) + clamp(y, -5, 5) + pow(x, 3) + int(float(x) * 0.37); }
+float loops(float a, int n) {
+    float s = a;
+    for (int t = 0; t < 16; t++) {
+        if (t >= n) break;
+        switch (t % 3) { case 0: s = s * 1.25 + 0.5; case 1: s -= float(t); break; default: s = -s / 3.0; }
+    }
+    return s;
+}
+"#;
+
+#[test]
+fn fast_math_is_bit_identical_to_precise_mode_without_transcendentals() {
+    let _g = serial();
+    let precise = compile(NON_TRANSCENDENTAL);
+    let fast = compile_with(
+        EngineConfig {
+            math: MathMode::Fast,
+            ..EngineConfig::default()
+        },
+        NON_TRANSCENDENTAL,
+    );
+    let floats = [
+        0.0f32,
+        -0.0,
+        1.0,
+        -1.5,
+        0.3,
+        7.25,
+        -100.0,
+        1.0e-40,
+        3.0e38,
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ];
+    let ints = [0, 1, -1, 7, -13, 1000, i32::MAX, i32::MIN];
+    let mut checked = 0;
+    let mut same = |name: &str, args: Vec<Value>| {
+        let p = call(&precise, name, &args);
+        let f = call(&fast, name, &args);
+        assert_eq!(
+            bits(&p),
+            bits(&f),
+            "{name}{args:?}: precise {p:?}, fast {f:?}"
+        );
+        checked += 1;
+    };
+    for &a in &floats {
+        for &b in &floats {
+            same("arith", vec![Value::Float(a), Value::Float(b)]);
+            same("blend", vec![Value::Float(a), Value::Float(b)]);
+            same(
+                "geo",
+                vec![
+                    Value::Floats(vec![a, b, 0.5]),
+                    Value::Floats(vec![b, -2.0, a]),
+                ],
+            );
+        }
+        for &n in &ints {
+            same("loops", vec![Value::Float(a), Value::Int(n)]);
+        }
+    }
+    for &x in &ints {
+        for &y in &ints {
+            same("ints", vec![Value::Int(x), Value::Int(y)]);
+        }
+    }
+    assert_eq!(checked, 3 * 144 + 96 + 64);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reflection
+// ---------------------------------------------------------------------------------------------
+
+const REFLECT: &str = r#"
+float helper(float x, out int y, inout float3 z) { y = 1; z = z * x; return x; }
+int count_it(int xs[]) { return xs[0]; }
+
+shader Refl {
+  input:
+    float shininess = 50.0 {
+        display_name("Shininess");
+        soft_range(float(0), float(100));
+        hard_range(0.0, 10000.0);
+    };
+    Color base = Color(0.5, 0.25, 1.0, 1.0) { display_name("Base"); };
+    float3 dir = float3(1.0, 2.0, 3.0) * 0.5;
+    int level = 2 + 3;
+    float varies = sqrt(16.0) + float(2);
+    bool flag;
+  output:
+    Color result;
+    float weight;
+  int level_out;
+  float3 dir_out;
+  void main() { result = base * shininess; weight = float(level); }
+  float scaled(float k, inout int n) { n = n + 1; return k * shininess; }
+} { description("A test shader"); };
+"#;
+
+fn annotation<'a>(anns: &'a [Annotation], name: &str) -> &'a Annotation {
+    anns.iter()
+        .find(|a| a.name == name)
+        .unwrap_or_else(|| panic!("no annotation `{name}` in {anns:?}"))
+}
+
+#[test]
+fn reflection_lists_inputs_outputs_methods_and_functions() {
+    let _g = serial();
+    let unit = compile(REFLECT);
+    let shaders = unit.shaders();
+    assert_eq!(shaders.len(), 1);
+    let s = &shaders[0];
+    assert_eq!(s.name, "Refl");
+    assert_eq!(s.kind, "shader");
+    let names: Vec<(&str, &str)> = s
+        .inputs
+        .iter()
+        .map(|v| (v.name.as_str(), v.ty.as_str()))
+        .collect();
+    assert_eq!(
+        names,
+        vec![
+            ("shininess", "float"),
+            ("base", "Color"),
+            ("dir", "float3"),
+            ("level", "int"),
+            ("varies", "float"),
+            ("flag", "bool"),
+        ]
+    );
+    let shin = &s.inputs[0];
+    assert_eq!(shin.default, Some(ConstValue::Float(50.0)));
+    assert_eq!(
+        annotation(&shin.annotations, "display_name").args,
+        vec![ConstValue::String("Shininess".into())]
+    );
+    assert_eq!(
+        annotation(&shin.annotations, "soft_range").args,
+        vec![ConstValue::Float(0.0), ConstValue::Float(100.0)]
+    );
+    assert_eq!(
+        annotation(&shin.annotations, "hard_range").args,
+        vec![ConstValue::Float(0.0), ConstValue::Float(10000.0)]
+    );
+    assert_eq!(
+        s.inputs[1].default,
+        Some(ConstValue::Composite(
+            Type::Color,
+            vec![
+                ConstValue::Float(0.5),
+                ConstValue::Float(0.25),
+                ConstValue::Float(1.0),
+                ConstValue::Float(1.0)
+            ]
+        ))
+    );
+    // Defaults are folded.
+    assert_eq!(
+        s.inputs[2].default,
+        Some(ConstValue::Composite(
+            Type::FLOAT3,
+            vec![
+                ConstValue::Float(0.5),
+                ConstValue::Float(1.0),
+                ConstValue::Float(1.5)
+            ]
+        ))
+    );
+    assert_eq!(s.inputs[3].default, Some(ConstValue::Int(5)));
+    assert!(s.inputs[5].default.is_none(), "an input without a default");
+    assert!(s.inputs[5].annotations.is_empty());
+    let outs: Vec<(&str, &str)> = s
+        .outputs
+        .iter()
+        .map(|v| (v.name.as_str(), v.ty.as_str()))
+        .collect();
+    assert_eq!(outs, vec![("result", "Color"), ("weight", "float")]);
+    let members: Vec<&str> = s.members.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(members, vec!["level_out", "dir_out"]);
+    let methods: Vec<&str> = s.methods.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(methods, vec!["main", "scaled"]);
+    let scaled = &s.methods[1];
+    assert_eq!(scaled.ret, "float");
+    let params: Vec<(&str, &str, &str)> = scaled
+        .params
+        .iter()
+        .map(|p| (p.name.as_str(), p.ty.as_str(), p.mode))
+        .collect();
+    assert_eq!(params, vec![("k", "float", "in"), ("n", "int", "inout")]);
+    assert_eq!(
+        annotation(&s.annotations, "description").args,
+        vec![ConstValue::String("A test shader".into())]
+    );
+    // Reflected defaults are what instantiation uses.
+    let mut inst = unit.instantiate("Refl", &[]).unwrap();
+    assert_eq!(inst.get("varies"), Some(Value::Float(6.0)));
+    inst.shade(&StateBlock::new()).unwrap();
+    assert_eq!(inst.get("weight"), Some(Value::Float(5.0)));
+
+    let functions = unit.functions();
+    let sigs: Vec<(String, Vec<(String, String, &str)>, String)> = functions
+        .iter()
+        .map(|f| {
+            (
+                f.name.clone(),
+                f.params
+                    .iter()
+                    .map(|p| (p.name.clone(), p.ty.clone(), p.mode))
+                    .collect(),
+                f.ret.clone(),
+            )
+        })
+        .collect();
+    let s = |x: &str| x.to_string();
+    assert_eq!(
+        sigs,
+        vec![
+            (
+                s("helper"),
+                vec![
+                    (s("x"), s("float"), "in"),
+                    (s("y"), s("int"), "out"),
+                    (s("z"), s("float3"), "inout")
+                ],
+                s("float")
+            ),
+            (s("count_it"), vec![(s("xs"), s("int[]"), "in")], s("int")),
+        ]
+    );
+}

@@ -1,7 +1,33 @@
 //! MetaSL: compile MetaSL shaders and run them.
 //!
-//! This facade re-exports the stages a host uses and offers the front-end pipeline in one call
-//! ([`compile`], [`compile_expression`]). See `ARCHITECTURE.md` for the code map.
+//! This facade re-exports the embedding API ([`Engine`], [`Unit`], [`Instance`], [`StateBlock`]) and the
+//! stages, and offers the front-end pipeline in one call ([`compile`], [`compile_expression`]). See
+//! `ARCHITECTURE.md` for the code map.
+//!
+//! ```
+//! use metasl::interp::Value;
+//! use metasl::ir::StateVar;
+//!
+//! let source = r#"
+//!     shader Lambert {
+//!       input:
+//!         Color tint = Color(1, 0.5, 0.25, 1) { display_name("Tint"); };
+//!       output:
+//!         Color result;
+//!       void main() { result = tint * saturate(dot(state::normal, -state::direction)); }
+//!     };
+//! "#;
+//! let engine = metasl::Engine::new(metasl::EngineConfig::default())?;
+//! let unit = engine.compile(source, "lambert.msl")?;
+//! assert_eq!(unit.shaders()[0].inputs[0].name, "tint");
+//! let mut shader = unit.instantiate("Lambert", &[("tint", Value::Floats(vec![1.0, 1.0, 1.0, 1.0]))])?;
+//! let mut state = metasl::StateBlock::new();
+//! state.set_float3(StateVar::Normal, [0.0, 0.0, 1.0]);
+//! state.set_float3(StateVar::Direction, [0.0, 0.0, -1.0]);
+//! shader.shade(&state)?;
+//! assert_eq!(shader.get("result"), Some(Value::Floats(vec![1.0, 1.0, 1.0, 1.0])));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub use metasl_diagnostics as diagnostics;
 pub use metasl_interp as interp;

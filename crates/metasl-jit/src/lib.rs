@@ -738,11 +738,13 @@ impl Unit {
                 &value,
             );
         }
+        let from_state = state_defaults(m, s, &layout, inputs, &block);
         Ok(Instance {
             unit: self.clone(),
             shader: sid,
             block,
             store: Arc::new(store),
+            from_state,
         })
     }
 }
@@ -795,6 +797,75 @@ pub struct Instance {
     shader: ShaderId,
     block: Buffer,
     store: Arc<TextureStore>,
+    /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
+    /// (instance offset, state offset, length) done before every call.
+    from_state: Vec<(usize, usize, usize)>,
+}
+
+/// The copies that make unbound inputs annotated `default_to_state("state_var", "index_input")` read the
+/// state variable (element `index_input` of a per-texture-space one) on every call. Only float inputs
+/// following float state variables are supported; the first lanes are taken (`float2 uv` from the `float4`
+/// texture coordinate).
+fn state_defaults(
+    m: &Module,
+    s: &metasl_ir::Shader,
+    layout: &BlockLayout,
+    bound: &[(&str, Value)],
+    block: &Buffer,
+) -> Vec<(usize, usize, usize)> {
+    let state_layout = BlockLayout::state(m);
+    let mut out = Vec::new();
+    for (i, var) in s.vars.iter().enumerate() {
+        if var.role != VarRole::Input || bound.iter().any(|(n, _)| *n == var.name) {
+            continue;
+        }
+        let Some(ann) = var
+            .annotations
+            .iter()
+            .find(|a| a.name == "default_to_state")
+        else {
+            continue;
+        };
+        let Some(ConstValue::String(state_name)) = ann.args.first() else {
+            continue;
+        };
+        let Some(sv) = StateVar::from_name(state_name) else {
+            continue;
+        };
+        let (elem, base) = match sv.ty() {
+            Type::Array(e, Some(n)) => {
+                // The index comes from another input (bound or defaulted), read now: inputs are constant.
+                let k = match ann.args.get(1) {
+                    Some(ConstValue::String(idx)) => s
+                        .vars
+                        .iter()
+                        .position(|v| v.name == *idx && v.ty == Type::INT)
+                        .map(|j| {
+                            read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT)
+                        })
+                        .and_then(|v| if let Value::Int(k) = v { Some(k) } else { None })
+                        .unwrap_or(0),
+                    _ => 0,
+                };
+                let k = k.clamp(0, n as i32 - 1) as usize;
+                (
+                    *e.clone(),
+                    k * metasl_codegen::layout::array_stride(m, &e) as usize,
+                )
+            }
+            t => (t, 0),
+        };
+        let float_lanes = |t: &Type| {
+            (t.scalar() == Some(metasl_ir::Scalar::Float))
+                .then(|| t.component_count())
+                .flatten()
+        };
+        if let (Some(a), Some(b)) = (float_lanes(&var.ty), float_lanes(&elem)) {
+            let src = state_layout.offsets[sv.index()] as usize + base;
+            out.push((layout.offsets[i] as usize, src, 4 * a.min(b) as usize));
+        }
+    }
+    out
 }
 
 impl Instance {
@@ -821,6 +892,10 @@ impl Instance {
         let func = self.method(name)?;
         let m = &self.unit.inner.module;
         let (mut block, _arrays) = self.unit.arg_block(func, args)?;
+        for &(dst, src, len) in &self.from_state {
+            self.block.bytes_mut()[dst..dst + len]
+                .copy_from_slice(&state.values.bytes()[src..src + len]);
+        }
         let table = MslRuntimeTable::builtin(&self.store);
         self.unit
             .run(func, &mut block, Some(&mut self.block), state, &table)?;

@@ -220,6 +220,16 @@ impl Engine {
             .collect();
         Ok(Unit {
             inner: Arc::new(UnitInner {
+                arg_layouts: module
+                    .functions
+                    .iter()
+                    .map(|f| arg_layout(&module, f))
+                    .collect(),
+                instance_layouts: module
+                    .shaders
+                    .iter()
+                    .map(|sh| instance_layout(&module, sh))
+                    .collect(),
                 module,
                 entries,
                 code: Mutex::new(Some(finalized.into_module())),
@@ -244,6 +254,9 @@ fn name_function(e: CodegenError, name: &str) -> CodegenError {
 
 struct UnitInner {
     module: Module,
+    /// Argument-block layout of each function, and instance-block layout of each shader (computed once).
+    arg_layouts: Vec<BlockLayout>,
+    instance_layouts: Vec<BlockLayout>,
     /// Entry address of each IR function (as integers so the unit is `Send + Sync`).
     entries: Vec<usize>,
     /// The code memory, freed on drop.
@@ -574,7 +587,7 @@ impl Unit {
                 ),
             });
         }
-        let layout = arg_layout(m, f);
+        let layout = &self.inner.arg_layouts[func.index()];
         let mut block = Buffer::new(layout.size);
         let mut arrays = Vec::new();
         for (i, (p, a)) in f.params.iter().zip(args).enumerate() {
@@ -667,7 +680,12 @@ impl Unit {
         let store = TextureStore::new();
         let table = MslRuntimeTable::builtin(&store);
         self.run(func, &mut block, None, state, &table)?;
-        Ok(read_results(m, f, &block))
+        Ok(read_results(
+            m,
+            f,
+            &self.inner.arg_layouts[func.index()],
+            &block,
+        ))
     }
 
     /// Creates an instance of a shader with inputs bound by name (defaults where unset). Texture inputs
@@ -684,7 +702,7 @@ impl Unit {
             name: shader.to_string(),
         })?;
         let s = &m.shaders[sid.index()];
-        let layout = instance_layout(m, s);
+        let layout = &self.inner.instance_layouts[sid.index()];
         let mut block = Buffer::new(layout.size);
         let mut store =
             TextureStore::with_search_paths(self.inner.texture_search_paths.iter().cloned());
@@ -738,13 +756,23 @@ impl Unit {
                 &value,
             );
         }
-        let from_state = state_defaults(m, s, &layout, inputs, &block);
+        let from_state = state_defaults(m, s, layout, inputs, &block);
+        let store = Arc::new(store);
+        let table = MslRuntimeTable::builtin(&store);
+        let main = s.methods.iter().copied().find(|id| {
+            let f = m.function(*id);
+            f.name == "main" && f.params.is_empty()
+        });
+        let scratch = Buffer::new(main.map_or(16, |id| self.inner.arg_layouts[id.index()].size));
         Ok(Instance {
             unit: self.clone(),
             shader: sid,
             block,
-            store: Arc::new(store),
+            store,
+            table,
             from_state,
+            main,
+            scratch,
         })
     }
 }
@@ -769,8 +797,12 @@ fn load_texture(
         })
 }
 
-fn read_results(m: &Module, f: &metasl_ir::Function, block: &Buffer) -> (Value, Vec<Value>) {
-    let layout = arg_layout(m, f);
+fn read_results(
+    m: &Module,
+    f: &metasl_ir::Function,
+    layout: &BlockLayout,
+    block: &Buffer,
+) -> (Value, Vec<Value>) {
     let ret = read_value(
         m,
         block.bytes(),
@@ -796,7 +828,13 @@ pub struct Instance {
     unit: Unit,
     shader: ShaderId,
     block: Buffer,
+    /// The instance's textures; `table`'s host context points into this allocation.
     store: Arc<TextureStore>,
+    /// The runtime table over `store` (which lives in its `Arc`, so the pointer stays valid in clones).
+    table: MslRuntimeTable,
+    /// `main()` if the shader has one, and its argument block, so `shade` allocates nothing.
+    main: Option<FunctionId>,
+    scratch: Buffer,
     /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
     /// (instance offset, state offset, length) done before every call.
     from_state: Vec<(usize, usize, usize)>,
@@ -890,21 +928,42 @@ impl Instance {
         state: &StateBlock,
     ) -> Result<(Value, Vec<Value>), CallError> {
         let func = self.method(name)?;
-        let m = &self.unit.inner.module;
-        let (mut block, _arrays) = self.unit.arg_block(func, args)?;
+        let unit = self.unit.clone();
+        let m = &unit.inner.module;
+        let (mut block, _arrays) = unit.arg_block(func, args)?;
+        self.follow_state(state);
+        unit.run(func, &mut block, Some(&mut self.block), state, &self.table)?;
+        Ok(read_results(
+            m,
+            m.function(func),
+            &unit.inner.arg_layouts[func.index()],
+            &block,
+        ))
+    }
+
+    fn follow_state(&mut self, state: &StateBlock) {
         for &(dst, src, len) in &self.from_state {
             self.block.bytes_mut()[dst..dst + len]
                 .copy_from_slice(&state.values.bytes()[src..src + len]);
         }
-        let table = MslRuntimeTable::builtin(&self.store);
-        self.unit
-            .run(func, &mut block, Some(&mut self.block), state, &table)?;
-        Ok(read_results(m, m.function(func), &block))
     }
 
-    /// Calls `main()` for one shading point.
+    /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
     pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
-        self.call_method("main", &[], state).map(|_| ())
+        let Some(main) = self.main else {
+            return Err(CallError::NotFound {
+                what: "method",
+                name: "main".into(),
+            });
+        };
+        self.follow_state(state);
+        self.unit.run(
+            main,
+            &mut self.scratch,
+            Some(&mut self.block),
+            state,
+            &self.table,
+        )
     }
 
     /// The current value of a shader variable (output, input or member) by name.
@@ -912,7 +971,7 @@ impl Instance {
         let m = &self.unit.inner.module;
         let s = &m.shaders[self.shader.index()];
         let i = s.vars.iter().position(|v| v.name == name)?;
-        let layout = instance_layout(m, s);
+        let layout = &self.unit.inner.instance_layouts[self.shader.index()];
         Some(read_value(
             m,
             self.block.bytes(),
@@ -932,7 +991,7 @@ impl Instance {
         if s.vars[i].ty.scalar() != Some(metasl_ir::Scalar::Float) {
             return false;
         }
-        let off = instance_layout(m, s).offsets[i] as usize;
+        let off = self.unit.inner.instance_layouts[self.shader.index()].offsets[i] as usize;
         let bytes = self.block.bytes();
         for (k, o) in out.iter_mut().enumerate() {
             let at = off + 4 * k;
@@ -941,6 +1000,11 @@ impl Instance {
             }
         }
         true
+    }
+
+    /// The textures bound to this instance (loaded from defaults or given at instantiation).
+    pub fn textures(&self) -> &TextureStore {
+        &self.store
     }
 
     /// The unit this instance belongs to.

@@ -20,7 +20,10 @@ shader Uv {
 
 #[test]
 fn unbound_inputs_read_the_state_on_every_call() {
-    let unit = Engine::new(EngineConfig::default()).unwrap().compile(SOURCE, "uv.msl").unwrap();
+    let unit = Engine::new(EngineConfig::default())
+        .unwrap()
+        .compile(SOURCE, "uv.msl")
+        .unwrap();
     let mut inst = unit.instantiate("Uv", &[]).unwrap();
     let mut state = StateBlock::new();
     for (u, v) in [(0.25f32, 0.75f32), (0.5, 0.125)] {
@@ -35,14 +38,26 @@ fn unbound_inputs_read_the_state_on_every_call() {
 
 #[test]
 fn bound_inputs_keep_their_value_and_the_index_input_selects_the_space() {
-    let unit = Engine::new(EngineConfig::default()).unwrap().compile(SOURCE, "uv.msl").unwrap();
+    let unit = Engine::new(EngineConfig::default())
+        .unwrap()
+        .compile(SOURCE, "uv.msl")
+        .unwrap();
     let mut inst = unit
-        .instantiate("Uv", &[("n", Value::Floats(vec![1.0, 2.0, 3.0])), ("space", Value::Int(0))])
+        .instantiate(
+            "Uv",
+            &[
+                ("n", Value::Floats(vec![1.0, 2.0, 3.0])),
+                ("space", Value::Int(0)),
+            ],
+        )
         .unwrap();
     let mut state = StateBlock::new();
     state.set_texture_coordinate(0, [0.5, 0.25, 0.0, 0.0]);
     state.set_texture_coordinate(1, [7.0, 7.0, 0.0, 0.0]);
     inst.shade(&state).unwrap();
     assert_eq!(inst.get("result"), Some(Value::Floats(vec![0.5, 0.25])));
-    assert_eq!(inst.get("normal_out"), Some(Value::Floats(vec![1.0, 2.0, 3.0])));
+    assert_eq!(
+        inst.get("normal_out"),
+        Some(Value::Floats(vec![1.0, 2.0, 3.0]))
+    );
 }

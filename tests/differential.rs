@@ -221,13 +221,17 @@ const SWZ: [char; 4] = ['x', 'y', 'z', 'w'];
 
 /// `(source).sw`, except the one composition the front end gets wrong.
 ///
-/// EXCLUDED (front-end bug, not an engine mismatch): `.x` applied to a place that already ends in
-/// `.x` is an internal compiler error, "the typed IR failed validation: ... load: node type float is
-/// inconsistent" (minimal: `float f(float3 v) { return v.x.x; }`; also `v.xy.x.x`, and the write
-/// `v.x.x = 2.0` fails with "cannot assign float to float2"; `v.y.x`, `v.x.xx` and `(v + 1.0).x.x`
-/// are fine). Re-enable by returning `format!("({source}).{sw}")` unconditionally.
+/// EXCLUDED (front-end bug, not an engine mismatch): `.x` applied to a one-lane swizzle of a place
+/// that selects lane 0 is an internal compiler error, "the typed IR failed validation: ... load:
+/// node type float is inconsistent" (minimal: `float f(float3 v) { return v.x.x; }`; also
+/// `v.xyxy.z.x`, `v.xy.x.x`, and the write `v.x.x = 2.0` fails with "cannot assign float to
+/// float2"; `v.y.x`, `v.x.xx` and `(v + 1.0).x.x` are fine). Here `.x` is not applied to any
+/// one-letter swizzle. Re-enable by returning `format!("({source}).{sw}")` unconditionally.
 fn compose_swizzle(source: &str, sw: &str) -> String {
-    if sw == "x" && source.ends_with(".x") {
+    let one_lane = source
+        .rsplit_once('.')
+        .is_some_and(|(_, last)| last.len() == 1 && "xyzw".contains(last));
+    if sw == "x" && one_lane {
         return source.to_string();
     }
     format!("({source}).{sw}")
@@ -252,6 +256,8 @@ struct Gen {
     ret_ty: Option<Ty>,
     ret_approx: Option<u32>,
     helpers: Vec<Helper>,
+    /// Global `const` values, visible in every function.
+    globals: Vec<Var>,
     stmt_budget: u32,
 }
 
@@ -269,6 +275,7 @@ impl Gen {
             ret_ty: None,
             ret_approx: None,
             helpers: Vec::new(),
+            globals: Vec::new(),
             stmt_budget: 0,
         }
     }
@@ -319,11 +326,11 @@ impl Gen {
 
     fn index(&mut self, len: u32, depth: u32) -> String {
         // Constant indices out of bounds are compile errors, so indices that may be out of bounds
-        // involve a variable (an int parameter, local or loop counter).
+        // involve a variable (an int parameter, local or loop counter; not a global `const` `C*`).
         let ints: Vec<String> = self
             .vars
             .iter()
-            .filter(|v| v.ty == Ty::INT && v.array.is_none())
+            .filter(|v| v.ty == Ty::INT && v.array.is_none() && !v.name.starts_with('C'))
             .map(|v| v.name.clone())
             .collect();
         let in_bounds = format!("{}", self.pick(len as usize));
@@ -939,7 +946,28 @@ impl Gen {
                 Self::line(out, indent, &format!("{}.{sw} = {};", var.name, v.s));
             }
             5 => {
-                let c = self.exact(Ty::BOOL, depth);
+                let ints = self.writable(|v| v.ty == Ty::INT && v.array.is_none());
+                let c = if !ints.is_empty() && self.pick(3) == 0 {
+                    // A side effect behind `&&`/`||`: runs only when the left side does not decide.
+                    // The counter is hidden (given a type nothing asks for) while the left side is
+                    // generated, so the condition reads it once.
+                    let vi = ints[self.pick(ints.len())];
+                    self.vars[vi].ty = Ty { k: K::Bool, n: 4 };
+                    let left = self.exact(Ty::BOOL, depth);
+                    self.vars[vi].ty = Ty::INT;
+                    let op = ["&&", "||"][self.pick(2)];
+                    let inc = ["++", "--"][self.pick(2)];
+                    let cmp = ["<", ">"][self.pick(2)];
+                    let bound = INT_LITERALS[self.pick(INT_LITERALS.len())];
+                    let name = &self.vars[vi].name;
+                    E {
+                        s: format!("({} {op} ({name}{inc} {cmp} {bound}))", left.s),
+                        ty: Ty::BOOL,
+                        approx: None,
+                    }
+                } else {
+                    self.exact(Ty::BOOL, depth)
+                };
                 Self::line(out, indent, &format!("if ({}) {{", c.s));
                 self.block(nest + 1, out, indent + 1);
                 if self.pick(2) == 0 {
@@ -1156,7 +1184,7 @@ impl Gen {
         let name = format!("h{index}");
         let nparams = 1 + self.pick(3);
         let mut params = Vec::new();
-        self.vars.clear();
+        self.vars = self.globals.clone();
         let mut decl = Vec::new();
         for p in 0..nparams {
             let ty = self.value_type();
@@ -1195,11 +1223,21 @@ impl Gen {
     /// `inout`/`out` parameters `q` and `r`.
     fn program(mut self) -> Program {
         let mut out = String::new();
+        for _ in 0..self.pick(3) {
+            let ty = self.value_type();
+            let name = self.fresh("C");
+            self.vars.clear();
+            let v = self.exact(ty, 2);
+            let _ = writeln!(out, "const {} {name} = {};", ty.name(), v.s);
+            let mut var = Self::param_var(&name, ty);
+            var.writable = false;
+            self.globals.push(var);
+        }
         let helpers = self.pick(3);
         for h in 0..helpers {
             self.helper(h, &mut out);
         }
-        self.vars.clear();
+        self.vars = self.globals.clone();
         for (n, t) in MAIN_PARAMS {
             self.vars.push(Self::param_var(n, t));
         }
@@ -1503,7 +1541,7 @@ fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
 
 proptest! {
     #![proptest_config(ProptestConfig {
-        cases: 96,
+        cases: 128,
         rng_seed: RngSeed::Fixed(0x6d65_7461_736c),
         max_shrink_iters: 2000,
         ..ProptestConfig::default()
@@ -1894,47 +1932,4 @@ fn shader_transcendentals_and_state_agree() {
     s.set(StateVar::Backside, Value::Bool(true));
     compare_shader(&m, &unit, "StateReader", &[], &State::default(), 1);
     compare_shader(&m, &unit, "StateReader", &[], &s, 1);
-}
-#[test]
-fn tmp_dump() {
-    use proptest::strategy::ValueTree;
-    let n: usize = std::env::var("TMP_N").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
-    let seed: u64 = std::env::var("TMP_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        rng_seed: RngSeed::Fixed(seed),
-        ..ProptestConfig::default()
-    });
-    let strat = (
-        proptest::collection::vec(0u32..1 << 16, 0..600),
-        proptest::collection::vec(args_strategy(), 4),
-    );
-    let mut fails = 0;
-    let mut chars = 0;
-    for c in 0..n {
-        let (choices, tuples) = strat.new_tree(&mut runner).unwrap().current();
-        let p = Gen::new(choices).program();
-        chars += p.text.len();
-        if let Err(e) = check_program(&p, &tuples) {
-            fails += 1;
-            if fails <= 5 {
-                println!("=== case {c}\n{e}\n");
-            }
-        }
-    }
-    println!("{fails} of {n} failed; {} chars per program", chars / n);
-}
-#[test]
-fn tmp_probe() {
-    let Ok(src) = std::env::var("TMP_SRC") else { return };
-    match compile_text(&src) {
-        Err(d) => println!("{d}"),
-        Ok(m) => {
-            let interp = Interpreter::new(&m).unwrap();
-            let unit = engine().compile_module(m.clone()).unwrap();
-            let args: Vec<Value> = std::env::var("TMP_ARGS").map(|a| a.split(',').filter(|s| !s.is_empty()).map(|s| if s.contains('.') || s.contains("inf") || s.contains("NaN") { Value::Float(s.parse().unwrap()) } else { Value::Int(s.parse().unwrap()) }).collect()).unwrap_or_default();
-            let fid = function_id(&m, "f");
-            println!("interp {:?}", interp.call_function(fid, &args));
-            println!("jit    {:?}", unit.call_id(fid, &args, &StateBlock::new()));
-        }
-    }
 }

@@ -219,21 +219,8 @@ const INT_LITERALS: &[&str] = &[
 
 const SWZ: [char; 4] = ['x', 'y', 'z', 'w'];
 
-/// `(source).sw`, except the one composition the front end gets wrong.
-///
-/// EXCLUDED (front-end bug, not an engine mismatch): `.x` applied to a one-lane swizzle of a place
-/// that selects lane 0 is an internal compiler error, "the typed IR failed validation: ... load:
-/// node type float is inconsistent" (minimal: `float f(float3 v) { return v.x.x; }`; also
-/// `v.xyxy.z.x`, `v.xy.x.x`, and the write `v.x.x = 2.0` fails with "cannot assign float to
-/// float2"; `v.y.x`, `v.x.xx` and `(v + 1.0).x.x` are fine). Here `.x` is not applied to any
-/// one-letter swizzle. Re-enable by returning `format!("({source}).{sw}")` unconditionally.
+/// `(source).sw`.
 fn compose_swizzle(source: &str, sw: &str) -> String {
-    let one_lane = source
-        .rsplit_once('.')
-        .is_some_and(|(_, last)| last.len() == 1 && "xyzw".contains(last));
-    if sw == "x" && one_lane {
-        return source.to_string();
-    }
     format!("({source}).{sw}")
 }
 

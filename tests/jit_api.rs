@@ -2,8 +2,7 @@
 //!
 //! - concurrency: one compiled shader and one global function called from 8 threads at once (each
 //!   with its own `Instance` clone and `StateBlock`) give the single-threaded results; `Unit` and
-//!   `Engine` are `Send + Sync` (the `Instance: Send` assertion is excluded for now, see
-//!   [`unit_and_engine_are_send_and_sync`]);
+//!   `Engine` are `Send + Sync`, `Instance` is `Send`;
 //! - memory: compiling, instantiating, shading and dropping 10,000 small shaders keeps the resident
 //!   set within 32 MiB of its size after a warm-up of 200 (a leak of one 4 KiB page per unit would
 //!   be 39 MiB);
@@ -74,11 +73,8 @@ fn unit_and_engine_are_send_and_sync() {
     send_sync::<Unit>();
     send_sync::<Engine>();
     send_sync::<StateBlock>();
-    // EXCLUDED (regression of commit 097cc68 "runtime table ... cached in the instance"): `Instance`
-    // is documented as `Send` but no longer is: its new `table: MslRuntimeTable` field holds a
-    // `*mut c_void` host context. Re-enable with the fix:
-    // fn send<T: Send>() {}
-    // send::<Instance>();
+    fn send<T: Send>() {}
+    send::<Instance>();
 }
 
 const CONCURRENT: &str = r#"
@@ -147,13 +143,9 @@ fn one_unit_shared_by_eight_threads_gives_single_threaded_results() {
         let handles: Vec<_> = (0..THREADS)
             .map(|t| {
                 let unit = &unit;
+                // Each thread its own clone of one instance, moved in.
+                let own = base.clone();
                 s.spawn(move || {
-                    // Each thread its own instance, cloned from one made in the thread: `Instance` is
-                    // not `Send` at the moment (see `unit_and_engine_are_send_and_sync`); once it is,
-                    // clone `base` outside the thread and move the clone in.
-                    let own = unit
-                        .instantiate("Bands", &[("terms", Value::Int(9))])
-                        .unwrap();
                     let mut inst = own.clone();
                     let shaded = shade_points(&mut inst, t * 7..t * 7 + POINTS);
                     assert_eq!(own.get("hits"), Some(Value::Int(0)));

@@ -59,8 +59,9 @@
 //! - `log*`: `±0 → -inf`, `x < 0 → NaN`, `+inf → +inf`; subnormal inputs are exact-scaled first.
 //! - `pow(x, y) = exp2(y·log2 x)` with C's `powf` rules that matter for shaders:
 //!   `pow(x, ±0) = 1` for every `x` (NaN too), `pow(1, y) = 1` for every `y`,
-//!   `pow(±0, y > 0) = +0`, `pow(±0, y < 0) = +inf`, `x < 0 → NaN` (MetaSL rule: the integer
-//!   exponent case of C is not special), `pow(+inf, y) = +inf / +0` by the sign of `y`.
+//!   `pow(±0, y > 0) = ±0`, `pow(±0, y < 0) = ±inf` (the sign kept for odd integer `y`), a negative
+//!   base with an integer exponent `pow(-2, 3) = -8`, a finite negative base with a non-integer exponent
+//!   NaN (dialect: C `powf`), `pow(±inf, y)` likewise by the sign of `y` and its parity.
 //!   The error grows with `|y·log2 x|` because the absolute error of the `exp2` argument is
 //!   amplified by it.
 //! - `sqrt` is the native correctly rounded instruction; `rsqrt(x) = 1/sqrt(x)`
@@ -687,11 +688,13 @@ pub fn log10(e: &mut Emit, x: Value) -> Value {
 /// carries rounding error. This removes the error that otherwise grows with the exponent of
 /// `x`; what remains grows with `|y * w|`.
 pub fn pow(e: &mut Emit, x: Value, y: Value) -> Value {
-    let (f, yp, fe) = log_core(e, x);
+    // |x|^y first; the sign rules of C `powf` for negative bases are applied at the end.
+    let ax = e.abs(x);
+    let (f, yp, fe) = log_core(e, ax);
     let w = log2_mantissa(e, f, yp);
     // The plain product decides the overflow, underflow and NaN lanes.
     let l = e.fadd(w, fe);
-    let l = log_specials(e, x, l);
+    let l = log_specials(e, ax, l);
     let t = e.fmul(y, l);
 
     let ybits = e.to_bits(y);
@@ -721,6 +724,28 @@ pub fn pow(e: &mut Emit, x: Value, y: Value) -> Value {
     let p = e.select_const(under, 0.0, p);
     let nan = e.fcmp(FloatCmp::Unordered, t, t);
     let p = e.select(nan, t, p);
+    // Negative bases (sign bit set, so -0 and -inf too): an odd integer exponent negates the result, a
+    // non-integer one gives NaN for finite x < 0 (C `powf`).
+    let xbits = e.to_bits(x);
+    let negative = e.icmp_const(IntCC::SignedLessThan, xbits, 0);
+    let yt = e.trunc(y);
+    let y_int = e.fcmp(FloatCmp::Eq, yt, y);
+    let ay = e.abs(y);
+    let small = e.fcmp_const(FloatCmp::Lt, ay, 16_777_216.0);
+    let yi = e.float_to_int_sat(y);
+    let bit = e.band_const(yi, 1);
+    let odd_bit = e.icmp_const(IntCC::NotEqual, bit, 0);
+    let odd = e.mask_and(odd_bit, small);
+    let odd = e.mask_and(odd, y_int);
+    let flip = e.mask_and(negative, odd);
+    let np = e.neg(p);
+    let p = e.select(flip, np, p);
+    let below = e.fcmp_const(FloatCmp::Lt, x, 0.0);
+    let finite = e.fcmp_const(FloatCmp::Lt, ax, f32::INFINITY);
+    let finite_negative = e.mask_and(below, finite);
+    let not_int = e.mask_not(y_int);
+    let bad = e.mask_and(finite_negative, not_int);
+    let p = e.select_const(bad, f32::NAN, p);
     let y0 = e.fcmp_const(FloatCmp::Eq, y, 0.0);
     let x1 = e.fcmp_const(FloatCmp::Eq, x, 1.0);
     let one = e.mask_or(y0, x1);

@@ -758,7 +758,7 @@ impl Unit {
         }
         let from_state = state_defaults(m, s, layout, inputs, &block);
         let store = Arc::new(store);
-        let table = MslRuntimeTable::builtin(&store);
+        let table = SharedTable(MslRuntimeTable::builtin(&store));
         let main = s.methods.iter().copied().find(|id| {
             let f = m.function(*id);
             f.name == "main" && f.params.is_empty()
@@ -819,6 +819,17 @@ fn read_results(
     (ret, outs)
 }
 
+/// A runtime table whose host context is an instance's `Arc<TextureStore>`.
+#[derive(Clone, Copy)]
+struct SharedTable(MslRuntimeTable);
+
+// SAFETY: the table holds function pointers (thread-safe) and a host context pointing to a `TextureStore`
+// owned by the same `Instance` through an `Arc`; the store is never mutated after instantiation and
+// `TextureStore` is `Sync`, so moving or sharing the table across threads only shares read-only data.
+unsafe impl Send for SharedTable {}
+// SAFETY: as above: every access through the table is a read of immutable data.
+unsafe impl Sync for SharedTable {}
+
 /// A shader with its inputs bound: call its methods per shading point, read its outputs.
 ///
 /// An instance is `Send`; share one across threads by cloning it (each clone has its own variables,
@@ -831,7 +842,7 @@ pub struct Instance {
     /// The instance's textures; `table`'s host context points into this allocation.
     store: Arc<TextureStore>,
     /// The runtime table over `store` (which lives in its `Arc`, so the pointer stays valid in clones).
-    table: MslRuntimeTable,
+    table: SharedTable,
     /// `main()` if the shader has one, and its argument block, so `shade` allocates nothing.
     main: Option<FunctionId>,
     scratch: Buffer,
@@ -932,7 +943,13 @@ impl Instance {
         let m = &unit.inner.module;
         let (mut block, _arrays) = unit.arg_block(func, args)?;
         self.follow_state(state);
-        unit.run(func, &mut block, Some(&mut self.block), state, &self.table)?;
+        unit.run(
+            func,
+            &mut block,
+            Some(&mut self.block),
+            state,
+            &self.table.0,
+        )?;
         Ok(read_results(
             m,
             m.function(func),
@@ -962,7 +979,7 @@ impl Instance {
             &mut self.scratch,
             Some(&mut self.block),
             state,
-            &self.table,
+            &self.table.0,
         )
     }
 
@@ -1024,4 +1041,5 @@ pub fn _assert_send_sync() {
     check::<Unit>();
     check::<Engine>();
     check::<StateBlock>();
+    check::<Instance>();
 }

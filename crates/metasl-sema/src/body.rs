@@ -1523,6 +1523,7 @@ impl<'c> FnLower<'c> {
                             }
                         };
                         let s = t.scalar().unwrap_or(Scalar::Float);
+                        let composed = matches!(place.path.last(), Some(Projection::Swizzle(_)));
                         let lanes = match place.path.last() {
                             Some(Projection::Swizzle(prev)) => {
                                 let composed: Vec<u8> =
@@ -1545,7 +1546,9 @@ impl<'c> FnLower<'c> {
                             }
                         }
                         let ty = metasl_ir::swizzle_type(t, s, lanes.len());
-                        if t.is_scalar() && lanes == [0] {
+                        // `x.x` of a scalar variable is the variable itself; after a swizzle the
+                        // composed lanes index the underlying vector and stay a swizzle.
+                        if t.is_scalar() && lanes == [0] && !composed {
                             return PlaceResult::Place(place, ty);
                         }
                         place.path.push(Projection::Swizzle(lanes));

@@ -669,7 +669,9 @@ impl Unit {
         state: &StateBlock,
     ) -> Result<(Value, Vec<Value>), CallError> {
         let m = &self.inner.module;
-        let f = m.function(func);
+        let Some(f) = m.functions.get(func.index()) else {
+            return Err(CallError::NotFound { what: "function id", name: func.0.to_string() });
+        };
         if let FunctionKind::Method(_) = f.kind {
             return Err(CallError::BadArguments {
                 name: f.name.clone(),

@@ -20,9 +20,13 @@
 //!
 //! `docs/benchmarks.md` has the figures and their analysis.
 
+// `criterion_group!` defines an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::{Vec3, Vec4};
 use metasl::interp::Value;
+use metasl::ir::FunctionKind;
 use metasl::jit::StateVar;
 use metasl::{Engine, EngineConfig, Instance, MathMode, StateBlock, Unit};
 use std::hint::black_box;
@@ -70,11 +74,7 @@ fn points() -> Vec<Point> {
             let vt = rnd() * 1.3;
             let vp = rnd() * std::f32::consts::TAU;
             let direction = [-vt.sin() * vp.cos(), -vt.sin() * vp.sin(), -vt.cos()];
-            let position = [
-                2.0 * rnd() - 1.0,
-                2.0 * rnd() - 1.0,
-                2.0 * rnd() - 1.0,
-            ];
+            let position = [2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0];
             let uv = [rnd(), rnd(), (i % 8) as f32, 0.0];
             Point {
                 normal,
@@ -815,7 +815,14 @@ fn per_point<F: Fn(&Point) -> [f32; 8]>(c: &mut Criterion, s: Shader<F>) {
             b.iter(|| {
                 let mut out = [0.0f32; 8];
                 for p in black_box(&pts[..]) {
-                    jit_point(inst, &mut st, s.set_state, s.outputs, black_box(p), &mut out);
+                    jit_point(
+                        inst,
+                        &mut st,
+                        s.set_state,
+                        s.outputs,
+                        black_box(p),
+                        &mut out,
+                    );
                     black_box(&out);
                 }
             })
@@ -847,8 +854,14 @@ fn bench_per_point(c: &mut Criterion) {
             outputs: colour,
             set_state: phong_state,
             native: |p: &Point| pad(phong_native(&PHONG, p)),
-            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
-            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+            precise_tol: Tol {
+                abs: 1e-5,
+                rel: 1e-5,
+            },
+            fast_tol: Tol {
+                abs: 1e-4,
+                rel: 1e-4,
+            },
         },
     );
     per_point(
@@ -860,8 +873,14 @@ fn bench_per_point(c: &mut Criterion) {
             outputs: colour,
             set_state: marble_state,
             native: |p: &Point| pad(marble_native(&MARBLE, p)),
-            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
-            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+            precise_tol: Tol {
+                abs: 1e-5,
+                rel: 1e-5,
+            },
+            fast_tol: Tol {
+                abs: 1e-4,
+                rel: 1e-4,
+            },
         },
     );
     per_point(
@@ -873,8 +892,14 @@ fn bench_per_point(c: &mut Criterion) {
             outputs: colour,
             set_state: tiles_state,
             native: |p: &Point| pad(tiles_native(&TILES, p)),
-            precise_tol: Tol { abs: 1e-6, rel: 1e-6 },
-            fast_tol: Tol { abs: 1e-6, rel: 1e-6 },
+            precise_tol: Tol {
+                abs: 1e-6,
+                rel: 1e-6,
+            },
+            fast_tol: Tol {
+                abs: 1e-6,
+                rel: 1e-6,
+            },
         },
     );
     per_point(
@@ -886,8 +911,14 @@ fn bench_per_point(c: &mut Criterion) {
             outputs: &[("selection", 4), ("sums", 2)],
             set_state: bsdf_state,
             native: |p: &Point| pad(bsdf_native(&BSDF, p)),
-            precise_tol: Tol { abs: 1e-5, rel: 1e-5 },
-            fast_tol: Tol { abs: 1e-4, rel: 1e-4 },
+            precise_tol: Tol {
+                abs: 1e-5,
+                rel: 1e-5,
+            },
+            fast_tol: Tol {
+                abs: 1e-4,
+                rel: 1e-4,
+            },
         },
     );
 }
@@ -911,7 +942,14 @@ fn bench_api(c: &mut Criterion) {
         b.iter(|| {
             let mut out = [0.0f32; 8];
             for p in black_box(&pts[..]) {
-                jit_point(&mut inst, &mut st, phong_state, &[("result", 4)], black_box(p), &mut out);
+                jit_point(
+                    &mut inst,
+                    &mut st,
+                    phong_state,
+                    &[("result", 4)],
+                    black_box(p),
+                    &mut out,
+                );
                 black_box(&out);
             }
         })
@@ -959,13 +997,40 @@ fn bench_compile(c: &mut Criterion) {
         ("bsdf_select", BSDF_SRC),
         ("empty", EMPTY_SRC),
     ] {
+        let module = frontend(src, name);
+        let count =
+            |k: fn(&FunctionKind) -> bool| module.functions.iter().filter(|f| k(&f.kind)).count();
+        eprintln!(
+            "compile {name}: {} IR functions compiled as entries ({} global, {} methods, {} initialisers)",
+            module.functions.len(),
+            count(|k| matches!(k, FunctionKind::Global)),
+            count(|k| matches!(k, FunctionKind::Method(_))),
+            count(|k| matches!(k, FunctionKind::Init)),
+        );
         let mut g = c.benchmark_group(format!("compile/{name}"));
         for (label, e) in &configs {
             compile(e, src, name);
             g.bench_function(*label, |b| b.iter(|| compile(e, black_box(src), name)));
         }
+        // The share of the front end (parse, imports, semantic analysis, IR) in the figures above.
+        g.bench_function("frontend_only", |b| {
+            b.iter(|| frontend(black_box(src), name))
+        });
         g.finish();
     }
+}
+
+/// The front end alone: source text to a validated IR module (what `Engine::compile` does before code
+/// generation).
+fn frontend(src: &str, name: &str) -> metasl::ir::Module {
+    let mut sources = metasl::diagnostics::SourceMap::new();
+    let (module, diags) = metasl::compile(
+        &mut sources,
+        metasl::Source::Text(std::path::Path::new(name), src),
+        &metasl::syntax::NoImports,
+        &metasl::FrontendOptions::default(),
+    );
+    module.unwrap_or_else(|| panic!("{name}: front end failed: {diags:?}"))
 }
 
 fn config() -> Criterion {

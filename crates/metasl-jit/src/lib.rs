@@ -200,9 +200,28 @@ impl Engine {
         let mut jit = Jit::new(&self.target, &symbols)?;
         let precise = jit.declare_precise_imports(&PreciseFn::ALL)?;
         let sig = entry_signature(jit.module());
-        let mut ids: Vec<FuncId> = Vec::with_capacity(module.functions.len());
-        for i in 0..module.functions.len() {
-            ids.push(jit.declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)?);
+        // Entries for what a host can call: global functions, methods, and the input defaults that are
+        // not constants. Constant initialisers are only ever inlined into their users, and constant
+        // defaults are written from their folded values, so compiling them would be wasted time.
+        let mut needed = vec![false; module.functions.len()];
+        for (i, f) in module.functions.iter().enumerate() {
+            needed[i] = f.kind != FunctionKind::Init;
+        }
+        for sh in &module.shaders {
+            for v in &sh.vars {
+                if let (Some(init), None) = (v.default, &v.default_value) {
+                    needed[init.index()] = true;
+                }
+            }
+        }
+        let mut ids: Vec<Option<FuncId>> = Vec::with_capacity(module.functions.len());
+        for (i, need) in needed.iter().enumerate() {
+            ids.push(match need {
+                true => {
+                    Some(jit.declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)?)
+                }
+                false => None,
+            });
         }
         let options = LowerOptions {
             math: self.config.math,
@@ -210,13 +229,17 @@ impl Engine {
         };
         let env = LowerEnv::new(&module, options, jit.features(), &precise);
         for (i, id) in ids.iter().enumerate() {
+            let Some(id) = id else { continue };
             jit.define_function(*id, |b, m| lower_entry(b, m, &env, FunctionId(i as u32)))
                 .map_err(|e| name_function(e, &module.functions[i].name))?;
         }
         let finalized = jit.finalize()?;
         let entries = ids
             .iter()
-            .map(|id| finalized.function_ptr(*id).map_or(0, |p| p as usize))
+            .map(|id| {
+                id.and_then(|id| finalized.function_ptr(id))
+                    .map_or(0, |p| p as usize)
+            })
             .collect();
         Ok(Unit {
             inner: Arc::new(UnitInner {
@@ -314,7 +337,10 @@ pub struct StateBlock {
 impl StateBlock {
     /// A block holding the reference interpreter's default state (an eye ray hitting z = 0, normal +z).
     pub fn new() -> StateBlock {
-        StateBlock::from_state(&metasl_interp::State::default())
+        static DEFAULT: std::sync::OnceLock<StateBlock> = std::sync::OnceLock::new();
+        DEFAULT
+            .get_or_init(|| StateBlock::from_state(&metasl_interp::State::default()))
+            .clone()
     }
 
     /// The same values as an interpreter state.
@@ -539,6 +565,13 @@ impl Unit {
         table: &MslRuntimeTable,
     ) -> Result<(), CallError> {
         let entry = self.inner.entries[func.index()];
+        if entry == 0 {
+            let name = self.inner.module.function(func).name.clone();
+            return Err(CallError::NotFound {
+                what: "compiled entry (constant initialisers are inlined)",
+                name,
+            });
+        }
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
         let budget = self.inner.loop_bound.unwrap_or(u64::MAX);
         let mut ctx = CallContext {
@@ -670,7 +703,10 @@ impl Unit {
     ) -> Result<(Value, Vec<Value>), CallError> {
         let m = &self.inner.module;
         let Some(f) = m.functions.get(func.index()) else {
-            return Err(CallError::NotFound { what: "function id", name: func.0.to_string() });
+            return Err(CallError::NotFound {
+                what: "function id",
+                name: func.0.to_string(),
+            });
         };
         if let FunctionKind::Method(_) = f.kind {
             return Err(CallError::BadArguments {
@@ -745,9 +781,10 @@ impl Unit {
                     }
                     _ => Value::Texture(TextureHandle::UNBOUND),
                 },
-                (_, None) => match var.default {
-                    Some(init) => self.call_id(init, &[], &StateBlock::new())?.0,
-                    None => Value::zero(&var.ty, m),
+                (_, None) => match (&var.default_value, var.default) {
+                    (Some(cv), _) => const_value(m, cv, &var.ty),
+                    (None, Some(init)) => self.call_id(init, &[], &StateBlock::new())?.0,
+                    (None, None) => Value::zero(&var.ty, m),
                 },
             };
             write_value(
@@ -776,6 +813,66 @@ impl Unit {
             main,
             scratch,
         })
+    }
+}
+
+/// A folded constant as a value of type `ty`.
+fn const_value(m: &Module, cv: &ConstValue, ty: &Type) -> Value {
+    let scalar = |c: &ConstValue| -> Value {
+        match c {
+            ConstValue::Bool(b) => Value::Bool(*b),
+            ConstValue::Int(i) => Value::Int(*i),
+            ConstValue::Float(f) => Value::Float(*f),
+            ConstValue::Double(d) => Value::Double(*d),
+            ConstValue::String(s) => Value::String(s.clone()),
+            ConstValue::Composite(..) => Value::Struct(Vec::new()),
+        }
+    };
+    match (cv, ty) {
+        (ConstValue::Int(i), Type::BsdfComponents) => Value::BsdfComponents(*i as u32),
+        (ConstValue::Composite(_, lanes), _) => {
+            let scalar_kind = ty.scalar().unwrap_or(metasl_ir::Scalar::Float);
+            match scalar_kind {
+                metasl_ir::Scalar::Bool => Value::Bools(
+                    lanes
+                        .iter()
+                        .map(|l| matches!(l, ConstValue::Bool(true)))
+                        .collect(),
+                ),
+                metasl_ir::Scalar::Int => Value::Ints(
+                    lanes
+                        .iter()
+                        .map(|l| if let ConstValue::Int(i) = l { *i } else { 0 })
+                        .collect(),
+                ),
+                metasl_ir::Scalar::Double => Value::Doubles(
+                    lanes
+                        .iter()
+                        .map(|l| {
+                            if let ConstValue::Double(d) = l {
+                                *d
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                ),
+                _ => Value::Floats(
+                    lanes
+                        .iter()
+                        .map(|l| {
+                            if let ConstValue::Float(f) = l {
+                                *f
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                ),
+            }
+        }
+        (c, t) if t.is_scalar() || matches!(t, Type::Enum(_)) => scalar(c),
+        _ => Value::zero(ty, m),
     }
 }
 

@@ -21,7 +21,7 @@
 //! | builtins | lowering | why |
 //! |---|---|---|
 //! | abs min max clamp saturate step sign lerp smoothstep frac round floor ceil sqrt rsqrt dot cross length distance normalize faceforward reflect refract transform_* transpose all any isnan isfinite degrees radians, int pow | Cranelift instructions, inline | exact formulas; min/max as compare + select (one `minss`/`maxss`); floor/ceil use `roundss` with SSE4.1, else the exact integer sequence of [`crate::width`] (never a libcall) |
-//! | sin cos tan asin acos atan atan2 exp exp2 log log2 log10 float pow, sincos, rotate_basis, modf | precise: libm through registered imports (`sinf` ...); fast: inline polynomials of [`crate::fastmath`] | libm is within 2 ulp; fast mode beats glibc by 1.5-2x at f32x4 (see crates/metasl-codegen/README.md) |
+//! | sin cos tan asin acos atan atan2 exp exp2 log log2 log10 float pow, sincos, rotate_basis, modf | precise: libm through registered imports (`sinf` ...); fast: the f32x4 polynomials of [`crate::fastmath`], four lanes of a vector argument at a time, and libm for a scalar argument | libm is within 2 ulp; the f32x4 polynomials beat glibc by 1.5-2x, the scalar ones are slower than glibc (crates/metasl-codegen/README.md) |
 //! | fmod, `%` on floats | libm `fmodf` | exact, as the interpreter's |
 //! | luminance(Color3/Color), bsdf_check_type, bsdf_invalid_sample | inline, the runtime's formula | measured 1.3-1.8 ns inline against 2.7-3.0 ns through the table (runtime/README.md) |
 //! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum, bsdf_choose_component | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
@@ -1093,7 +1093,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     fn state_var(&mut self, v: StateVar, block: Value) -> Result<Val> {
         let off = self.env.state_layout.offsets[v.index()];
         let addr = self.b.ins().iadd_imm_s(block, i64::from(off));
-        self.load_value(addr, &v.ty())
+        let ty = v.ty();
+        if !is_flat(self.ir(), &ty) {
+            // The state blocks are read-only during a call: an array is used in place, not copied.
+            return Ok(Val::Mem { addr, ty });
+        }
+        self.load_value(addr, &ty)
     }
 
     /// `c ? then : else` with only one arm evaluated; the result flows through block parameters.
@@ -1962,27 +1967,63 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.ins().sqrt(x)
     }
 
-    fn transcendental(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
-        if self.env.options.math == MathMode::Fast {
-            let mut e = Emit::new(self.b, Width::Scalar, self.env.features);
-            return Ok(match f {
-                Builtin::Sin => fastmath::sin(&mut e, args[0]),
-                Builtin::Cos => fastmath::cos(&mut e, args[0]),
-                Builtin::Tan => fastmath::tan(&mut e, args[0]),
-                Builtin::Asin => fastmath::asin(&mut e, args[0]),
-                Builtin::Acos => fastmath::acos(&mut e, args[0]),
-                Builtin::Atan => fastmath::atan(&mut e, args[0]),
-                Builtin::Atan2 => fastmath::atan2(&mut e, args[0], args[1]),
-                Builtin::Exp => fastmath::exp(&mut e, args[0]),
-                Builtin::Exp2 => fastmath::exp2(&mut e, args[0]),
-                Builtin::Log => fastmath::log(&mut e, args[0]),
-                Builtin::Log2 => fastmath::log2(&mut e, args[0]),
-                Builtin::Log10 => fastmath::log10(&mut e, args[0]),
-                Builtin::Pow => fastmath::pow(&mut e, args[0], args[1]),
-                Builtin::Rsqrt => fastmath::rsqrt(&mut e, args[0]),
-                _ => return Err(unsupported("fast math function")),
-            });
+    /// A transcendental over all lanes of its arguments. In fast mode, lanes go four at a time through
+    /// the f32x4 polynomials (which beat libm by 1.5-2x there), while a lone scalar lane calls libm: the
+    /// scalar polynomials are slower than libm (crates/metasl-codegen/README.md), and libm's accuracy is
+    /// within every fast-mode bound.
+    fn transcendental_lanes(&mut self, f: Builtin, args: &[Vec<Value>]) -> Result<Vec<Value>> {
+        let n = args[0].len();
+        if self.env.options.math != MathMode::Fast || n < 2 || f == Builtin::Rsqrt {
+            let mut out = Vec::with_capacity(n);
+            for i in 0..n {
+                let lane: Vec<Value> = args.iter().map(|a| a[i]).collect();
+                out.push(self.libm_lane(f, &lane)?);
+            }
+            return Ok(out);
         }
+        let mut out = Vec::with_capacity(n);
+        for chunk in (0..n).collect::<Vec<_>>().chunks(4) {
+            let packed: Vec<Value> = args
+                .iter()
+                .map(|a| {
+                    let mut v = self.b.ins().splat(types::F32X4, a[chunk[0]]);
+                    for (k, &i) in chunk.iter().enumerate().skip(1) {
+                        v = self.b.ins().insertlane(v, a[i], k as u8);
+                    }
+                    v
+                })
+                .collect();
+            let mut e = Emit::new(self.b, Width::X4, self.env.features);
+            let r = match f {
+                Builtin::Sin => fastmath::sin(&mut e, packed[0]),
+                Builtin::Cos => fastmath::cos(&mut e, packed[0]),
+                Builtin::Tan => fastmath::tan(&mut e, packed[0]),
+                Builtin::Asin => fastmath::asin(&mut e, packed[0]),
+                Builtin::Acos => fastmath::acos(&mut e, packed[0]),
+                Builtin::Atan => fastmath::atan(&mut e, packed[0]),
+                Builtin::Atan2 => fastmath::atan2(&mut e, packed[0], packed[1]),
+                Builtin::Exp => fastmath::exp(&mut e, packed[0]),
+                Builtin::Exp2 => fastmath::exp2(&mut e, packed[0]),
+                Builtin::Log => fastmath::log(&mut e, packed[0]),
+                Builtin::Log2 => fastmath::log2(&mut e, packed[0]),
+                Builtin::Log10 => fastmath::log10(&mut e, packed[0]),
+                Builtin::Pow => fastmath::pow(&mut e, packed[0], packed[1]),
+                _ => return Err(unsupported("fast math function")),
+            };
+            for k in 0..chunk.len() {
+                out.push(self.b.ins().extractlane(r, k as u8));
+            }
+        }
+        Ok(out)
+    }
+
+    fn transcendental(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
+        self.transcendental_lanes(f, &args.iter().map(|a| vec![*a]).collect::<Vec<_>>())
+            .map(|v| v[0])
+    }
+
+    /// One lane through libm (both modes; see [`Self::transcendental_lanes`]).
+    fn libm_lane(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
         let pf = match f {
             Builtin::Sin => PreciseFn::Sin,
             Builtin::Cos => PreciseFn::Cos,
@@ -2143,6 +2184,20 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                             .collect()
                     })
                     .collect();
+                if func == Pow {
+                    let r = self.transcendental_lanes(Pow, &[ls[0].clone(), ls[1].clone()])?;
+                    let int = ty.is_int_based();
+                    return one(r
+                        .into_iter()
+                        .map(|v| {
+                            if int {
+                                self.convert_lane(v, Scalar::Float, Scalar::Int)
+                            } else {
+                                v
+                            }
+                        })
+                        .collect());
+                }
                 let mut out = Vec::with_capacity(n);
                 for i in 0..n {
                     let x = |k: usize| ls[k][i];
@@ -2173,19 +2228,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt => {
                 let x = lanes(0);
-                let mut out = Vec::new();
-                for v in x {
-                    out.push(self.transcendental(func, &[v])?);
-                }
-                one(out)
+                one(self.transcendental_lanes(func, &[x])?)
             }
             Atan2 => {
                 let (y, x) = (lanes(0), lanes(1));
-                let mut out = Vec::new();
-                for i in 0..n {
-                    out.push(self.transcendental(Atan2, &[y[i], x[i]])?);
-                }
-                one(out)
+                one(self.transcendental_lanes(Atan2, &[y, x])?)
             }
             Sqrt => one(lanes(0).into_iter().map(|v| self.sqrt(v)).collect()),
             Ceil | Floor | Frac | Round => {

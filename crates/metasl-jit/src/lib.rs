@@ -27,7 +27,7 @@ pub use metasl_interp::Value;
 pub use metasl_ir::{StateVar, Type};
 
 use cranelift_jit::JITModule;
-use cranelift_module::{FuncId, Linkage};
+use cranelift_module::Linkage;
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
     CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, arg_layout, entry_signature,
@@ -40,6 +40,7 @@ use metasl_ir::{ConstValue, FunctionId, FunctionKind, Module, ParamMode, ShaderI
 use metasl_runtime::{MslRuntimeTable, TextureHandle, TextureStore};
 use metasl_syntax::{NoImports, SourceLoader, load_program_from_source};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// How an [`Engine`] compiles.
@@ -114,6 +115,9 @@ pub enum CallError {
     /// The loop bound of the engine was exceeded.
     #[error("the call ran more than {0} loop iterations and was stopped")]
     LoopLimit(u64),
+    /// Code generation of a function compiled on its first call failed.
+    #[error("code generation failed: {0}")]
+    Codegen(String),
     /// A texture named by an input could not be loaded.
     #[error("texture for input `{input}`: {message}")]
     Texture {
@@ -193,54 +197,30 @@ impl Engine {
             }
             .into());
         }
-        let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
-            .iter()
-            .map(|s| (s.name, s.address))
-            .collect();
-        let mut jit = Jit::new(&self.target, &symbols)?;
-        let precise = jit.declare_precise_imports(&PreciseFn::ALL)?;
-        let sig = entry_signature(jit.module());
-        // Entries for what a host can call: global functions, methods, and the input defaults that are
-        // not constants. Constant initialisers are only ever inlined into their users, and constant
-        // defaults are written from their folded values, so compiling them would be wasted time.
-        let mut needed = vec![false; module.functions.len()];
+        // Eagerly: methods and the input defaults that are not constants (what instantiating and shading
+        // need). Global functions are compiled on their first call, so a shader's helpers are not compiled
+        // twice (once on their own, once inlined into the methods); constant initialisers are only ever
+        // inlined, and constant defaults are written from their folded values.
+        let mut eager = Vec::new();
         for (i, f) in module.functions.iter().enumerate() {
-            needed[i] = f.kind != FunctionKind::Init;
+            if let FunctionKind::Method(_) = f.kind {
+                eager.push(FunctionId(i as u32));
+            }
         }
         for sh in &module.shaders {
             for v in &sh.vars {
                 if let (Some(init), None) = (v.default, &v.default_value) {
-                    needed[init.index()] = true;
+                    eager.push(init);
                 }
             }
         }
-        let mut ids: Vec<Option<FuncId>> = Vec::with_capacity(module.functions.len());
-        for (i, need) in needed.iter().enumerate() {
-            ids.push(match need {
-                true => {
-                    Some(jit.declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)?)
-                }
-                false => None,
-            });
-        }
-        let options = LowerOptions {
-            math: self.config.math,
-            loop_bound: self.config.loop_bound.is_some(),
-        };
-        let env = LowerEnv::new(&module, options, jit.features(), &precise);
-        for (i, id) in ids.iter().enumerate() {
-            let Some(id) = id else { continue };
-            jit.define_function(*id, |b, m| lower_entry(b, m, &env, FunctionId(i as u32)))
-                .map_err(|e| name_function(e, &module.functions[i].name))?;
-        }
-        let finalized = jit.finalize()?;
-        let entries = ids
-            .iter()
-            .map(|id| {
-                id.and_then(|id| finalized.function_ptr(id))
-                    .map_or(0, |p| p as usize)
-            })
+        let (code, compiled) = build_entries(&self.target, &self.config, &module, &eager)?;
+        let entries: Vec<AtomicUsize> = (0..module.functions.len())
+            .map(|_| AtomicUsize::new(0))
             .collect();
+        for (f, addr) in compiled {
+            entries[f.index()].store(addr, Ordering::Release);
+        }
         Ok(Unit {
             inner: Arc::new(UnitInner {
                 arg_layouts: module
@@ -255,12 +235,47 @@ impl Engine {
                     .collect(),
                 module,
                 entries,
-                code: Mutex::new(Some(finalized.into_module())),
-                loop_bound: self.config.loop_bound,
-                texture_search_paths: self.config.texture_search_paths.clone(),
+                code: Mutex::new(vec![code]),
+                engine: self.clone(),
             }),
         })
     }
+}
+
+/// Compiles entries for `funcs` into one new JIT module; returns it with each function's address.
+fn build_entries(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+    let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
+        .iter()
+        .map(|s| (s.name, s.address))
+        .collect();
+    let mut jit = Jit::new(target, &symbols)?;
+    let precise = jit.declare_precise_imports(&PreciseFn::ALL)?;
+    let sig = entry_signature(jit.module());
+    let mut ids = Vec::with_capacity(funcs.len());
+    for f in funcs {
+        ids.push(jit.declare_function(&format!("metasl_fn_{}", f.0), Linkage::Export, &sig)?);
+    }
+    let options = LowerOptions {
+        math: config.math,
+        loop_bound: config.loop_bound.is_some(),
+    };
+    let env = LowerEnv::new(module, options, jit.features(), &precise);
+    for (f, id) in funcs.iter().zip(&ids) {
+        jit.define_function(*id, |b, m| lower_entry(b, m, &env, *f))
+            .map_err(|e| name_function(e, &module.function(*f).name))?;
+    }
+    let finalized = jit.finalize()?;
+    let addrs = funcs
+        .iter()
+        .zip(&ids)
+        .map(|(f, id)| (*f, finalized.function_ptr(*id).map_or(0, |p| p as usize)))
+        .collect();
+    Ok((finalized.into_module(), addrs))
 }
 
 fn name_function(e: CodegenError, name: &str) -> CodegenError {
@@ -280,19 +295,22 @@ struct UnitInner {
     /// Argument-block layout of each function, and instance-block layout of each shader (computed once).
     arg_layouts: Vec<BlockLayout>,
     instance_layouts: Vec<BlockLayout>,
-    /// Entry address of each IR function (as integers so the unit is `Send + Sync`).
-    entries: Vec<usize>,
-    /// The code memory, freed on drop.
-    code: Mutex<Option<JITModule>>,
-    loop_bound: Option<u64>,
-    texture_search_paths: Vec<PathBuf>,
+    /// Entry address of each IR function, 0 until compiled (integers, so the unit is `Send + Sync`).
+    entries: Vec<AtomicUsize>,
+    /// The code memory of every module compiled for this unit (the first eagerly, more as global
+    /// functions are first called), freed on drop. The lock also serialises those lazy compiles.
+    code: Mutex<Vec<JITModule>>,
+    /// The engine that compiled the unit (target and configuration, for lazy compiles).
+    engine: Engine,
 }
 
 impl Drop for UnitInner {
     fn drop(&mut self) {
-        if let Ok(mut guard) = self.code.lock()
-            && let Some(module) = guard.take()
-        {
+        let modules = match self.code.get_mut() {
+            Ok(m) => std::mem::take(m),
+            Err(poisoned) => std::mem::take(poisoned.into_inner()),
+        };
+        for module in modules {
             // SAFETY: this is the last owner of the unit: every `Unit` and `Instance` holds an `Arc` to it,
             // so no entry address can be called any more.
             unsafe { module.free_memory() };
@@ -555,6 +573,54 @@ impl Unit {
             .collect()
     }
 
+    /// The entry address of `func`, compiling it now if it is a global function not called before.
+    fn entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let inner = &self.inner;
+        let addr = inner.entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        let f = inner.module.function(func);
+        if f.kind == FunctionKind::Init {
+            return Err(CallError::NotFound {
+                what: "compiled entry (constant initialisers are inlined)",
+                name: f.name.clone(),
+            });
+        }
+        let mut code = inner
+            .code
+            .lock()
+            .map_err(|_| CallError::Codegen("a lazy compile panicked".into()))?;
+        // Another thread may have compiled it while this one waited for the lock.
+        let addr = inner.entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        let (module, compiled) = build_entries(
+            &inner.engine.target,
+            &inner.engine.config,
+            &inner.module,
+            &[func],
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        code.push(module);
+        for (f, a) in compiled {
+            inner.entries[f.index()].store(a, Ordering::Release);
+        }
+        Ok(inner.entries[func.index()].load(Ordering::Acquire))
+    }
+
+    /// Compiles every global function now instead of on its first call (to see code-generation errors
+    /// early, or to keep compile time off the first call).
+    pub fn compile_all(&self) -> Result<(), CallError> {
+        for (i, f) in self.inner.module.functions.iter().enumerate() {
+            if f.kind == FunctionKind::Global {
+                self.entry(FunctionId(i as u32))?;
+            }
+        }
+        Ok(())
+    }
+
     /// Runs the entry of `func` with the given blocks.
     fn run(
         &self,
@@ -564,16 +630,9 @@ impl Unit {
         state: &StateBlock,
         table: &MslRuntimeTable,
     ) -> Result<(), CallError> {
-        let entry = self.inner.entries[func.index()];
-        if entry == 0 {
-            let name = self.inner.module.function(func).name.clone();
-            return Err(CallError::NotFound {
-                what: "compiled entry (constant initialisers are inlined)",
-                name,
-            });
-        }
+        let entry = self.entry(func)?;
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
-        let budget = self.inner.loop_bound.unwrap_or(u64::MAX);
+        let budget = self.inner.engine.config.loop_bound.unwrap_or(u64::MAX);
         let mut ctx = CallContext {
             runtime: table,
             state: state.values.0.as_ptr().cast(),
@@ -742,8 +801,14 @@ impl Unit {
         let s = &m.shaders[sid.index()];
         let layout = &self.inner.instance_layouts[sid.index()];
         let mut block = Buffer::new(layout.size);
-        let mut store =
-            TextureStore::with_search_paths(self.inner.texture_search_paths.iter().cloned());
+        let mut store = TextureStore::with_search_paths(
+            self.inner
+                .engine
+                .config
+                .texture_search_paths
+                .iter()
+                .cloned(),
+        );
         for (name, _) in inputs {
             if !s
                 .vars

@@ -197,13 +197,14 @@ impl Engine {
             }
             .into());
         }
-        // Eagerly: methods and the input defaults that are not constants (what instantiating and shading
-        // need). Global functions are compiled on their first call, so a shader's helpers are not compiled
-        // twice (once on their own, once inlined into the methods); constant initialisers are only ever
-        // inlined, and constant defaults are written from their folded values.
+        // Eagerly: each shader's `main()` and the input defaults that are not constants (what
+        // instantiating and shading need). Other methods and global functions are compiled on their first
+        // call, so helpers are not compiled twice (on their own and inlined into `main`); constant
+        // initialisers are only ever inlined, and constant defaults are written from their folded values.
         let mut eager = Vec::new();
         for (i, f) in module.functions.iter().enumerate() {
-            if let FunctionKind::Method(_) = f.kind {
+            if matches!(f.kind, FunctionKind::Method(_)) && f.name == "main" && f.params.is_empty()
+            {
                 eager.push(FunctionId(i as u32));
             }
         }
@@ -573,7 +574,7 @@ impl Unit {
             .collect()
     }
 
-    /// The entry address of `func`, compiling it now if it is a global function not called before.
+    /// The entry address of `func`, compiling it now if it was not compiled eagerly and not called before.
     fn entry(&self, func: FunctionId) -> Result<usize, CallError> {
         let inner = &self.inner;
         let addr = inner.entries[func.index()].load(Ordering::Acquire);
@@ -610,11 +611,11 @@ impl Unit {
         Ok(inner.entries[func.index()].load(Ordering::Acquire))
     }
 
-    /// Compiles every global function now instead of on its first call (to see code-generation errors
-    /// early, or to keep compile time off the first call).
+    /// Compiles every global function and method now instead of on its first call (to see
+    /// code-generation errors early, or to keep compile time off the first call).
     pub fn compile_all(&self) -> Result<(), CallError> {
         for (i, f) in self.inner.module.functions.iter().enumerate() {
-            if f.kind == FunctionKind::Global {
+            if f.kind != FunctionKind::Init {
                 self.entry(FunctionId(i as u32))?;
             }
         }

@@ -186,17 +186,30 @@ fn main() -> ExitCode {
                 None => ExitCode::from(1),
             }
         }
-        Command::Eval { engine, fast_math, file, expression, common } => {
+        Command::Eval {
+            engine,
+            fast_math,
+            file,
+            expression,
+            common,
+        } => {
             if fast_math && engine == Engine::Interp {
                 eprintln!("metaslc: error: `--fast-math` applies to the JIT engine only");
                 return ExitCode::from(2);
             }
             let mut sources = SourceMap::new();
             let source = file.as_deref().map(Source::Path);
-            let (compiled, diags) =
-                metasl::compile_expression(&mut sources, source, &expression, &FsLoader, &options(&common));
+            let (compiled, diags) = metasl::compile_expression(
+                &mut sources,
+                source,
+                &expression,
+                &FsLoader,
+                &options(&common),
+            );
             report(&common, &sources, &diags);
-            let Some((module, func)) = compiled else { return ExitCode::from(1) };
+            let Some((module, func)) = compiled else {
+                return ExitCode::from(1);
+            };
             let ty = module.function(func).ret.clone();
             let result = match engine {
                 Engine::Interp => metasl_interp::Interpreter::new(&module)
@@ -204,13 +217,22 @@ fn main() -> ExitCode {
                     .map(|(v, _)| v)
                     .map_err(|e| e.to_string()),
                 Engine::Jit => {
-                    let math = if fast_math { metasl::MathMode::Fast } else { metasl::MathMode::Precise };
-                    let config = metasl::EngineConfig { math, ..Default::default() };
+                    let math = if fast_math {
+                        metasl::MathMode::Fast
+                    } else {
+                        metasl::MathMode::Precise
+                    };
+                    let config = metasl::EngineConfig {
+                        math,
+                        ..Default::default()
+                    };
                     metasl::Engine::new(config)
                         .and_then(|e| e.compile_module(module.clone()))
                         .map_err(|e| e.to_string())
                         .and_then(|unit| {
-                            unit.call_id(func, &[], &metasl::StateBlock::new()).map(|(v, _)| v).map_err(|e| e.to_string())
+                            unit.call_id(func, &[], &metasl::StateBlock::new())
+                                .map(|(v, _)| v)
+                                .map_err(|e| e.to_string())
                         })
                 }
             };

@@ -148,14 +148,23 @@ fn usage_errors_exit_2() {
 fn both_engines_evaluate_and_fast_math_needs_the_jit() {
     let s = Scratch::new();
     for engine in ["jit", "interp"] {
-        let out = metaslc(&["eval", "--engine", engine, "float3(1, 2, 3) * 2"], s.path());
+        let out = metaslc(
+            &["eval", "--engine", engine, "float3(1, 2, 3) * 2"],
+            s.path(),
+        );
         assert_eq!(code(&out), 0, "{}", stderr(&out));
-        assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "float3(2, 4, 6)");
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            "float3(2, 4, 6)"
+        );
     }
     let out = metaslc(&["eval", "--fast-math", "exp(0.0)"], s.path());
     assert_eq!(code(&out), 0, "{}", stderr(&out));
     assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "1");
-    let out = metaslc(&["eval", "--engine", "interp", "--fast-math", "1"], s.path());
+    let out = metaslc(
+        &["eval", "--engine", "interp", "--fast-math", "1"],
+        s.path(),
+    );
     assert_eq!(code(&out), 2);
 }
 

@@ -977,7 +977,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// Lowers one expression. Recursion follows the expression tree and, through inlined calls, the call
+    /// chain; both are bounded by the front end, and the stack grows on demand so a small host thread
+    /// stack suffices.
     fn expr(&mut self, id: ExprId) -> Result<Val> {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.expr_inner(id))
+    }
+
+    fn expr_inner(&mut self, id: ExprId) -> Result<Val> {
         let f = self.func();
         let node = &f.exprs[id.index()];
         let ty = &node.ty;

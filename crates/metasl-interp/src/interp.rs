@@ -408,7 +408,13 @@ impl<'m> Interpreter<'m> {
         &fr.f.exprs[e.index()].ty
     }
 
+    /// Evaluates one expression (growing the stack on demand: expression depth and call chains are
+    /// bounded by the front end, but a host may run on a thread with a small stack).
     pub(crate) fn eval(&self, fr: &mut Frame<'_>, id: ExprId) -> R<Value> {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.eval_inner(fr, id))
+    }
+
+    pub(crate) fn eval_inner(&self, fr: &mut Frame<'_>, id: ExprId) -> R<Value> {
         let f = fr.f;
         let node = &f.exprs[id.index()];
         let ty = &node.ty;

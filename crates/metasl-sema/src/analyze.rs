@@ -1092,5 +1092,33 @@ fn order_functions(cx: &mut Ctx) -> Option<Vec<FunctionId>> {
             }
         }
     }
-    ok.then_some(order)
+    if !ok {
+        return None;
+    }
+    // Engines inline or recurse along call chains: bound their depth so no input can exhaust a stack.
+    let mut depth = vec![0usize; n];
+    for f in &order {
+        let d = callees[f.index()]
+            .iter()
+            .map(|c| depth[c.index()])
+            .max()
+            .map_or(1, |m| m + 1);
+        depth[f.index()] = d;
+        if d > MAX_CALL_DEPTH {
+            let sig = &cx.sigs[f.index()];
+            cx.diags.push(
+                Diagnostic::error(
+                    format!("call chain too deep: `{}` is {d} calls deep (the limit is {MAX_CALL_DEPTH})", sig.name),
+                    sig.span,
+                )
+                .with_span_label("too many nested calls")
+                .with_note("flatten the chain of helper functions"),
+            );
+            return None;
+        }
+    }
+    Some(order)
 }
+
+/// The deepest chain of nested function calls a program may have.
+pub const MAX_CALL_DEPTH: usize = 64;

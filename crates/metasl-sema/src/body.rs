@@ -908,7 +908,13 @@ impl<'c> FnLower<'c> {
 
     // ---- expressions ---------------------------------------------------------------------------
 
+    /// Types and lowers one expression (growing the stack on demand: nesting is bounded by the parser,
+    /// but a host may compile on a thread with a small stack).
     fn expr(&mut self, e: &ast::Expr) -> Option<Typed> {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.expr_inner(e))
+    }
+
+    fn expr_inner(&mut self, e: &ast::Expr) -> Option<Typed> {
         use ast::ExprKind as K;
         match &e.kind {
             K::Error => None,

@@ -22,6 +22,8 @@
 
 // `criterion_group!` defines an undocumented public function.
 #![allow(missing_docs)]
+// `!(a > b)` is deliberate here: it is true for NaN, as the dialect's formulas need.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::{Vec3, Vec4};

@@ -234,10 +234,13 @@ pub fn lower_entry<M: Module>(
                     elem: (**elem).clone(),
                 }
             }
-            (_, ParamMode::Out) => lw.zero(&p.ty)?,
+            (_, ParamMode::Out) => {
+                param_vals.push(None);
+                continue;
+            }
             (ty, _) => lw.load_value(addr, ty)?,
         };
-        param_vals.push(v);
+        param_vals.push(Some(v));
     }
     let (ret, outs) = lw.inline_call(func, param_vals)?;
     // Results go back to the argument block.
@@ -663,7 +666,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// Lowers `func` with `args` (one per parameter; `out` parameters start at zero): returns the result
     /// (if any) and the final values of the `out`/`inout` parameters.
-    fn inline_call(&mut self, func: FunctionId, args: Vec<Val>) -> Result<(Option<Val>, Vec<Val>)> {
+    fn inline_call(
+        &mut self,
+        func: FunctionId,
+        args: Vec<Option<Val>>,
+    ) -> Result<(Option<Val>, Vec<Val>)> {
         let f = self.env.ir.function(func);
         self.inlined_exprs += f.exprs.len();
         if self.inlined_exprs > MAX_INLINED_EXPRS {
@@ -688,6 +695,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             });
         }
         for (p, v) in f.params.iter().zip(args) {
+            // `None` (an `out` parameter): the fresh slot already holds zero.
+            let Some(v) = v else { continue };
             let slot = match (&locals[p.local.index()], v) {
                 (Slot::Unsized { .. }, Val::Unsized { addr, len, .. }) => {
                     Slot::Unsized { addr, len }
@@ -1180,18 +1189,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 Arg::Value(e) => {
                     let v = self.expr(*e)?;
                     let from = self.node_ty(*e).clone();
-                    vals.push(if from != p.ty {
+                    vals.push(Some(if from != p.ty {
                         self.convert(v, &from, &p.ty)?
                     } else {
                         v
-                    });
+                    }));
                 }
                 Arg::Place(pl) => {
                     let loc = self.place(pl)?;
                     vals.push(if p.mode == ParamMode::InOut {
-                        self.read_loc(&loc)?
+                        Some(self.read_loc(&loc)?)
                     } else {
-                        self.zero(&p.ty)?
+                        None
                     });
                     places.push(loc);
                 }

@@ -5,73 +5,7 @@ use crate::*;
 use metasl_ir::*;
 
 /// A one-function module under construction.
-struct B {
-    f: Function,
-}
-
-impl B {
-    fn new(ret: Type) -> B {
-        B {
-            f: Function {
-                name: "f".into(),
-                kind: FunctionKind::Global,
-                params: vec![],
-                ret,
-                locals: vec![],
-                exprs: vec![],
-                body: vec![],
-                span: Span::default(),
-            },
-        }
-    }
-    fn param(&mut self, ty: Type, mode: ParamMode) -> LocalId {
-        let l = self.local(ty.clone());
-        self.f.params.push(Param {
-            name: format!("p{}", l.0),
-            ty,
-            mode,
-            local: l,
-        });
-        l
-    }
-    fn local(&mut self, ty: Type) -> LocalId {
-        self.f.locals.push(Local {
-            name: format!("v{}", self.f.locals.len()),
-            ty,
-        });
-        LocalId(self.f.locals.len() as u32 - 1)
-    }
-    fn e(&mut self, kind: Expr, ty: Type) -> ExprId {
-        self.f.exprs.push(ExprNode {
-            kind,
-            ty,
-            span: Span::default(),
-        });
-        ExprId(self.f.exprs.len() as u32 - 1)
-    }
-    fn int(&mut self, x: i32) -> ExprId {
-        self.e(Expr::Literal(Literal::Int(x)), Type::INT)
-    }
-    fn float(&mut self, x: f32) -> ExprId {
-        self.e(Expr::Literal(Literal::Float(x)), Type::FLOAT)
-    }
-    fn load(&mut self, l: LocalId) -> ExprId {
-        let ty = self.f.locals[l.index()].ty.clone();
-        self.e(Expr::Load(Place::local(l)), ty)
-    }
-    fn bin(&mut self, op: BinaryOp, lhs: ExprId, rhs: ExprId) -> ExprId {
-        let ty = self.f.exprs[lhs.index()].ty.clone();
-        let ty = if op.is_comparison() { Type::BOOL } else { ty };
-        self.e(Expr::Binary { op, lhs, rhs }, ty)
-    }
-    fn assign(&mut self, place: Place, value: ExprId, op: Option<BinaryOp>) -> Stmt {
-        let ty = self.f.exprs[value.index()].ty.clone();
-        Stmt::Expr(self.e(Expr::Assign { place, op, value }, ty))
-    }
-    fn builtin(&mut self, func: Builtin, args: Vec<Arg>, ty: Type) -> ExprId {
-        self.e(Expr::Builtin { func, args }, ty)
-    }
-}
+type B = metasl_ir::builder::FnBuilder;
 
 fn module(fs: Vec<Function>) -> Module {
     Module {
@@ -90,7 +24,7 @@ fn run(fs: Vec<Function>, args: &[Value]) -> Result<(Value, Vec<Value>), InterpE
 
 /// `int f(int a, int b) { return a OP b; }` on one input pair.
 fn int_op(op: BinaryOp, a: i32, b: i32) -> i32 {
-    let mut f = B::new(Type::INT);
+    let mut f = B::new("f", Type::INT);
     let (pa, pb) = (
         f.param(Type::INT, ParamMode::In),
         f.param(Type::INT, ParamMode::In),
@@ -118,7 +52,7 @@ fn section_10_integer_arithmetic() {
 }
 
 fn float_to_int(x: f32) -> i32 {
-    let mut f = B::new(Type::INT);
+    let mut f = B::new("f", Type::INT);
     let p = f.param(Type::FLOAT, ParamMode::In);
     let l = f.load(p);
     let c = f.e(Expr::Convert { arg: l }, Type::INT);
@@ -141,7 +75,7 @@ fn section_10_conversions_saturate() {
 #[test]
 fn section_10_array_bounds_and_zero_locals() {
     // float f(int i) { float a[3]; a[i] = 5; a[1] += 2; float u; return a[0] + a[1] + a[2] + a[i] + u; }
-    let mut f = B::new(Type::FLOAT);
+    let mut f = B::new("f", Type::FLOAT);
     let i = f.param(Type::INT, ParamMode::In);
     let a = f.local(Type::array(Type::FLOAT, Some(3)));
     let u = f.local(Type::FLOAT);
@@ -218,7 +152,7 @@ fn section_10_array_bounds_and_zero_locals() {
 /// `int f(int n)`: sum over k in 0..n of k, skipping odd k with `continue`, leaving at k == 7.
 #[test]
 fn loops_continue_break() {
-    let mut f = B::new(Type::INT);
+    let mut f = B::new("f", Type::INT);
     let n = f.param(Type::INT, ParamMode::In);
     let k = f.local(Type::INT);
     let s = f.local(Type::INT);
@@ -285,7 +219,7 @@ fn loops_continue_break() {
 
 #[test]
 fn loop_bound_is_an_error() {
-    let mut f = B::new(Type::Void);
+    let mut f = B::new("f", Type::Void);
     f.f.body = vec![Stmt::Loop {
         body: vec![],
         continuing: vec![],
@@ -308,7 +242,7 @@ fn loop_bound_is_an_error() {
 /// switch (x) { case 1: r += 1; case 2: r += 10; break; case 3: r += 100; default: r += 1000; }
 #[test]
 fn switch_falls_through() {
-    let mut f = B::new(Type::INT);
+    let mut f = B::new("f", Type::INT);
     let x = f.param(Type::INT, ParamMode::In);
     let r = f.local(Type::INT);
     let sel = f.load(x);
@@ -361,7 +295,7 @@ fn switch_falls_through() {
 #[test]
 fn out_and_inout_arguments() {
     // void g(inout float3 v, out float l) { l = length(v); v = normalize(v); }
-    let mut g = B::new(Type::Void);
+    let mut g = B::new("f", Type::Void);
     let v = g.param(Type::FLOAT3, ParamMode::InOut);
     let l = g.param(Type::FLOAT, ParamMode::Out);
     let lv = g.load(v);
@@ -373,7 +307,7 @@ fn out_and_inout_arguments() {
     g.f.body = vec![s1, s2];
 
     // float f(float3 p) { float len; g(p, len); return p.y + len * 100; }  via a swizzled out place too.
-    let mut f = B::new(Type::FLOAT);
+    let mut f = B::new("f", Type::FLOAT);
     let p = f.param(Type::FLOAT3, ParamMode::In);
     let len = f.local(Type::FLOAT);
     let call = f.e(
@@ -418,7 +352,7 @@ fn out_and_inout_arguments() {
 #[test]
 fn builtins_follow_section_5() {
     let call = |func: Builtin, args: Vec<(Value, Type)>, ret: Type| {
-        let mut f = B::new(ret.clone());
+        let mut f = B::new("f", ret.clone());
         let mut a = Vec::new();
         for (_, t) in &args {
             let p = f.param(t.clone(), ParamMode::In);
@@ -584,7 +518,7 @@ fn builtins_follow_section_5() {
 #[test]
 fn matrix_products_are_row_major() {
     // float2 f(float2x3 m, float3 v) { return m * v; }
-    let mut f = B::new(Type::FLOAT2);
+    let mut f = B::new("f", Type::FLOAT2);
     let m = f.param(Type::Matrix(Scalar::Float, 2, 3), ParamMode::In);
     let v = f.param(Type::FLOAT3, ParamMode::In);
     let (lm, lv) = (f.load(m), f.load(v));
@@ -610,7 +544,7 @@ fn matrix_products_are_row_major() {
 #[test]
 fn single_point_derivatives_use_state_differentials() {
     // float3 f() { return ddx(state::position * 2 + state::normal); }
-    let mut f = B::new(Type::FLOAT3);
+    let mut f = B::new("f", Type::FLOAT3);
     let p = f.e(Expr::State(StateVar::Position), Type::FLOAT3);
     let two = f.float(2.0);
     let two3 = f.e(Expr::Convert { arg: two }, Type::FLOAT3);
@@ -639,11 +573,11 @@ fn single_point_derivatives_use_state_differentials() {
 #[test]
 fn shader_instances() {
     // shader S { input float k = 0.5; output float o; void main() { o = k * 2; } }
-    let mut init = B::new(Type::FLOAT);
+    let mut init = B::new("f", Type::FLOAT);
     init.f.kind = FunctionKind::Init;
     let c = init.float(0.5);
     init.f.body = vec![Stmt::Return(Some(c))];
-    let mut main = B::new(Type::Void);
+    let mut main = B::new("f", Type::Void);
     main.f.name = "main".into();
     main.f.kind = FunctionKind::Method(ShaderId(0));
     let k = main.e(Expr::Load(Place::shader_var(ShaderVarId(0))), Type::FLOAT);

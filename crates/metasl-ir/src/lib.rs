@@ -5,6 +5,7 @@
 //! unwrapped freely by every consumer: ids are in range, types agree, builtin calls match the
 //! [`builtins`] table, places are well formed and there is no recursion.
 
+pub mod builder;
 pub mod builtins;
 pub mod dump;
 pub mod expr;

@@ -3,65 +3,12 @@
 use super::*;
 use crate::expr::{Axis, ExprNode, SwitchCase};
 use crate::ids::{LocalId, ShaderVarId};
-use crate::module::{Local, Param, Shader, ShaderKind, ShaderVar, StructDef, VarRole};
+use crate::module::{Shader, ShaderKind, ShaderVar, StructDef, VarRole};
 use crate::state::StateVar;
 use metasl_diagnostics::Span;
 
 /// A function under construction.
-struct F {
-    f: Function,
-}
-
-impl F {
-    fn new(name: &str, ret: Type) -> F {
-        F {
-            f: Function {
-                name: name.into(),
-                kind: FunctionKind::Global,
-                params: vec![],
-                ret,
-                locals: vec![],
-                exprs: vec![],
-                body: vec![],
-                span: Span::default(),
-            },
-        }
-    }
-    fn param(&mut self, ty: Type, mode: ParamMode) -> LocalId {
-        let l = self.local(ty.clone());
-        self.f.params.push(Param {
-            name: format!("p{}", l.0),
-            ty,
-            mode,
-            local: l,
-        });
-        l
-    }
-    fn local(&mut self, ty: Type) -> LocalId {
-        self.f.locals.push(Local {
-            name: format!("v{}", self.f.locals.len()),
-            ty,
-        });
-        LocalId(self.f.locals.len() as u32 - 1)
-    }
-    fn e(&mut self, kind: Expr, ty: Type) -> ExprId {
-        self.f.exprs.push(ExprNode {
-            kind,
-            ty,
-            span: Span::default(),
-        });
-        ExprId(self.f.exprs.len() as u32 - 1)
-    }
-    fn float(&mut self, x: f32) -> ExprId {
-        self.e(Expr::Literal(Literal::Float(x)), Type::FLOAT)
-    }
-    fn int(&mut self, x: i32) -> ExprId {
-        self.e(Expr::Literal(Literal::Int(x)), Type::INT)
-    }
-    fn load(&mut self, l: LocalId, ty: Type) -> ExprId {
-        self.e(Expr::Load(Place::local(l)), ty)
-    }
-}
+type F = crate::builder::FnBuilder;
 
 fn module(fs: Vec<Function>) -> Module {
     Module {
@@ -75,7 +22,7 @@ fn baseline() -> F {
     let mut f = F::new("f", Type::FLOAT);
     let x = f.param(Type::FLOAT, ParamMode::In);
     let v = f.local(Type::FLOAT3);
-    let lx = f.load(x, Type::FLOAT);
+    let lx = f.load_as(x, Type::FLOAT);
     let splat = f.e(Expr::Convert { arg: lx }, Type::FLOAT2);
     let assign = f.e(
         Expr::Assign {
@@ -88,7 +35,7 @@ fn baseline() -> F {
         },
         Type::FLOAT2,
     );
-    let lx2 = f.load(x, Type::FLOAT);
+    let lx2 = f.load_as(x, Type::FLOAT);
     let s = f.e(
         Expr::Builtin {
             func: Builtin::Sin,
@@ -96,7 +43,7 @@ fn baseline() -> F {
         },
         Type::FLOAT,
     );
-    let lv = f.load(v, Type::FLOAT3);
+    let lv = f.load_as(v, Type::FLOAT3);
     let y = f.e(
         Expr::Swizzle {
             base: lv,
@@ -170,7 +117,7 @@ fn operand_type_mismatches() {
 
     // Comparison of float3 must yield bool3, not bool.
     let mut f = baseline();
-    let v = f.load(LocalId(1), Type::FLOAT3);
+    let v = f.load_as(LocalId(1), Type::FLOAT3);
     let bad = f.e(
         Expr::Binary {
             op: BinaryOp::Lt,
@@ -184,7 +131,7 @@ fn operand_type_mismatches() {
 
     // A swizzle lane beyond the vector.
     let mut f = baseline();
-    let v = f.load(LocalId(1), Type::FLOAT3);
+    let v = f.load_as(LocalId(1), Type::FLOAT3);
     let bad = f.e(
         Expr::Swizzle {
             base: v,

@@ -180,24 +180,13 @@ pub fn lower_entry<M: Module>(
     let ctx = b.block_params(entry)[0];
     let f = env.ir.function(func);
     let fl = MemFlagsData::trusted().with_readonly().with_can_move();
-    let runtime = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, runtime) as i32);
-    let state = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, state) as i32);
-    let state_dx = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, state_dx) as i32);
-    let state_dy = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, state_dy) as i32);
-    let instance = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, instance) as i32);
-    let args = b
-        .ins()
-        .load(ptr, fl, ctx, offset_of!(CallContext, args) as i32);
+    let mut field = |offset: usize| b.ins().load(ptr, fl, ctx, offset as i32);
+    let runtime = field(offset_of!(CallContext, runtime));
+    let state = field(offset_of!(CallContext, state));
+    let state_dx = field(offset_of!(CallContext, state_dx));
+    let state_dy = field(offset_of!(CallContext, state_dy));
+    let instance = field(offset_of!(CallContext, instance));
+    let args = field(offset_of!(CallContext, args));
     let abort = b.create_block();
     let mut lw = Lower {
         b,

@@ -2,17 +2,11 @@
 //! derivatives, builtins and the text form.
 
 use crate::*;
+use metasl_ir::builder::{module, shader, shader_var};
 use metasl_ir::*;
 
 /// A one-function module under construction.
 type B = metasl_ir::builder::FnBuilder;
-
-fn module(fs: Vec<Function>) -> Module {
-    Module {
-        functions: fs,
-        ..Module::default()
-    }
-}
 
 /// Runs the last function of `fs` with `args`.
 fn run(fs: Vec<Function>, args: &[Value]) -> Result<(Value, Vec<Value>), InterpError> {
@@ -585,27 +579,15 @@ fn shader_instances() {
     let k2 = main.bin(BinaryOp::Mul, k, two);
     let s = main.assign(Place::shader_var(ShaderVarId(1)), k2, None);
     main.f.body = vec![s];
-    let var = |name: &str, role, default| ShaderVar {
-        name: name.into(),
-        ty: Type::FLOAT,
-        role,
-        span: Span::default(),
-        default,
-        default_value: None,
-        annotations: vec![],
-    };
     let mut m = module(vec![init.f, main.f]);
-    m.shaders.push(Shader {
-        name: "S".into(),
-        kind: ShaderKind::Shader,
-        vars: vec![
-            var("k", VarRole::Input, Some(FunctionId(0))),
-            var("o", VarRole::Output, None),
+    m.shaders.push(shader(
+        "S",
+        vec![
+            shader_var("k", Type::FLOAT, VarRole::Input, Some(FunctionId(0))),
+            shader_var("o", Type::FLOAT, VarRole::Output, None),
         ],
-        methods: vec![FunctionId(1)],
-        annotations: vec![],
-        span: Span::default(),
-    });
+        vec![FunctionId(1)],
+    ));
     let it = Interpreter::new(&m).unwrap();
     let mut inst = it.instantiate(ShaderId(0), &[]).unwrap();
     it.call_method(&mut inst, Method::Name("main"), &State::default())

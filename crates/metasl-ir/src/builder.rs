@@ -4,8 +4,11 @@
 
 use crate::builtins::Builtin;
 use crate::expr::{Arg, BinaryOp, Expr, ExprId, ExprNode, Literal, Place, Stmt};
+use crate::ids::FunctionId;
 use crate::ids::LocalId;
-use crate::module::{Function, FunctionKind, Local, Param, ParamMode};
+use crate::module::{
+    Function, FunctionKind, Local, Module, Param, ParamMode, Shader, ShaderKind, ShaderVar, VarRole,
+};
 use crate::types::Type;
 use metasl_diagnostics::Span;
 
@@ -100,5 +103,38 @@ impl FnBuilder {
     /// A builtin call with result type `ty`.
     pub fn builtin(&mut self, func: Builtin, args: Vec<Arg>, ty: Type) -> ExprId {
         self.e(Expr::Builtin { func, args }, ty)
+    }
+}
+
+/// A module holding just these functions (in callee-first order).
+pub fn module(functions: Vec<Function>) -> Module {
+    Module {
+        functions,
+        ..Module::default()
+    }
+}
+
+/// A shader variable of type `ty` with no annotations and no folded default.
+pub fn shader_var(name: &str, ty: Type, role: VarRole, default: Option<FunctionId>) -> ShaderVar {
+    ShaderVar {
+        name: name.into(),
+        ty,
+        role,
+        span: Span::default(),
+        default,
+        default_value: None,
+        annotations: Vec::new(),
+    }
+}
+
+/// A `shader` declaration with these variables and methods.
+pub fn shader(name: &str, vars: Vec<ShaderVar>, methods: Vec<FunctionId>) -> Shader {
+    Shader {
+        name: name.into(),
+        kind: ShaderKind::Shader,
+        vars,
+        methods,
+        annotations: Vec::new(),
+        span: Span::default(),
     }
 }

@@ -1200,11 +1200,12 @@ pub fn state_layout() -> BlockLayout {
     BlockLayout::state(&Module::default())
 }
 
-#[doc(hidden)]
-pub fn _assert_send_sync() {
-    fn check<T: Send + Sync>() {}
-    check::<Unit>();
-    check::<Engine>();
-    check::<StateBlock>();
-    check::<Instance>();
-}
+// The threading promises of the API, checked at compile time.
+const _: () = {
+    const fn send_sync<T: Send + Sync>() {}
+    const fn send<T: Send>() {}
+    send_sync::<Unit>();
+    send_sync::<Engine>();
+    send_sync::<StateBlock>();
+    send::<Instance>();
+};

@@ -1,21 +1,15 @@
 //! Hand-built modules: one valid baseline, then one defect at a time, each of which must be rejected.
 
 use super::*;
+use crate::builder::{module, shader, shader_var};
 use crate::expr::{Axis, ExprNode, SwitchCase};
 use crate::ids::{LocalId, ShaderVarId};
-use crate::module::{Shader, ShaderKind, ShaderVar, StructDef, VarRole};
+use crate::module::{StructDef, VarRole};
 use crate::state::StateVar;
 use metasl_diagnostics::Span;
 
 /// A function under construction.
 type F = crate::builder::FnBuilder;
-
-fn module(fs: Vec<Function>) -> Module {
-    Module {
-        functions: fs,
-        ..Module::default()
-    }
-}
 
 /// `float f(float x) { float3 v; v.xy = float2(x); return sin(x) + v.y; }`
 fn baseline() -> F {
@@ -478,27 +472,15 @@ fn shaders_and_methods() {
     );
     main.f.body = vec![Stmt::Expr(st)];
 
-    let var = |name: &str, role, default| ShaderVar {
-        name: name.into(),
-        ty: Type::FLOAT,
-        role,
-        span: Span::default(),
-        default,
-        default_value: None,
-        annotations: vec![],
-    };
     let mut m = module(vec![init.f, main.f]);
-    m.shaders.push(Shader {
-        name: "S".into(),
-        kind: ShaderKind::Shader,
-        vars: vec![
-            var("k", VarRole::Input, Some(FunctionId(0))),
-            var("o", VarRole::Output, None),
+    m.shaders.push(shader(
+        "S",
+        vec![
+            shader_var("k", Type::FLOAT, VarRole::Input, Some(FunctionId(0))),
+            shader_var("o", Type::FLOAT, VarRole::Output, None),
         ],
-        methods: vec![FunctionId(1)],
-        annotations: vec![],
-        span: Span::default(),
-    });
+        vec![FunctionId(1)],
+    ));
     validate(&m).unwrap();
 
     let mut bad = m.clone();

@@ -81,6 +81,8 @@
 // `bsdf::all_components`.
 #define BSDF_ALL_COMPONENTS 63
 
+
+
 // Number of samples in a [`MslSpectrum`]: 380 nm to 780 nm inclusive, every 10 nm.
 //
 // An ABI constant: changing it changes the layout of [`MslSpectrum`] and therefore

@@ -34,7 +34,7 @@ pub const BSDF_SPECULAR: u32 = 36;
 pub const BSDF_ALL_COMPONENTS: u32 = 63;
 
 /// Largest `f32` below 1: where a rescaled `select` is clamped so it stays in [0, 1).
-const BELOW_ONE: f32 = 1.0 - f32::EPSILON / 2.0;
+pub const BELOW_ONE: f32 = 1.0 - f32::EPSILON / 2.0;
 
 /// `bsdf_invalid_sample(inout sampled, inout weight)`: zeroes both, returns `bsdf::no_components`.
 pub fn bsdf_invalid_sample(sampled: &mut MslFloat3, weight: &mut MslSpectrum) -> u32 {

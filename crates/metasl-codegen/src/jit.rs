@@ -93,8 +93,9 @@ impl Jit {
         self.module.make_signature()
     }
 
-    /// Keeps the disassembly of each function compiled from now on (for tests that check
-    /// instruction selection); see [`Jit::last_disassembly`].
+    /// Keeps the optimised CLIF and the disassembly of each function compiled from now on (for
+    /// tests that check instruction selection, and `metaslc emit-asm`); see
+    /// [`Jit::last_disassembly`].
     pub fn keep_disassembly(&mut self) {
         self.disasm.get_or_insert_with(String::new);
     }
@@ -184,16 +185,15 @@ impl Jit {
         }
 
         let isa = self.module.isa();
-        let (alignment, bytes, mach_relocs) =
+        let (alignment, bytes, mach_relocs, vcode) =
             match self.ctx.compile(isa, &mut ControlPlane::default()) {
                 Ok(code) => {
-                    if want_disasm {
-                        self.disasm = Some(code.vcode.clone().unwrap_or_default());
-                    }
+                    let vcode = want_disasm.then(|| code.vcode.clone().unwrap_or_default());
                     (
                         u64::from(code.buffer.alignment),
                         code.code_buffer().to_vec(),
                         code.buffer.relocs().to_vec(),
+                        vcode,
                     )
                 }
                 Err(e) => {
@@ -203,6 +203,11 @@ impl Jit {
                     });
                 }
             };
+        if let Some(vcode) = vcode {
+            // `compile` optimised `ctx.func` in place: this is the CLIF the machine code was
+            // selected from.
+            self.disasm = Some(format!("{}\n{vcode}", self.ctx.func.display()));
+        }
         let relocs: Vec<ModuleReloc> = mach_relocs
             .iter()
             .map(|r| ModuleReloc::from_mach_reloc(r, &self.ctx.func, id))

@@ -22,11 +22,17 @@
 //! |---|---|---|
 //! | abs min max clamp saturate step sign lerp smoothstep frac round floor ceil sqrt rsqrt dot cross length distance normalize faceforward reflect refract transform_* transpose all any isnan isfinite degrees radians, int pow | Cranelift instructions, inline | exact formulas; min/max as compare + select (one `minss`/`maxss`); floor/ceil use `roundss` with SSE4.1, else the exact integer sequence of [`crate::width`] (never a libcall) |
 //! | sin cos tan asin acos atan atan2 exp exp2 log log2 log10 float pow, sincos, rotate_basis, modf | precise: libm through registered imports (`sinf` ...); fast: the f32x4 polynomials of [`crate::fastmath`], four lanes of a vector argument at a time, and libm for a scalar argument | libm is within 2 ulp; the f32x4 polynomials beat glibc by 1.5-2x, the scalar ones are slower than glibc (crates/metasl-codegen/README.md) |
-//! | fmod, `%` on floats | libm `fmodf` | exact, as the interpreter's |
+//! | fmod, `%` on floats | libm `fmodf`; inline `x - trunc(x * 2^-k) * 2^k` (sign of `x`) when the divisor is a constant `±2^k`, `k >= 0` | exact either way (every step of the inline sequence is exact); the call costs about 5 ns |
+//! | `/` on floats | `fdiv`; by a constant power of two with a normal reciprocal, `fmul` by the reciprocal | the same correctly rounded quotient; `divss` has 3-4x the latency of `mulss` |
 //! | luminance(Color3/Color), bsdf_check_type, bsdf_invalid_sample | inline, the runtime's formula | measured 1.3-1.8 ns inline against 2.7-3.0 ns through the table (runtime/README.md) |
-//! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum, bsdf_choose_component | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
+//! | bsdf_component_sum, bsdf_choose_component on sized arrays of up to 16 elements | inline, unrolled and branch-free, step for step the runtime's algorithm | the arrays are small and often constant; the calls and the array copies they need dominated `bsdf_select` (140 ns against 25 ns native); `tests/inline_lowerings.rs` checks them against the runtime |
+//! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum and bsdf_choose_component on unsized arrays | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
 //! | tex1D tex2D tex3D texCUBE | call through [`MslRuntimeTable`] | the host may replace the texture system |
 //! | ddx ddy | `Expr::Derivative`: forward-mode from the state differentials | single-point kernels |
+//!
+//! Constants a literal, a fold or a [`Specialization`] produces are visible to these choices: with an
+//! instance's inputs compiled in, `x / brick_width` with `brick_width = 0.125` becomes `x * 8`. Array
+//! arguments of builtins that are plain variables are passed by address, not copied.
 //!
 //! Fused multiply-add is not emitted: the dialect pins formulas such as `lerp` operation by operation,
 //! and the interpreter rounds each step.
@@ -53,8 +59,8 @@ use cranelift_frontend::{FunctionBuilder, Variable};
 use cranelift_module::Module;
 use metasl_ir::{
     Arg, Axis, BinaryOp, Builtin, Expr, ExprId, Function, FunctionId, FunctionKind, Literal,
-    Module as IrModule, ParamMode, Place, PlaceRoot, Projection, Scalar, StateVar, Stmt, Type,
-    UnaryOp,
+    Module as IrModule, ParamMode, Place, PlaceRoot, Projection, Scalar, ShaderId, StateVar, Stmt,
+    Type, UnaryOp, VarRole,
 };
 use metasl_runtime::MslRuntimeTable;
 use std::mem::offset_of;
@@ -146,6 +152,23 @@ pub struct LowerEnv<'a> {
     pub precise: &'a PreciseImports,
     /// State block layout.
     pub state_layout: BlockLayout,
+    /// Input values to compile in as constants, for one shader's instance.
+    pub specialization: Option<Specialization<'a>>,
+}
+
+/// The input values of one shader instance, compiled into its methods as constants (what OSL calls
+/// runtime optimisation: arithmetic on them folds, branches on them disappear).
+///
+/// Only inputs are folded (methods cannot write them), and only flat ones whose lanes are `float`,
+/// `int` or `bool` values (no strings); arrays and structs holding arrays stay in the instance block.
+#[derive(Clone, Copy, Debug)]
+pub struct Specialization<'a> {
+    /// The shader whose methods see the values.
+    pub shader: ShaderId,
+    /// The instance block ([`instance_layout`]) holding the values.
+    pub instance: &'a [u8],
+    /// Per shader variable: fold it (ignored for variables that are not foldable inputs).
+    pub fold: &'a [bool],
 }
 
 impl<'a> LowerEnv<'a> {
@@ -162,8 +185,56 @@ impl<'a> LowerEnv<'a> {
             features,
             precise,
             state_layout: BlockLayout::state(ir),
+            specialization: None,
         }
     }
+
+    /// The same environment, compiling the foldable inputs of `spec` in as constants.
+    pub fn specialized(self, spec: Specialization<'a>) -> Self {
+        LowerEnv {
+            specialization: Some(spec),
+            ..self
+        }
+    }
+}
+
+/// `1 / c` when `c` is a power of two (of either sign) whose reciprocal is a normal float.
+fn exact_reciprocal(c: f32) -> Option<f32> {
+    let bits = c.to_bits() & 0x7fff_ffff;
+    let exponent = (bits >> 23) as i32;
+    let power_of_two = bits & 0x007f_ffff == 0 && (1..=253).contains(&exponent);
+    power_of_two.then(|| 1.0 / c)
+}
+
+/// The lanes of shader variable `var` as constants from `spec`, or `None` when it is not folded.
+fn folded_input(
+    m: &IrModule,
+    spec: &Specialization<'_>,
+    var: usize,
+) -> Option<Vec<(LaneKind, u32)>> {
+    let shader = &m.shaders[spec.shader.index()];
+    let v = &shader.vars[var];
+    if v.role != VarRole::Input || !spec.fold.get(var).copied().unwrap_or(false) {
+        return None;
+    }
+    if !is_flat(m, &v.ty) || matches!(v.ty, Type::Texture(_)) {
+        return None;
+    }
+    let base = instance_layout(m, shader).offsets[var] as usize;
+    let kinds = flat_lanes(m, &v.ty);
+    let mut out = Vec::with_capacity(kinds.len());
+    for (k, off) in kinds.into_iter().zip(lane_offsets(m, &v.ty)) {
+        if !matches!(k, LaneKind::F32 | LaneKind::I32 | LaneKind::Bool) {
+            return None;
+        }
+        let at = base + off as usize;
+        let bytes = spec.instance.get(at..at + 4)?;
+        out.push((
+            k,
+            u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]),
+        ));
+    }
+    Some(out)
 }
 
 /// Builds the entry of `func` into `b` (a builder for a function with [`entry_signature`]).
@@ -188,6 +259,24 @@ pub fn lower_entry<M: Module>(
     let instance = field(offset_of!(CallContext, instance));
     let args = field(offset_of!(CallContext, args));
     let abort = b.create_block();
+    // Folded inputs are constants defined here, in the entry block, which dominates every use.
+    let mut spec_inputs = Vec::new();
+    if let (Some(spec), FunctionKind::Method(sid)) = (&env.specialization, f.kind)
+        && sid == spec.shader
+    {
+        for var in 0..env.ir.shaders[sid.index()].vars.len() {
+            spec_inputs.push(folded_input(env.ir, spec, var).map(|lanes| {
+                lanes
+                    .into_iter()
+                    .map(|(k, bits)| match k {
+                        LaneKind::F32 => b.ins().f32const(f32::from_bits(bits)),
+                        LaneKind::Bool => b.ins().iconst(types::I8, i64::from(bits != 0)),
+                        _ => b.ins().iconst(types::I32, i64::from(bits as i32)),
+                    })
+                    .collect()
+            }));
+        }
+    }
     let mut lw = Lower {
         b,
         module,
@@ -205,6 +294,7 @@ pub fn lower_entry<M: Module>(
         inlined_exprs: 0,
         sigs: Vec::new(),
         abort,
+        spec_inputs,
     };
     // Parameters come from the argument block.
     let layout = arg_layout(env.ir, f);
@@ -314,6 +404,8 @@ struct Loc {
 enum LocBase {
     /// Lanes of a flat local.
     Vars(Vec<Variable>, Vec<LaneKind>),
+    /// Lanes of a folded (specialised) input: constants defined in the entry block, read-only.
+    Consts(Vec<Value>, Vec<LaneKind>),
     /// A flat value in memory (loaded whole, written back whole), valid when `valid` holds.
     FlatMem {
         addr: Value,
@@ -347,6 +439,8 @@ struct Lower<'a, 'b, 'c, M: Module> {
     inlined_exprs: usize,
     sigs: Vec<(&'static str, SigRef)>,
     abort: Block,
+    /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
+    spec_inputs: Vec<Option<Vec<Value>>>,
 }
 
 fn reg_ty(k: LaneKind) -> ClifType {
@@ -723,15 +817,28 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.switch_to_block(ret_block);
         let frame = self.frames.pop().expect("frame pushed above");
         let ret = match &frame.ret_vars {
-            Some(slot) => Some(self.read_slot(slot, &f.ret)?),
+            Some(slot) => Some(self.take_slot(slot, &f.ret)?),
             None => None,
         };
         let mut outs = Vec::new();
         for p in f.params.iter().filter(|p| p.mode != ParamMode::In) {
             let slot = frame.locals[p.local.index()].clone();
-            outs.push(self.read_slot(&slot, &p.ty)?);
+            outs.push(self.take_slot(&slot, &p.ty)?);
         }
         Ok((ret, outs))
+    }
+
+    /// The value of a slot of a frame that has just returned. A slot in memory is handed out as it is,
+    /// without a copy: nothing writes it again before the caller has consumed the value (only the same
+    /// call site running again would).
+    fn take_slot(&mut self, slot: &Slot, ty: &Type) -> Result<Val> {
+        match slot {
+            Slot::Mem(addr) => Ok(Val::Mem {
+                addr: *addr,
+                ty: ty.clone(),
+            }),
+            _ => self.read_slot(slot, ty),
+        }
     }
 
     fn new_slot(&mut self, ty: &Type) -> Result<Slot> {
@@ -816,11 +923,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Stmt::Init { local, value } => {
                 let ty = self.func().locals[local.index()].ty.clone();
+                let slot = self.frame().locals[local.index()].clone();
+                if let (None, Slot::Mem(addr)) = (value, &slot) {
+                    // Zeroed where it lives, not through a zero temporary.
+                    self.zero_mem(*addr, &ty);
+                    return Ok(());
+                }
                 let v = match value {
                     Some(e) => self.expr(*e)?,
                     None => self.zero(&ty)?,
                 };
-                let slot = self.frame().locals[local.index()].clone();
                 self.write_slot(&slot, &ty, &v)?;
             }
             Stmt::If { cond, then, else_ } => {
@@ -1239,30 +1351,34 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     return Err(unsupported("shader variable outside a method"));
                 };
                 let shader = &m.shaders[sid.index()];
-                let layout = instance_layout(m, shader);
                 let ty = shader.vars[v.index()].ty.clone();
-                let addr = self
-                    .b
-                    .ins()
-                    .iadd_imm_s(self.instance, i64::from(layout.offsets[v.index()]));
-                if is_flat(m, &ty) {
-                    (
-                        LocBase::FlatMem {
-                            addr,
-                            ty: ty.clone(),
-                            valid: None,
-                        },
-                        ty,
-                    )
+                if let Some(Some(values)) = self.spec_inputs.get(v.index()) {
+                    (LocBase::Consts(values.clone(), flat_lanes(m, &ty)), ty)
                 } else {
-                    (
-                        LocBase::AggMem {
-                            addr,
-                            ty: ty.clone(),
-                            valid: None,
-                        },
-                        ty,
-                    )
+                    let layout = instance_layout(m, shader);
+                    let addr = self
+                        .b
+                        .ins()
+                        .iadd_imm_s(self.instance, i64::from(layout.offsets[v.index()]));
+                    if is_flat(m, &ty) {
+                        (
+                            LocBase::FlatMem {
+                                addr,
+                                ty: ty.clone(),
+                                valid: None,
+                            },
+                            ty,
+                        )
+                    } else {
+                        (
+                            LocBase::AggMem {
+                                addr,
+                                ty: ty.clone(),
+                                valid: None,
+                            },
+                            ty,
+                        )
+                    }
                 }
             }
         };
@@ -1423,6 +1539,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 vars.iter().map(|v| self.b.use_var(*v)).collect(),
                 kinds.clone(),
             )),
+            LocBase::Consts(values, kinds) => Some((values.clone(), kinds.clone())),
             LocBase::FlatMem { addr, ty, .. } => {
                 let Val::Lanes(l) = self.load_value(*addr, ty)? else {
                     return Err(unsupported("flat load"));
@@ -1518,6 +1635,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let val = Val::Lanes(lanes);
                         self.guarded(valid, |lw| lw.store_value(addr, &ty, &val))
                     }
+                    LocBase::Consts(..) => Err(unsupported("a write to a shader input")),
                     _ => Ok(()),
                 }
             }
@@ -1835,9 +1953,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 (Add, _) => self.b.ins().fadd(p, q),
                 (Sub, _) => self.b.ins().fsub(p, q),
                 (Mul, _) => self.b.ins().fmul(p, q),
+                (Div, Some(Scalar::Float)) => self.fdiv(p, q),
                 (Div, _) => self.b.ins().fdiv(p, q),
                 (Rem, Some(Scalar::Double)) => return Err(unsupported("`%` on doubles")),
-                (Rem, _) => self.precise_call(PreciseFn::Fmod, &[p, q])?,
+                (Rem, _) => self.fmod(p, q)?,
                 (MatMul, _) | (Eq | Ne | Lt | Le | Gt | Ge, _) => unreachable!("handled above"),
             });
         }
@@ -2104,15 +2223,69 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     // ---- builtins ----------------------------------------------------------------------------
 
+    /// Whether evaluating `e` can change any variable (assignments, `++`/`--`, calls with `out`
+    /// arguments or of user functions, which may write shader variables).
+    fn writes_memory(&self, e: ExprId) -> bool {
+        let f = self.func();
+        let mut todo = vec![e];
+        while let Some(e) = todo.pop() {
+            let kind = &f.exprs[e.index()].kind;
+            match kind {
+                Expr::Assign { .. } | Expr::IncDec { .. } | Expr::Call { .. } => return true,
+                Expr::Builtin { args, .. } if args.iter().any(|a| matches!(a, Arg::Place(_))) => {
+                    return true;
+                }
+                _ => todo.extend(kind.operands()),
+            }
+        }
+        false
+    }
+
+    /// Evaluates builtin arguments. Array arguments that are plain variables are passed by address
+    /// instead of copied when no argument writes memory (the builtin only reads them).
     fn arg_values(&mut self, args: &[Arg]) -> Result<ArgValues> {
         let mut vals = Vec::new();
         let mut tys = Vec::new();
         let mut locs = Vec::new();
+        // `out`/`inout` places are written only after the builtin has read its inputs.
+        let borrow = args.iter().all(|a| match a {
+            Arg::Value(e) => !self.writes_memory(*e),
+            Arg::Place(p) => p.path.iter().all(|proj| match proj {
+                Projection::Index(e) => !self.writes_memory(*e),
+                _ => true,
+            }),
+        });
+        let f = self.func();
         for a in args {
             match a {
                 Arg::Value(e) => {
-                    tys.push(self.node_ty(*e).clone());
-                    vals.push(self.expr(*e)?);
+                    let ty = self.node_ty(*e).clone();
+                    // A sized array passed to an unsized parameter keeps its static length.
+                    let inner = match &f.exprs[e.index()].kind {
+                        Expr::Convert { arg } if matches!(ty, Type::Array(_, None)) => *arg,
+                        _ => *e,
+                    };
+                    let inner_ty = self.node_ty(inner).clone();
+                    let borrowed = match &f.exprs[inner.index()].kind {
+                        Expr::Load(place)
+                            if borrow && matches!(inner_ty, Type::Array(_, Some(_))) =>
+                        {
+                            let loc = self.place(place)?;
+                            match loc.base {
+                                LocBase::AggMem {
+                                    addr, valid: None, ..
+                                } => Some(Val::Mem { addr, ty: inner_ty }),
+                                _ => None,
+                            }
+                        }
+                        _ => None,
+                    };
+                    let v = match borrowed {
+                        Some(v) => v,
+                        None => self.expr(*e)?,
+                    };
+                    tys.push(ty);
+                    vals.push(v);
                     locs.push(None);
                 }
                 Arg::Place(p) => {
@@ -2286,7 +2459,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let (a, b) = (lanes(0), lanes(1));
                 let mut out = Vec::new();
                 for i in 0..n {
-                    out.push(self.precise_call(PreciseFn::Fmod, &[a[i], b[i]])?);
+                    out.push(self.fmod(a[i], b[i])?);
                 }
                 one(out)
             }
@@ -2653,6 +2826,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .band_imm_s(allowed, i64::from(metasl_ir::bsdf::TRANSMISSION));
                 one(vec![self.b.ins().select(same, refl, trans)])
             }
+            BsdfComponentSum if self.small_array_len(&vals[0], &vals[1]).is_some() => {
+                let (pmf, tps) = self.small_arrays(&vals[0], &vals[1]);
+                let allowed = vals[2].lanes()[0];
+                one(vec![self.component_sum(&pmf, &tps, allowed)])
+            }
+            BsdfChooseComponent if self.small_array_len(&vals[0], &vals[1]).is_some() => {
+                let (pmf, tps) = self.small_arrays(&vals[0], &vals[1]);
+                let (k, select, norm) =
+                    self.choose_component(&pmf, &tps, vals[2].lanes()[0], vals[3].lanes()[0]);
+                if let Some(Some(loc)) = locs.get(2) {
+                    self.write_loc(loc, &Val::Lanes(vec![select]))?;
+                }
+                if let Some(Some(loc)) = locs.get(4) {
+                    self.write_loc(loc, &Val::Lanes(vec![norm]))?;
+                }
+                one(vec![k])
+            }
             BsdfComponentSum => {
                 let (pmf, plen) = self.array_arg(&vals[0])?;
                 let (tps, tlen) = self.array_arg(&vals[1])?;
@@ -2721,11 +2911,169 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression).
+    fn f32_constant(&self, v: Value) -> Option<f32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
+        let dfg = &self.b.func.dfg;
+        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
+            return None;
+        };
+        match dfg.insts[inst] {
+            InstructionData::UnaryIeee32 {
+                opcode: Opcode::F32const,
+                imm,
+            } => Some(f32::from_bits(imm.bits())),
+            _ => None,
+        }
+    }
+
+    /// Float division; by a constant power of two whose reciprocal is a normal float, a multiplication
+    /// by that reciprocal: the same correctly rounded quotient (both are x * 2^-k rounded once), at a
+    /// fraction of the latency.
+    fn fdiv(&mut self, x: Value, y: Value) -> Value {
+        if let Some(c) = self.f32_constant(y)
+            && let Some(r) = exact_reciprocal(c)
+        {
+            let r = self.fconst(r);
+            return self.b.ins().fmul(x, r);
+        }
+        self.b.ins().fdiv(x, y)
+    }
+
+    /// C `fmodf`. By a constant `y = ±2^k`, `k >= 0`, inline and exact: `x - trunc(x / y) * y` with
+    /// every step exact (`x * 2^-k` cannot overflow, `trunc` and `* 2^k` are exact, and the difference
+    /// is representable), the sign of `x` on a zero result, NaN for infinite `x`, as `fmodf`.
+    /// Otherwise a call of libm `fmodf`.
+    fn fmod(&mut self, x: Value, y: Value) -> Result<Value> {
+        if let Some(c) = self.f32_constant(y)
+            && c.abs() >= 1.0
+            && let Some(r) = exact_reciprocal(c.abs())
+        {
+            let rc = self.fconst(r);
+            let q = self.b.ins().fmul(x, rc);
+            let t = self.emit().trunc(q);
+            let yc = self.fconst(c.abs());
+            let m = self.b.ins().fmul(t, yc);
+            let d = self.b.ins().fsub(x, m);
+            return Ok(self.b.ins().fcopysign(d, x));
+        }
+        self.precise_call(PreciseFn::Fmod, &[x, y])
+    }
+
     fn spectrum_float(&mut self, name: &'static str, offset: usize, s: &Val) -> Result<Val> {
         let addr = self.spill_f32(s.lanes())?;
         let p = self.ptr;
         let r = self.call_runtime(name, offset, &[p], Some(types::F32), &[addr]);
         Ok(Val::Lanes(r.into_iter().collect()))
+    }
+
+    /// The common length of two sized array arguments when it is small enough for the BSDF helpers to
+    /// be inlined (unrolled) instead of called through the runtime table.
+    fn small_array_len(&self, a: &Val, b: &Val) -> Option<u32> {
+        const MAX_INLINE_LOBES: u32 = 16;
+        match (a, b) {
+            (
+                Val::Mem {
+                    ty: Type::Array(_, Some(n)),
+                    ..
+                },
+                Val::Mem {
+                    ty: Type::Array(_, Some(k)),
+                    ..
+                },
+            ) if (*n).min(*k) <= MAX_INLINE_LOBES => Some((*n).min(*k)),
+            _ => None,
+        }
+    }
+
+    /// The elements of the `pmf` and `types` arrays, up to their common length.
+    fn small_arrays(&mut self, pmf: &Val, tps: &Val) -> (Vec<Value>, Vec<Value>) {
+        let n = self.small_array_len(pmf, tps).unwrap_or(0);
+        let (Val::Mem { addr: pa, .. }, Val::Mem { addr: ta, .. }) = (pmf, tps) else {
+            return (Vec::new(), Vec::new());
+        };
+        let (pa, ta) = (*pa, *ta);
+        let fl = MemFlagsData::trusted();
+        (0..n)
+            .map(|i| {
+                let off = 4 * i as i32;
+                (
+                    self.b.ins().load(types::F32, fl, pa, off),
+                    self.b.ins().load(types::I32, fl, ta, off),
+                )
+            })
+            .unzip()
+    }
+
+    /// `bsdf_component_sum` unrolled: the runtime's running sum, in index order.
+    fn component_sum(&mut self, pmf: &[Value], tps: &[Value], allowed: Value) -> Value {
+        let mut sum = self.fconst(0.0);
+        for (p, t) in pmf.iter().zip(tps) {
+            let on = self.b.ins().band(*t, allowed);
+            let added = self.b.ins().fadd(sum, *p);
+            sum = self.b.ins().select(on, added, sum);
+        }
+        sum
+    }
+
+    /// `bsdf_choose_component` unrolled and branch-free, step for step the runtime's algorithm
+    /// (`metasl_runtime::bsdf::bsdf_choose_component`): returns the index, the new `select` and `norm`.
+    fn choose_component(
+        &mut self,
+        pmf: &[Value],
+        tps: &[Value],
+        select: Value,
+        allowed: Value,
+    ) -> (Value, Value, Value) {
+        let total = self.component_sum(pmf, tps, allowed);
+        let zero = self.fconst(0.0);
+        let target = self.b.ins().fmul(select, total);
+        let mut running = zero;
+        let mut found = self.b.ins().iconst(types::I8, 0);
+        let mut chosen = self.b.ins().iconst(types::I32, -1);
+        let mut before_chosen = zero;
+        let mut pmf_chosen = zero;
+        for (i, (p, t)) in pmf.iter().zip(tps).enumerate() {
+            let bits = self.b.ins().band(*t, allowed);
+            let on = self.b.ins().icmp_imm_s(IntCC::NotEqual, bits, 0);
+            let searching = self.b.ins().icmp_imm_s(IntCC::Equal, found, 0);
+            let active = self.b.ins().band(on, searching);
+            let before = running;
+            let added = self.b.ins().fadd(running, *p);
+            running = self.b.ins().select(active, added, running);
+            let positive = self.b.ins().fcmp(FloatCC::GreaterThan, *p, zero);
+            let pick = self.b.ins().band(active, positive);
+            let index = self.b.ins().iconst(types::I32, i as i64);
+            chosen = self.b.ins().select(pick, index, chosen);
+            before_chosen = self.b.ins().select(pick, before, before_chosen);
+            pmf_chosen = self.b.ins().select(pick, *p, pmf_chosen);
+            let past = self.b.ins().fcmp(FloatCC::GreaterThan, added, target);
+            let stop = self.b.ins().band(pick, past);
+            found = self.b.ins().bor(found, stop);
+        }
+        // `!(total > 0)` (also NaN) or no positive component: -1, `select` unchanged.
+        let total_ok = self.b.ins().fcmp(FloatCC::GreaterThan, total, zero);
+        let has = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, chosen, 0);
+        let ok = self.b.ins().band(total_ok, has);
+        let minus_one = self.b.ins().iconst(types::I32, -1);
+        let k = self.b.ins().select(ok, chosen, minus_one);
+        let offset = self.b.ins().fsub(target, before_chosen);
+        let rescaled = self.b.ins().fdiv(offset, pmf_chosen);
+        // NaN or negative: 0; at least 1: the largest float below 1.
+        let nonneg = self
+            .b
+            .ins()
+            .fcmp(FloatCC::GreaterThanOrEqual, rescaled, zero);
+        let r = self.b.ins().select(nonneg, rescaled, zero);
+        let one = self.fconst(1.0);
+        let below_one = self.fconst(metasl_runtime::bsdf::BELOW_ONE);
+        let at_least_one = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, r, one);
+        let r = self.b.ins().select(at_least_one, below_one, r);
+        let new_select = self.b.ins().select(ok, r, select);
+        (k, new_select, total)
     }
 
     /// Pointer and length of an array argument for the runtime (float and flag arrays are 4-byte lanes).

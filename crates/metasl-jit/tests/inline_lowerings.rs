@@ -1,0 +1,221 @@
+//! Lowerings that replace a library call or an instruction by a cheaper exact sequence must give the
+//! same bits as what they replace, on every input:
+//! - `fmod(x, ±2^k)` (k >= 0) inline against C `fmodf`;
+//! - `x / 2^k` as a multiplication by the reciprocal against IEEE division;
+//! - `bsdf_component_sum` and `bsdf_choose_component` on sized arrays, unrolled inline, against the
+//!   runtime's implementation (what the engines call for unsized arrays) and the interpreter.
+
+use metasl_interp::{Interpreter, State, Value};
+use metasl_jit::{Engine, EngineConfig, Unit};
+use proptest::prelude::*;
+use std::sync::OnceLock;
+
+const SOURCE: &str = r#"
+float fmod_1(float x) { return fmod(x, 1.0); }
+float fmod_2(float x) { return fmod(x, 2.0); }
+float fmod_m4(float x) { return fmod(x, -4.0); }
+float fmod_big(float x) { return fmod(x, 1099511627776.0); }
+float fmod_top(float x) { return fmod(x, 170141183460469231731687303715884105728.0); }
+float fmod_half(float x) { return fmod(x, 0.5); }
+float fmod_three(float x) { return fmod(x, 3.0); }
+float rem_2(float x) { return x % 2.0; }
+float div_8(float x) { return x / 8.0; }
+float div_eighth(float x) { return x / 0.125; }
+float div_m2(float x) { return x / -2.0; }
+float div_tiny(float x) { return x / 5.877471754111438e-39; }
+float div_three(float x) { return x / 3.0; }
+
+Bsdf_components flags(int bits) {
+    Bsdf_components c = bsdf::no_components;
+    if ((bits & 1) != 0) c = c | bsdf::diffuse_reflection;
+    if ((bits & 2) != 0) c = c | bsdf::glossy_reflection;
+    if ((bits & 4) != 0) c = c | bsdf::specular_reflection;
+    if ((bits & 8) != 0) c = c | bsdf::diffuse_transmission;
+    if ((bits & 16) != 0) c = c | bsdf::glossy_transmission;
+    if ((bits & 32) != 0) c = c | bsdf::specular_transmission;
+    return c;
+}
+
+float sum_inline(float4 p, int4 t, int allowed) {
+    float pmf[4] = { p.x, p.y, p.z, p.w };
+    Bsdf_components types[4] = { flags(t.x), flags(t.y),
+                                 flags(t.z), flags(t.w) };
+    return bsdf_component_sum(pmf, types, flags(allowed));
+}
+float sum_called(float pmf[], Bsdf_components types[], Bsdf_components allowed) {
+    return bsdf_component_sum(pmf, types, allowed);
+}
+float sum_runtime(float4 p, int4 t, int allowed) {
+    float pmf[4] = { p.x, p.y, p.z, p.w };
+    Bsdf_components types[4] = { flags(t.x), flags(t.y),
+                                 flags(t.z), flags(t.w) };
+    return sum_called(pmf, types, flags(allowed));
+}
+float3 choose_inline(float4 p, int4 t, int allowed, float select) {
+    float pmf[4] = { p.x, p.y, p.z, p.w };
+    Bsdf_components types[4] = { flags(t.x), flags(t.y),
+                                 flags(t.z), flags(t.w) };
+    float s = select;
+    float norm = 7.0;
+    int k = bsdf_choose_component(pmf, types, s, flags(allowed), norm);
+    return float3(float(k), s, norm);
+}
+int choose_called(float pmf[], Bsdf_components types[], Bsdf_components allowed,
+                  inout float s, out float norm) {
+    return bsdf_choose_component(pmf, types, s, allowed, norm);
+}
+float3 choose_runtime(float4 p, int4 t, int allowed, float select) {
+    float pmf[4] = { p.x, p.y, p.z, p.w };
+    Bsdf_components types[4] = { flags(t.x), flags(t.y),
+                                 flags(t.z), flags(t.w) };
+    float s = select;
+    float norm = 7.0;
+    int k = choose_called(pmf, types, flags(allowed), s, norm);
+    return float3(float(k), s, norm);
+}
+"#;
+
+fn unit() -> &'static Unit {
+    static UNIT: OnceLock<Unit> = OnceLock::new();
+    UNIT.get_or_init(|| {
+        Engine::new(EngineConfig::default())
+            .unwrap()
+            .compile(SOURCE, "inline.msl")
+            .unwrap_or_else(|e| panic!("{e}"))
+    })
+}
+
+fn call(name: &str, args: &[Value]) -> Value {
+    unit().call(name, args).unwrap().0
+}
+
+fn float(v: Value) -> f32 {
+    match v {
+        Value::Float(x) => x,
+        other => panic!("not a float: {other:?}"),
+    }
+}
+
+/// Same bits, or both NaN.
+fn same_f32(a: f32, b: f32) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+/// Interesting floats: every class (zeros, subnormals, normals, huge, infinities, NaN) as often as
+/// arbitrary bit patterns.
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        any::<u32>().prop_map(f32::from_bits),
+        prop::sample::select(vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            2.0,
+            -2.0,
+            4.0,
+            -4.0,
+            0.5,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE / 4.0,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            16_777_216.0,
+            16_777_217.0,
+            3.0e38,
+            1.0e-45,
+        ]),
+        -1.0e3f32..1.0e3,
+        (-8.0f32..8.0).prop_map(|x| (x * 4.0).round() / 4.0),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1024, ..ProptestConfig::default() })]
+
+    #[test]
+    fn inline_fmod_is_c_fmodf(x in any_f32()) {
+        for (name, y) in [
+            ("fmod_1", 1.0f32),
+            ("fmod_2", 2.0),
+            ("fmod_m4", -4.0),
+            ("fmod_big", 1_099_511_627_776.0),
+            ("fmod_top", 2.0f32.powi(127)),
+            ("fmod_half", 0.5),
+            ("fmod_three", 3.0),
+            ("rem_2", 2.0),
+        ] {
+            // Rust's `%` on f32 is C `fmodf`.
+            let want = x % y;
+            let got = float(call(name, &[Value::Float(x)]));
+            prop_assert!(same_f32(got, want), "{name}({x:e}) = {got:e}, fmodf gives {want:e}");
+        }
+    }
+
+    #[test]
+    fn division_by_a_power_of_two_is_exact(x in any_f32()) {
+        for (name, y) in [
+            ("div_8", 8.0f32),
+            ("div_eighth", 0.125),
+            ("div_m2", -2.0),
+            ("div_tiny", 2.0f32.powi(-127)),
+            ("div_three", 3.0),
+        ] {
+            let want = x / y;
+            let got = float(call(name, &[Value::Float(x)]));
+            prop_assert!(same_f32(got, want), "{name}({x:e}) = {got:e}, x / y gives {want:e}");
+        }
+    }
+
+    #[test]
+    fn inline_bsdf_helpers_match_the_runtime_and_the_interpreter(
+        p in prop::array::uniform4(prop_oneof![
+            4 => -0.25f32..1.0,
+            1 => prop::sample::select(vec![0.0f32, -0.0, f32::NAN, f32::INFINITY, 1e-40]),
+        ]),
+        t in prop::array::uniform4(0i32..64),
+        allowed in 0i32..64,
+        select in prop_oneof![4 => 0.0f32..1.0, 1 => prop::sample::select(vec![1.0f32, -0.5, f32::NAN])],
+    ) {
+        let args = |with_select: bool| {
+            let mut a = vec![Value::Floats(p.to_vec()), Value::Ints(t.to_vec()), Value::Int(allowed)];
+            if with_select {
+                a.push(Value::Float(select));
+            }
+            a
+        };
+        let module = unit().module();
+        let interp = Interpreter::new(module).unwrap();
+        let state = State::default();
+        let interp_call = |name: &str, a: &[Value]| {
+            let f = module.find_function(name).unwrap();
+            interp.call_function_with_state(f, a, &state).unwrap().0
+        };
+        // The runtime's own implementation, on the same arrays.
+        let types: Vec<u32> = t.iter().map(|&x| x as u32).collect();
+        let want_sum = metasl_runtime::bsdf::bsdf_component_sum(&p, &types, allowed as u32);
+        let (mut sel, mut norm) = (select, 7.0f32);
+        let want_k = metasl_runtime::bsdf::bsdf_choose_component(
+            &p, &types, &mut sel, allowed as u32, &mut norm,
+        );
+        let want_choose = [want_k as f32, sel, norm];
+
+        for name in ["sum_inline", "sum_runtime"] {
+            let got = float(call(name, &args(false)));
+            prop_assert!(same_f32(got, want_sum), "{name}: {got:e}, runtime {want_sum:e}");
+            let i = float(interp_call(name, &args(false)));
+            prop_assert!(same_f32(i, want_sum), "{name} (interpreter): {i:e}, runtime {want_sum:e}");
+        }
+        for name in ["choose_inline", "choose_runtime"] {
+            for engine_result in [call(name, &args(true)), interp_call(name, &args(true))] {
+                let Value::Floats(got) = engine_result else { panic!("float3") };
+                for (g, w) in got.iter().zip(&want_choose) {
+                    prop_assert!(same_f32(*g, *w), "{name}: {got:?}, runtime {want_choose:?}");
+                }
+            }
+        }
+    }
+}

@@ -30,7 +30,7 @@ use glam::{Vec3, Vec4};
 use metasl::interp::Value;
 use metasl::ir::FunctionKind;
 use metasl::jit::StateVar;
-use metasl::{Engine, EngineConfig, Instance, MathMode, StateBlock, Unit};
+use metasl::{Engine, EngineConfig, FloatOutput, Instance, MathMode, StateBlock, Unit};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -705,9 +705,15 @@ shader Bench_empty {
 // ---------------------------------------------------------------------------------------------------
 
 fn engine(math: MathMode, fast_compile: bool) -> Engine {
+    engine_with(math, fast_compile, false)
+}
+
+/// An engine; `specialize`: each instance's `main` is compiled with its input values as constants.
+fn engine_with(math: MathMode, fast_compile: bool, specialize: bool) -> Engine {
     Engine::new(EngineConfig {
         math,
         fast_compile,
+        specialize,
         ..EngineConfig::default()
     })
     .expect("engine for the host")
@@ -723,22 +729,29 @@ fn compile(engine: &Engine, src: &str, name: &str) -> Unit {
 /// Outputs `(name, lanes)` read after each `shade`, concatenated; at most 8 floats.
 type Outputs = &'static [(&'static str, usize)];
 
+/// Output handles of an instance, looked up once by name (as a renderer would).
+fn output_handles(inst: &Instance, outputs: Outputs) -> Vec<FloatOutput> {
+    outputs
+        .iter()
+        .map(|(name, _)| inst.float_output(name).expect("float output"))
+        .collect()
+}
+
 /// Shades one point with the JIT and reads the outputs into `out`.
 #[inline]
 fn jit_point(
     inst: &mut Instance,
     st: &mut StateBlock,
     set: fn(&mut StateBlock, &Point),
-    outputs: Outputs,
+    outputs: &[FloatOutput],
     p: &Point,
     out: &mut [f32; 8],
 ) {
     set(st, p);
     inst.shade(st).expect("shade");
     let mut at = 0;
-    for &(name, lanes) in outputs {
-        inst.read_floats(name, &mut out[at..at + lanes]);
-        at += lanes;
+    for &o in outputs {
+        at += inst.read_output(o, &mut out[at..]);
     }
 }
 
@@ -772,10 +785,11 @@ fn check<F: Fn(&Point) -> [f32; 8]>(
 ) -> f32 {
     let mut st = StateBlock::new();
     let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    let handles = output_handles(inst, s.outputs);
     let mut max_diff = 0.0f32;
     for (i, p) in pts.iter().enumerate() {
         let mut got = [0.0f32; 8];
-        jit_point(inst, &mut st, s.set_state, s.outputs, p, &mut got);
+        jit_point(inst, &mut st, s.set_state, &handles, p, &mut got);
         let want = (s.native)(p);
         for k in 0..lanes {
             let d = (got[k] - want[k]).abs();
@@ -793,38 +807,62 @@ fn check<F: Fn(&Point) -> [f32; 8]>(
     max_diff
 }
 
-fn per_point<F: Fn(&Point) -> [f32; 8]>(c: &mut Criterion, s: Shader<F>) {
+fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
+    c: &mut Criterion,
+    s: Shader<F>,
+    native_dynamic: D,
+) {
     let pts = points();
-    let mut precise = compile(&engine(MathMode::Precise, false), s.src, s.name)
-        .instantiate(s.shader, &[])
-        .expect("instantiate");
-    let mut fast = compile(&engine(MathMode::Fast, false), s.src, s.name)
-        .instantiate(s.shader, &[])
-        .expect("instantiate");
-    let dp = check(&s, &mut precise, &pts, s.precise_tol, "precise");
-    let df = check(&s, &mut fast, &pts, s.fast_tol, "fast");
-    eprintln!(
-        "check {}: {} points agree; max |jit - native| precise {dp:.3e}, fast {df:.3e}",
-        s.name,
-        pts.len()
-    );
+    let instance = |math, specialize| {
+        compile(&engine_with(math, false, specialize), s.src, s.name)
+            .instantiate(s.shader, &[])
+            .expect("instantiate")
+    };
+    let mut jits = [
+        (
+            "jit_precise",
+            instance(MathMode::Precise, false),
+            s.precise_tol,
+        ),
+        ("jit_fast", instance(MathMode::Fast, false), s.fast_tol),
+        (
+            "jit_precise_specialized",
+            instance(MathMode::Precise, true),
+            s.precise_tol,
+        ),
+        (
+            "jit_fast_specialized",
+            instance(MathMode::Fast, true),
+            s.fast_tol,
+        ),
+    ];
+    for (label, inst, tol) in &mut jits {
+        let d = check(&s, inst, &pts, *tol, label);
+        eprintln!(
+            "check {} {label}: {} points agree with native; max |jit - native| {d:.3e}",
+            s.name,
+            pts.len()
+        );
+    }
+    for p in &pts {
+        assert_eq!(
+            (s.native)(p),
+            native_dynamic(p),
+            "{}: native variants",
+            s.name
+        );
+    }
 
     let mut g = c.benchmark_group(format!("per_point/{}", s.name));
     g.throughput(Throughput::Elements(pts.len() as u64));
-    for (label, inst) in [("jit_precise", &mut precise), ("jit_fast", &mut fast)] {
+    for (label, inst, _) in &mut jits {
         let mut st = StateBlock::new();
-        g.bench_function(label, |b| {
+        let handles = output_handles(inst, s.outputs);
+        g.bench_function(*label, |b| {
             b.iter(|| {
                 let mut out = [0.0f32; 8];
                 for p in black_box(&pts[..]) {
-                    jit_point(
-                        inst,
-                        &mut st,
-                        s.set_state,
-                        s.outputs,
-                        black_box(p),
-                        &mut out,
-                    );
+                    jit_point(inst, &mut st, s.set_state, &handles, black_box(p), &mut out);
                     black_box(&out);
                 }
             })
@@ -834,6 +872,15 @@ fn per_point<F: Fn(&Point) -> [f32; 8]>(c: &mut Criterion, s: Shader<F>) {
         b.iter(|| {
             for p in black_box(&pts[..]) {
                 black_box((s.native)(black_box(p)));
+            }
+        })
+    });
+    // The inputs behind `black_box`: what a renderer's compiled-in shader sees (material parameters
+    // known only at run time), and the fair reference for the generic (unspecialised) JIT code.
+    g.bench_function("native_runtime_inputs", |b| {
+        b.iter(|| {
+            for p in black_box(&pts[..]) {
+                black_box(native_dynamic(black_box(p)));
             }
         })
     });
@@ -865,6 +912,7 @@ fn bench_per_point(c: &mut Criterion) {
                 rel: 1e-4,
             },
         },
+        |p: &Point| pad(phong_native(black_box(&PHONG), p)),
     );
     per_point(
         c,
@@ -884,6 +932,7 @@ fn bench_per_point(c: &mut Criterion) {
                 rel: 1e-4,
             },
         },
+        |p: &Point| pad(marble_native(black_box(&MARBLE), p)),
     );
     per_point(
         c,
@@ -903,6 +952,7 @@ fn bench_per_point(c: &mut Criterion) {
                 rel: 1e-6,
             },
         },
+        |p: &Point| pad(tiles_native(black_box(&TILES), p)),
     );
     per_point(
         c,
@@ -922,6 +972,7 @@ fn bench_per_point(c: &mut Criterion) {
                 rel: 1e-4,
             },
         },
+        |p: &Point| pad(bsdf_native(black_box(&BSDF), p)),
     );
 }
 
@@ -940,6 +991,7 @@ fn bench_api(c: &mut Criterion) {
         })
     });
     let mut st = StateBlock::new();
+    let handles = output_handles(&inst, &[("result", 4)]);
     g.bench_function("shade_empty+state+read", |b| {
         b.iter(|| {
             let mut out = [0.0f32; 8];
@@ -948,7 +1000,7 @@ fn bench_api(c: &mut Criterion) {
                     &mut inst,
                     &mut st,
                     phong_state,
-                    &[("result", 4)],
+                    &handles,
                     black_box(p),
                     &mut out,
                 );
@@ -973,6 +1025,15 @@ fn bench_api(c: &mut Criterion) {
             }
         })
     });
+    g.bench_function("read_output_only", |b| {
+        b.iter(|| {
+            let mut out = [0.0f32; 4];
+            for _ in black_box(&pts[..]) {
+                black_box(inst.read_output(black_box(handles[0]), &mut out));
+                black_box(&out);
+            }
+        })
+    });
     g.bench_function("call_identity_float3", |b| {
         b.iter(|| {
             for p in black_box(&pts[..]) {
@@ -992,12 +1053,12 @@ fn bench_compile(c: &mut Criterion) {
         ("fast", engine(MathMode::Fast, false)),
         ("fast_compile", engine(MathMode::Precise, true)),
     ];
-    for (name, src) in [
-        ("phong", PHONG_SRC),
-        ("marble", MARBLE_SRC),
-        ("tiles", TILES_SRC),
-        ("bsdf_select", BSDF_SRC),
-        ("empty", EMPTY_SRC),
+    for (name, src, shader) in [
+        ("phong", PHONG_SRC, Some("Bench_phong")),
+        ("marble", MARBLE_SRC, Some("Bench_marble")),
+        ("tiles", TILES_SRC, Some("Bench_tiles")),
+        ("bsdf_select", BSDF_SRC, Some("Bench_bsdf_select")),
+        ("empty", EMPTY_SRC, None),
     ] {
         let module = frontend(src, name);
         let count =
@@ -1013,6 +1074,23 @@ fn bench_compile(c: &mut Criterion) {
         for (label, e) in &configs {
             compile(e, src, name);
             g.bench_function(*label, |b| b.iter(|| compile(e, black_box(src), name)));
+        }
+        // Source to a callable specialised instance: the front end, then `main` compiled once, at
+        // instantiation, with the input values folded in.
+        if let Some(shader) = shader {
+            for (label, math) in [
+                ("precise_specialized", MathMode::Precise),
+                ("fast_specialized", MathMode::Fast),
+            ] {
+                let e = engine_with(math, false, true);
+                g.bench_function(label, |b| {
+                    b.iter(|| {
+                        compile(&e, black_box(src), name)
+                            .instantiate(shader, &[])
+                            .expect("instantiate")
+                    })
+                });
+            }
         }
         // The share of the front end (parse, imports, semantic analysis, IR) in the figures above.
         g.bench_function("frontend_only", |b| {

@@ -1763,9 +1763,34 @@ fn shader_var_bound(name: &str) -> Option<u32> {
     }
 }
 
+/// An engine that compiles each instance's `main` with its inputs folded in (`EngineConfig::specialize`).
+fn specializing_engine() -> &'static Engine {
+    static ENGINE: OnceLock<Engine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        Engine::new(EngineConfig {
+            specialize: true,
+            ..EngineConfig::default()
+        })
+        .expect("host JIT engine")
+    })
+}
+
 /// Instantiates `shader` in both engines, calls `main` `calls` times and compares every variable
-/// after each call.
+/// after each call; then the same with the JIT instance specialised to its inputs.
 fn compare_shader(
+    m: &Module,
+    unit: &metasl::Unit,
+    shader: &str,
+    inputs: &[(&str, Value)],
+    state: &State,
+    calls: usize,
+) {
+    compare_shader_once(m, unit, shader, inputs, state, calls);
+    let specializing = specializing_engine().compile_module(m.clone()).unwrap();
+    compare_shader_once(m, &specializing, shader, inputs, state, calls);
+}
+
+fn compare_shader_once(
     m: &Module,
     unit: &metasl::Unit,
     shader: &str,
@@ -1777,6 +1802,8 @@ fn compare_shader(
     let sid = m.find_shader(shader).unwrap();
     let mut a = interp.instantiate(sid, inputs).unwrap();
     let mut b = unit.instantiate(shader, inputs).unwrap();
+    let specialized = unit.engine_config().specialize;
+    assert_eq!(b.is_specialized(), specialized);
     let block = StateBlock::from_state(state);
     let names: Vec<String> = m.shaders[sid.index()]
         .vars
@@ -1789,7 +1816,8 @@ fn compare_shader(
             let got = b.get(name).unwrap();
             assert!(
                 values_match(want, &got, shader_var_bound(name)),
-                "{shader}.{name} after {call} calls: interpreter {want:?}, JIT {got:?}"
+                "{shader}.{name} after {call} calls: interpreter {want:?}, JIT {got:?} \
+                 (specialized: {specialized})"
             );
         }
         if call < calls {

@@ -67,6 +67,22 @@ enum Command {
         #[command(flatten)]
         common: Common,
     },
+    /// Print the optimised Cranelift IR and machine code the JIT makes of a function or method.
+    EmitAsm {
+        /// The file.
+        file: PathBuf,
+        /// A global function, or a method as `Shader::method` (e.g. `Phong::main`).
+        function: String,
+        /// Use the fast (approximate) math mode.
+        #[arg(long)]
+        fast_math: bool,
+        /// List `main()` of an instance with default inputs, specialised to them (`FUNCTION` names the
+        /// shader).
+        #[arg(long)]
+        specialize: bool,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Evaluate an expression in the scope of a file's globals and print its value.
     Eval {
         /// The engine that runs the expression.
@@ -147,6 +163,14 @@ fn options(common: &Common) -> metasl::FrontendOptions {
     }
 }
 
+fn math_mode(fast_math: bool) -> metasl::MathMode {
+    if fast_math {
+        metasl::MathMode::Fast
+    } else {
+        metasl::MathMode::Precise
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -186,6 +210,51 @@ fn main() -> ExitCode {
                 None => ExitCode::from(1),
             }
         }
+        Command::EmitAsm {
+            file,
+            function,
+            fast_math,
+            specialize,
+            common,
+        } => {
+            let mut sources = SourceMap::new();
+            let (module, diags) = metasl::compile(
+                &mut sources,
+                Source::Path(&file),
+                &FsLoader,
+                &options(&common),
+            );
+            report(&common, &sources, &diags);
+            let Some(module) = module else {
+                return ExitCode::from(1);
+            };
+            let config = metasl::EngineConfig {
+                math: math_mode(fast_math),
+                ..Default::default()
+            };
+            let listing = metasl::Engine::new(config)
+                .and_then(|e| e.compile_module(module))
+                .map_err(|e| e.to_string())
+                .and_then(|unit| {
+                    if specialize {
+                        unit.instantiate(&function, &[])
+                            .and_then(|inst| inst.disassemble_specialized())
+                    } else {
+                        unit.disassemble(&function)
+                    }
+                    .map_err(|e| e.to_string())
+                });
+            match listing {
+                Ok(text) => {
+                    print!("{text}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{}: error: {e}", file.display());
+                    ExitCode::from(1)
+                }
+            }
+        }
         Command::Eval {
             engine,
             fast_math,
@@ -217,13 +286,8 @@ fn main() -> ExitCode {
                     .map(|(v, _)| v)
                     .map_err(|e| e.to_string()),
                 Engine::Jit => {
-                    let math = if fast_math {
-                        metasl::MathMode::Fast
-                    } else {
-                        metasl::MathMode::Precise
-                    };
                     let config = metasl::EngineConfig {
-                        math,
+                        math: math_mode(fast_math),
                         ..Default::default()
                     };
                     metasl::Engine::new(config)

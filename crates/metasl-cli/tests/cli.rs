@@ -668,3 +668,41 @@ fn example_libraries_compute_sensible_values() {
     assert_eq!(code(&out), 0, "{}", stderr(&out));
     assert_eq!(stdout(&out).trim_end(), "Color3(0.5, 0.5, 0.5)");
 }
+
+// ---------------------------------------------------------------------------------------------
+// emit-asm
+
+#[test]
+fn emit_asm_lists_clif_and_machine_code_generic_and_specialized() {
+    let s = Scratch::new();
+    s.write(
+        "s.msl",
+        "float twice(float x) { return 2.0 * x; }\n\
+         shader S {\n  input: float gain = 0.25;\n  output: float r;\n  \
+         void main() { r = state::position.x / gain; }\n};\n",
+    );
+    let out = metaslc(&["emit-asm", "s.msl", "twice"], s.path());
+    assert_eq!(code(&out), 0, "stderr: {}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.starts_with("; twice\n"), "{text}");
+    assert!(
+        text.contains("function u0:") && text.contains("fmul"),
+        "{text}"
+    );
+    assert!(
+        text.contains("ret"),
+        "machine code follows the CLIF: {text}"
+    );
+    // The generic method divides by the input; specialised to `gain = 0.25` it multiplies by 4.
+    let generic = stdout(&metaslc(&["emit-asm", "s.msl", "S::main"], s.path()));
+    assert!(generic.contains("fdiv"), "{generic}");
+    let out = metaslc(&["emit-asm", "--specialize", "s.msl", "S"], s.path());
+    assert_eq!(code(&out), 0, "stderr: {}", stderr(&out));
+    let special = stdout(&out);
+    assert!(!special.contains("fdiv"), "{special}");
+    assert!(special.contains("f32const 0x1.000000p2"), "{special}");
+    // Unknown names are errors with status 1.
+    let out = metaslc(&["emit-asm", "s.msl", "S::nothing"], s.path());
+    assert_eq!(code(&out), 1);
+    assert!(stderr(&out).contains("S::nothing"), "{}", stderr(&out));
+}

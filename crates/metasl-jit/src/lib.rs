@@ -30,8 +30,8 @@ use cranelift_jit::JITModule;
 use cranelift_module::Linkage;
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
-    CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, arg_layout, entry_signature,
-    instance_layout, lower_entry,
+    CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, Specialization, arg_layout,
+    entry_signature, instance_layout, lower_entry,
 };
 use metasl_codegen::precise::PreciseFn;
 use metasl_codegen::{CodegenError, CodegenOptions, Target, jit::Jit};
@@ -59,6 +59,11 @@ pub struct EngineConfig {
     pub texture_search_paths: Vec<PathBuf>,
     /// Run Cranelift's IR verifier (default: in debug builds only).
     pub verifier: bool,
+    /// Compile each instance's `main()` with its input values as constants when it is created
+    /// ([`Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster (arithmetic
+    /// on inputs folds, branches on them go away) at the price of one compile per instance; `compile`
+    /// then leaves the generic `main()` to be compiled on first use.
+    pub specialize: bool,
 }
 
 impl Default for EngineConfig {
@@ -70,6 +75,7 @@ impl Default for EngineConfig {
             loop_bound: None,
             texture_search_paths: Vec::new(),
             verifier: cfg!(debug_assertions),
+            specialize: false,
         }
     }
 }
@@ -203,7 +209,10 @@ impl Engine {
         // initialisers are only ever inlined, and constant defaults are written from their folded values.
         let mut eager = Vec::new();
         for (i, f) in module.functions.iter().enumerate() {
-            if matches!(f.kind, FunctionKind::Method(_)) && f.name == "main" && f.params.is_empty()
+            if matches!(f.kind, FunctionKind::Method(_))
+                && f.name == "main"
+                && f.params.is_empty()
+                && !self.config.specialize
             {
                 eager.push(FunctionId(i as u32));
             }
@@ -250,6 +259,19 @@ fn build_entries(
     module: &Module,
     funcs: &[FunctionId],
 ) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+    build_entries_with(target, config, module, funcs, None, None)
+}
+
+/// [`build_entries`], with input values compiled in for `spec`, and appending each function's optimised
+/// CLIF and machine code to `listing` when given.
+fn build_entries_with(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+    spec: Option<Specialization<'_>>,
+    mut listing: Option<&mut String>,
+) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
     let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
         .iter()
         .map(|s| (s.name, s.address))
@@ -265,10 +287,19 @@ fn build_entries(
         math: config.math,
         loop_bound: config.loop_bound.is_some(),
     };
-    let env = LowerEnv::new(module, options, jit.features(), &precise);
+    let mut env = LowerEnv::new(module, options, jit.features(), &precise);
+    if let Some(spec) = spec {
+        env = env.specialized(spec);
+    }
+    if listing.is_some() {
+        jit.keep_disassembly();
+    }
     for (f, id) in funcs.iter().zip(&ids) {
         jit.define_function(*id, |b, m| lower_entry(b, m, &env, *f))
             .map_err(|e| name_function(e, &module.function(*f).name))?;
+        if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
+            out.push_str(&format!("; {}\n{text}\n", module.function(*f).name));
+        }
     }
     let finalized = jit.finalize()?;
     let addrs = funcs
@@ -574,6 +605,11 @@ impl Unit {
             .collect()
     }
 
+    /// The configuration of the engine that compiled this unit.
+    pub fn engine_config(&self) -> &EngineConfig {
+        &self.inner.engine.config
+    }
+
     /// The entry address of `func`, compiling it now if it was not compiled eagerly and not called before.
     fn entry(&self, func: FunctionId) -> Result<usize, CallError> {
         let inner = &self.inner;
@@ -611,6 +647,45 @@ impl Unit {
         Ok(inner.entries[func.index()].load(Ordering::Acquire))
     }
 
+    /// The optimised Cranelift IR and the machine code of the entry of the global function or method
+    /// named `name` (`Shader::method` for a method), as this unit's engine compiles it; for reading what
+    /// the compiler made of a shader (`metaslc emit-asm`). The listing is compiled afresh and discarded.
+    pub fn disassemble(&self, name: &str) -> Result<String, CallError> {
+        let m = &self.inner.module;
+        let func = match name.split_once("::") {
+            Some((shader, method)) => m.shaders.iter().find(|s| s.name == shader).and_then(|s| {
+                s.methods
+                    .iter()
+                    .copied()
+                    .find(|id| m.function(*id).name == method)
+            }),
+            None => m
+                .functions
+                .iter()
+                .position(|f| f.kind == FunctionKind::Global && f.name == name)
+                .map(|i| FunctionId(i as u32)),
+        };
+        let Some(func) = func else {
+            return Err(CallError::NotFound {
+                what: "function or method",
+                name: name.into(),
+            });
+        };
+        let mut listing = String::new();
+        let (code, _) = build_entries_with(
+            &self.inner.engine.target,
+            &self.inner.engine.config,
+            m,
+            &[func],
+            None,
+            Some(&mut listing),
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        // SAFETY: no pointer into `code` was handed out: its entry addresses were dropped above.
+        unsafe { code.free_memory() };
+        Ok(listing)
+    }
+
     /// Compiles every global function and method now instead of on its first call (to see
     /// code-generation errors early, or to keep compile time off the first call).
     pub fn compile_all(&self) -> Result<(), CallError> {
@@ -632,6 +707,18 @@ impl Unit {
         table: &MslRuntimeTable,
     ) -> Result<(), CallError> {
         let entry = self.entry(func)?;
+        self.run_entry(entry, args, instance, state, table)
+    }
+
+    /// Runs compiled entry `entry` (an address from this unit's engine) with the given blocks.
+    fn run_entry(
+        &self,
+        entry: usize,
+        args: &mut Buffer,
+        instance: Option<&mut Buffer>,
+        state: &StateBlock,
+        table: &MslRuntimeTable,
+    ) -> Result<(), CallError> {
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
         let budget = self.inner.engine.config.loop_bound.unwrap_or(u64::MAX);
         let mut ctx = CallContext {
@@ -645,7 +732,7 @@ impl Unit {
         };
         // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
         // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention); its
-        // code is alive while `self.inner` is. The context points to blocks of the sizes the layout of this
+        // code is alive while `self.inner` is (or, for a specialised `main`, while the calling instance). The context points to blocks of the sizes the layout of this
         // module computes (argument block via `arg_layout`, instance block via `instance_layout`, state blocks
         // via `BlockLayout::state`), which is all compiled code accesses besides its own stack and the
         // runtime table, a valid `MslRuntimeTable` whose host context outlives the call.
@@ -869,7 +956,7 @@ impl Unit {
             f.name == "main" && f.params.is_empty()
         });
         let scratch = Buffer::new(main.map_or(16, |id| self.inner.arg_layouts[id.index()].size));
-        Ok(Instance {
+        let mut instance = Instance {
             unit: self.clone(),
             shader: sid,
             block,
@@ -878,7 +965,12 @@ impl Unit {
             from_state,
             main,
             scratch,
-        })
+            specialized: None,
+        };
+        if self.inner.engine.config.specialize && main.is_some() {
+            instance.specialize()?;
+        }
+        Ok(instance)
     }
 }
 
@@ -995,6 +1087,23 @@ unsafe impl Send for SharedTable {}
 // SAFETY: as above: every access through the table is a read of immutable data.
 unsafe impl Sync for SharedTable {}
 
+/// Where an instance keeps the float lanes of one shader variable ([`Instance::float_output`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FloatOutput {
+    /// The unit's identity (the address of its shared part), so a handle of another unit is refused.
+    unit: usize,
+    shader: ShaderId,
+    offset: usize,
+    lanes: usize,
+}
+
+impl FloatOutput {
+    /// The number of float lanes (4 for a `Color`).
+    pub fn lanes(&self) -> usize {
+        self.lanes
+    }
+}
+
 /// A shader with its inputs bound: call its methods per shading point, read its outputs.
 ///
 /// An instance is `Send`; share one across threads by cloning it (each clone has its own variables,
@@ -1014,6 +1123,28 @@ pub struct Instance {
     /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
     /// (instance offset, state offset, length) done before every call.
     from_state: Vec<(usize, usize, usize)>,
+    /// `main()` compiled with this instance's input values as constants ([`Instance::specialize`]).
+    specialized: Option<Arc<SpecializedMain>>,
+}
+
+/// Code of one instance's specialised `main()`: its entry address and the module holding it.
+struct SpecializedMain {
+    entry: usize,
+    /// In a mutex only to make the `Arc` shareable; it is touched once, when dropped.
+    code: Mutex<Option<JITModule>>,
+}
+
+impl Drop for SpecializedMain {
+    fn drop(&mut self) {
+        let code = match self.code.get_mut() {
+            Ok(c) => c.take(),
+            Err(poisoned) => poisoned.into_inner().take(),
+        };
+        if let Some(code) = code {
+            // SAFETY: the last instance holding this `Arc` is gone, and only instances call `entry`.
+            unsafe { code.free_memory() };
+        }
+    }
 }
 
 /// The copies that make unbound inputs annotated `default_to_state("state_var", "index_input")` read the
@@ -1130,6 +1261,75 @@ impl Instance {
         }
     }
 
+    /// Compiles `main()` again with this instance's input values as constants, and uses that code for
+    /// [`Instance::shade`] from now on (done at instantiation when [`EngineConfig::specialize`] is set).
+    /// Inputs that follow a state variable (`default_to_state`) and texture inputs are not folded; the
+    /// results are those of the generic code, bit for bit.
+    pub fn specialize(&mut self) -> Result<(), CallError> {
+        let (code, entry) = self.compile_specialized(None)?;
+        self.specialized = Some(Arc::new(SpecializedMain {
+            entry,
+            code: Mutex::new(Some(code)),
+        }));
+        Ok(())
+    }
+
+    /// The optimised Cranelift IR and machine code of `main()` specialised to this instance's inputs (what
+    /// [`Instance::specialize`] compiles; `metaslc emit-asm --specialize`), compiled afresh and discarded.
+    pub fn disassemble_specialized(&self) -> Result<String, CallError> {
+        let mut listing = String::new();
+        let (code, _) = self.compile_specialized(Some(&mut listing))?;
+        // SAFETY: the entry address of `code` was dropped unused.
+        unsafe { code.free_memory() };
+        Ok(listing)
+    }
+
+    /// Compiles `main()` with the foldable inputs (all but those following the state) as constants.
+    fn compile_specialized(
+        &self,
+        listing: Option<&mut String>,
+    ) -> Result<(JITModule, usize), CallError> {
+        let Some(main) = self.main else {
+            return Err(CallError::NotFound {
+                what: "method",
+                name: "main".into(),
+            });
+        };
+        let inner = &self.unit.inner;
+        let m = &inner.module;
+        let layout = &inner.instance_layouts[self.shader.index()];
+        let fold: Vec<bool> = m.shaders[self.shader.index()]
+            .vars
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let at = layout.offsets[i] as usize;
+                v.role == VarRole::Input && !self.from_state.iter().any(|c| c.0 == at)
+            })
+            .collect();
+        let spec = Specialization {
+            shader: self.shader,
+            instance: self.block.bytes(),
+            fold: &fold,
+        };
+        let (code, compiled) = build_entries_with(
+            &inner.engine.target,
+            &inner.engine.config,
+            m,
+            &[main],
+            Some(spec),
+            listing,
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        let entry = compiled.first().map_or(0, |c| c.1);
+        Ok((code, entry))
+    }
+
+    /// Whether `shade` runs code specialised to this instance's inputs.
+    pub fn is_specialized(&self) -> bool {
+        self.specialized.is_some()
+    }
+
     /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
     pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
         let Some(main) = self.main else {
@@ -1139,6 +1339,15 @@ impl Instance {
             });
         };
         self.follow_state(state);
+        if let Some(spec) = &self.specialized {
+            return self.unit.run_entry(
+                spec.entry,
+                &mut self.scratch,
+                Some(&mut self.block),
+                state,
+                &self.table.0,
+            );
+        }
         self.unit.run(
             main,
             &mut self.scratch,
@@ -1182,6 +1391,42 @@ impl Instance {
             }
         }
         true
+    }
+
+    /// A handle to the float lanes of output (or other shader variable) `name`, for
+    /// [`Instance::read_output`]: the name is looked up once instead of on every point. `None` when the
+    /// name is unknown or the variable has no float lanes.
+    pub fn float_output(&self, name: &str) -> Option<FloatOutput> {
+        let s = &self.unit.inner.module.shaders[self.shader.index()];
+        let i = s.vars.iter().position(|v| v.name == name)?;
+        let ty = &s.vars[i].ty;
+        if ty.scalar() != Some(metasl_ir::Scalar::Float) {
+            return None;
+        }
+        Some(FloatOutput {
+            unit: Arc::as_ptr(&self.unit.inner) as usize,
+            shader: self.shader,
+            offset: self.unit.inner.instance_layouts[self.shader.index()].offsets[i] as usize,
+            lanes: ty.component_count().unwrap_or(1) as usize,
+        })
+    }
+
+    /// Copies the lanes of `output` (from [`Instance::float_output`] on an instance of the same
+    /// shader) into the start of `out`; returns how many were copied (0 for a handle of another
+    /// shader).
+    pub fn read_output(&self, output: FloatOutput, out: &mut [f32]) -> usize {
+        if output.shader != self.shader || output.unit != Arc::as_ptr(&self.unit.inner) as usize {
+            return 0;
+        }
+        let n = output.lanes.min(out.len());
+        let bytes = self.block.bytes();
+        let Some(src) = bytes.get(output.offset..output.offset + 4 * n) else {
+            return 0;
+        };
+        for (o, b) in out.iter_mut().zip(src.chunks_exact(4)) {
+            *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        n
     }
 
     /// The textures bound to this instance (loaded from defaults or given at instantiation).

@@ -112,6 +112,11 @@ pub const STATUS_LOOP_LIMIT: u32 = 1;
 /// Largest stack use of one entry point (local arrays and temporaries), in bytes.
 pub const MAX_STACK_BYTES: u32 = 1 << 20;
 
+/// Largest number of expression nodes evaluated unconditionally in place of a branch (both arms of a
+/// `?:` or an `if`, the right operand of `&&`/`||`): enough for typical masks and clamps, small enough
+/// that computing the untaken side costs less than a mispredicted branch (about 15-20 cycles).
+const SPECULATION_BUDGET: usize = 24;
+
 /// Largest number of IR expressions after inlining, per entry point.
 pub const MAX_INLINED_EXPRS: usize = 400_000;
 
@@ -909,6 +914,129 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     // ---- statements --------------------------------------------------------------------------
 
+    /// Whether `e` may be evaluated unconditionally: it writes nothing, calls nothing, lowers to
+    /// straight-line code (no branch, no bounds check) and costs at most `budget` nodes in all (which it
+    /// uses up). Both arms of such a `?:`, `if` or `&&`/`||` are computed and selected between.
+    fn speculatable(&self, e: ExprId, budget: &mut usize) -> bool {
+        use BinaryOp::*;
+        let f = self.func();
+        let m = self.ir();
+        let mut todo = vec![e];
+        while let Some(e) = todo.pop() {
+            if *budget == 0 {
+                return false;
+            }
+            *budget -= 1;
+            let node = &f.exprs[e.index()];
+            if !is_flat(m, &node.ty) || node.ty == Type::Spectrum {
+                return false;
+            }
+            let ok = match &node.kind {
+                Expr::Literal(lit) => !matches!(lit, Literal::String(_)),
+                Expr::Load(place) => self.plain_place(place),
+                Expr::State(_) => true,
+                Expr::Unary { .. } | Expr::Construct { .. } | Expr::Swizzle { .. } => true,
+                Expr::Field { .. } => true,
+                Expr::Convert { arg } => {
+                    let from = &f.exprs[arg.index()].ty;
+                    let flags = |t: &Type| matches!(t, Type::Enum(_) | Type::BsdfComponents);
+                    (from.is_numeric() && node.ty.is_numeric())
+                        || (flags(from) && node.ty == Type::INT)
+                        || (*from == Type::INT && flags(&node.ty))
+                }
+                Expr::Binary { op, .. } => {
+                    let int = node.ty.scalar() == Some(Scalar::Int);
+                    !matches!(op, Rem | MatMul) && !(int && *op == Div)
+                }
+                Expr::Select { .. } => true,
+                Expr::Builtin { func, args } => {
+                    matches!(
+                        func,
+                        Builtin::Abs
+                            | Builtin::Min
+                            | Builtin::Max
+                            | Builtin::Clamp
+                            | Builtin::Saturate
+                            | Builtin::Lerp
+                            | Builtin::Step
+                            | Builtin::Dot
+                    ) && args.iter().all(|a| matches!(a, Arg::Value(_)))
+                }
+                _ => false,
+            };
+            if !ok {
+                return false;
+            }
+            todo.extend(node.kind.operands());
+        }
+        true
+    }
+
+    /// A place with no array index in its path (so reading or writing it needs no bounds check).
+    fn plain_place(&self, place: &Place) -> bool {
+        !place.path.iter().any(|p| matches!(p, Projection::Index(_)))
+    }
+
+    /// When both branches of an `if` are short lists of assignments to flat locals with cheap, pure
+    /// right-hand sides: the variables they write (the `if` then becomes selects, see [`Self::if_convert`]).
+    fn if_convertible(&self, then: &[Stmt], else_: &[Stmt]) -> Option<Vec<Variable>> {
+        let mut budget = SPECULATION_BUDGET;
+        let mut vars = Vec::new();
+        for s in then.iter().chain(else_) {
+            let Stmt::Expr(e) = s else { return None };
+            let Expr::Assign { place, op, value } = &self.func().exprs[e.index()].kind else {
+                return None;
+            };
+            let PlaceRoot::Local(l) = place.root else {
+                return None;
+            };
+            let Slot::Vars(lanes) = &self.frame().locals[l.index()] else {
+                return None;
+            };
+            let compound_ok = match op {
+                None => true,
+                Some(BinaryOp::Rem | BinaryOp::MatMul | BinaryOp::And | BinaryOp::Or) => false,
+                Some(BinaryOp::Div) => self.node_ty(*value).scalar() != Some(Scalar::Int),
+                Some(_) => true,
+            };
+            if !compound_ok || !self.plain_place(place) || !self.speculatable(*value, &mut budget) {
+                return None;
+            }
+            for v in lanes {
+                if !vars.contains(v) {
+                    vars.push(*v);
+                }
+            }
+        }
+        Some(vars)
+    }
+
+    /// An `if` without branches: both sides run on the values from before, then each variable either
+    /// side writes takes `select(c, then value, else value)`.
+    fn if_convert(
+        &mut self,
+        c: Value,
+        then: &[Stmt],
+        else_: &[Stmt],
+        vars: &[Variable],
+    ) -> Result<()> {
+        let before: Vec<Value> = vars.iter().map(|v| self.b.use_var(*v)).collect();
+        self.block(then)?;
+        let taken: Vec<Value> = vars.iter().map(|v| self.b.use_var(*v)).collect();
+        for (v, x) in vars.iter().zip(&before) {
+            self.b.def_var(*v, *x);
+        }
+        self.block(else_)?;
+        for (v, t) in vars.iter().zip(&taken) {
+            let e = self.b.use_var(*v);
+            if *t != e {
+                let chosen = self.b.ins().select(c, *t, e);
+                self.b.def_var(*v, chosen);
+            }
+        }
+        Ok(())
+    }
+
     fn block(&mut self, stmts: &[Stmt]) -> Result<()> {
         for s in stmts {
             self.stmt(s)?;
@@ -937,6 +1065,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Stmt::If { cond, then, else_ } => {
                 let c = self.scalar(*cond)?;
+                if let Some(vars) = self.if_convertible(then, else_) {
+                    return self.if_convert(c, then, else_, &vars);
+                }
                 let (tb, eb, merge) = (
                     self.b.create_block(),
                     self.b.create_block(),
@@ -1128,6 +1259,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Expr::Binary { op, lhs, rhs } => self.binary(*op, *lhs, *rhs, ty),
             Expr::Select { cond, then, else_ } => {
                 let c = self.scalar(*cond)?;
+                let mut budget = SPECULATION_BUDGET;
+                if self.speculatable(*then, &mut budget) && self.speculatable(*else_, &mut budget) {
+                    // Both arms are cheap and pure: evaluate both, no branch to mispredict.
+                    let (a, b) = (self.lanes_of(*then)?, self.lanes_of(*else_)?);
+                    let lanes = a
+                        .iter()
+                        .zip(&b)
+                        .map(|(x, y)| self.b.ins().select(c, *x, *y))
+                        .collect();
+                    return Ok(Val::Lanes(lanes));
+                }
                 self.branch_value(c, *then, *else_, ty)
             }
             Expr::Convert { arg } => {
@@ -1880,6 +2022,21 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     fn binary(&mut self, op: BinaryOp, lhs: ExprId, rhs: ExprId, ty: &Type) -> Result<Val> {
         let (lt, rt) = (self.node_ty(lhs).clone(), self.node_ty(rhs).clone());
+        let mut budget = SPECULATION_BUDGET;
+        if matches!(op, BinaryOp::And | BinaryOp::Or)
+            && ty.is_scalar()
+            && self.speculatable(rhs, &mut budget)
+        {
+            // A cheap, pure right operand: evaluating it always is not observable and saves a branch.
+            let a = self.scalar(lhs)?;
+            let r = self.scalar(rhs)?;
+            let v = if op == BinaryOp::And {
+                self.b.ins().band(a, r)
+            } else {
+                self.b.ins().bor(a, r)
+            };
+            return Ok(Val::Lanes(vec![v]));
+        }
         if matches!(op, BinaryOp::And | BinaryOp::Or) && ty.is_scalar() {
             // Short-circuit: the right operand runs only when it decides the result.
             let a = self.scalar(lhs)?;

@@ -326,7 +326,8 @@ pub fn lower_entry<M: Module>(
         };
         param_vals.push(Some(v));
     }
-    let (ret, outs) = lw.inline_call(func, param_vals)?;
+    let no_alias = vec![None; param_vals.len()];
+    let (ret, outs) = lw.inline_call(func, param_vals, &no_alias)?;
     // Results go back to the argument block.
     for ((i, p), v) in f
         .params
@@ -754,10 +755,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// Lowers `func` with `args` (one per parameter; `out` parameters start at zero): returns the result
     /// (if any) and the final values of the `out`/`inout` parameters.
+    ///
+    /// `alias[i]`: the memory of the caller's variable passed to `out`/`inout` parameter `i`, used as the
+    /// parameter itself (see [`Self::call`]); its final value is then already in place and is not among
+    /// the returned values.
     fn inline_call(
         &mut self,
         func: FunctionId,
         args: Vec<Option<Val>>,
+        alias: &[Option<Value>],
     ) -> Result<(Option<Val>, Vec<Val>)> {
         let f = self.env.ir.function(func);
         self.inlined_exprs += f.exprs.len();
@@ -773,7 +779,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Some(self.new_slot(&f.ret)?)
         };
         let mut locals = Vec::with_capacity(f.locals.len());
-        for l in &f.locals {
+        for (i, l) in f.locals.iter().enumerate() {
+            let aliased = f
+                .params
+                .iter()
+                .zip(alias)
+                .any(|(p, a)| a.is_some() && p.local.index() == i);
+            if aliased {
+                // Replaced by the caller's memory below.
+                locals.push(Slot::Vars(Vec::new()));
+                continue;
+            }
             locals.push(match &l.ty {
                 Type::Array(_, None) => Slot::Unsized {
                     addr: self.b.ins().iconst(self.ptr, 0),
@@ -782,7 +798,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 t => self.new_slot(t)?,
             });
         }
-        for (p, v) in f.params.iter().zip(args) {
+        for ((p, v), a) in f.params.iter().zip(args).zip(alias) {
+            if let Some(addr) = a {
+                // The caller's memory is the parameter: an `out` one starts at zero, an `inout` one
+                // holds the caller's value already.
+                if p.mode == ParamMode::Out {
+                    self.zero_mem(*addr, &p.ty);
+                }
+                locals[p.local.index()] = Slot::Mem(*addr);
+                continue;
+            }
             // `None` (an `out` parameter): the fresh slot already holds zero.
             let Some(v) = v else { continue };
             let slot = match (&locals[p.local.index()], v) {
@@ -826,9 +851,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             None => None,
         };
         let mut outs = Vec::new();
-        for p in f.params.iter().filter(|p| p.mode != ParamMode::In) {
-            let slot = frame.locals[p.local.index()].clone();
-            outs.push(self.take_slot(&slot, &p.ty)?);
+        for (p, a) in f.params.iter().zip(alias) {
+            if p.mode != ParamMode::In && a.is_none() {
+                let slot = frame.locals[p.local.index()].clone();
+                outs.push(self.take_slot(&slot, &p.ty)?);
+            }
         }
         Ok((ret, outs))
     }
@@ -1423,11 +1450,74 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         })
     }
 
+    /// Whether evaluating `e` reads or writes local `l` of the current function.
+    fn mentions_local(&self, e: ExprId, l: metasl_ir::LocalId) -> bool {
+        let f = self.func();
+        let mut todo = vec![e];
+        while let Some(e) = todo.pop() {
+            let kind = &f.exprs[e.index()].kind;
+            let place_is_l = |p: &Place| p.root == PlaceRoot::Local(l);
+            let hit = match kind {
+                Expr::Load(p) | Expr::Assign { place: p, .. } | Expr::IncDec { place: p, .. } => {
+                    place_is_l(p)
+                }
+                Expr::Call { args, .. } | Expr::Builtin { args, .. } => args
+                    .iter()
+                    .any(|a| matches!(a, Arg::Place(p) if place_is_l(p))),
+                _ => false,
+            };
+            if hit {
+                return true;
+            }
+            todo.extend(kind.operands());
+        }
+        false
+    }
+
+    /// For each argument of a call: the memory of the caller's local to use as the callee's `out` or
+    /// `inout` parameter directly, instead of copying it back (and in). Only a whole local in memory
+    /// (an array or a struct holding one) that no other argument mentions qualifies: the callee cannot
+    /// name the caller's locals, so writing in place is not observable.
+    fn aliased_out_args(&self, args: &[Arg]) -> Vec<Option<Value>> {
+        args.iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let Arg::Place(p) = a else { return None };
+                let PlaceRoot::Local(l) = p.root else {
+                    return None;
+                };
+                let Slot::Mem(addr) = self.frame().locals[l.index()] else {
+                    return None;
+                };
+                let alone = p.path.is_empty()
+                    && args.iter().enumerate().all(|(j, other)| {
+                        j == i
+                            || match other {
+                                Arg::Value(e) => !self.mentions_local(*e, l),
+                                Arg::Place(q) => {
+                                    q.root != PlaceRoot::Local(l)
+                                        && q.path.iter().all(|proj| match proj {
+                                            Projection::Index(e) => !self.mentions_local(*e, l),
+                                            _ => true,
+                                        })
+                                }
+                            }
+                    });
+                alone.then_some(addr)
+            })
+            .collect()
+    }
+
     fn call(&mut self, func: FunctionId, args: &[Arg]) -> Result<Val> {
         let callee = self.env.ir.function(func);
+        let alias = self.aliased_out_args(args);
         let mut vals = Vec::with_capacity(args.len());
         let mut places = Vec::new();
-        for (a, p) in args.iter().zip(&callee.params) {
+        for ((a, p), aliased) in args.iter().zip(&callee.params).zip(&alias) {
+            if aliased.is_some() {
+                vals.push(None);
+                continue;
+            }
             match a {
                 Arg::Value(e) => {
                     let v = self.expr(*e)?;
@@ -1449,7 +1539,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
             }
         }
-        let (ret, outs) = self.inline_call(func, vals)?;
+        let (ret, outs) = self.inline_call(func, vals, &alias)?;
         for (loc, v) in places.iter().zip(outs) {
             self.write_loc(loc, &v)?;
         }
@@ -1754,6 +1844,22 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.guarded(valid, |lw| lw.store_value(addr, &ty, v))
             }
             LocBase::Unsized { .. } => Err(unsupported("assigning to an unsized array")),
+            LocBase::FlatMem { addr, ty, valid }
+                if loc.alts.len() == 1 && loc.alts[0].0.is_none() =>
+            {
+                // The written lanes are known: store just those, without reading the others.
+                let m = self.ir();
+                let (addr, valid) = (*addr, *valid);
+                let (kinds, offs) = (flat_lanes(m, ty), lane_offsets(m, ty));
+                let idx = loc.alts[0].1.clone();
+                let new = v.lanes().to_vec();
+                self.guarded(valid, |lw| {
+                    for (j, &l) in idx.iter().enumerate() {
+                        lw.store_lane(kinds[l], new[j], addr, offs[l]);
+                    }
+                    Ok(())
+                })
+            }
             base => {
                 let (mut lanes, _) = self.base_lanes(base)?.expect("flat base");
                 let new = v.lanes();

@@ -364,12 +364,15 @@ impl Buffer {
     fn new(size: u32) -> Buffer {
         Buffer(vec![0u64; (size as usize).div_ceil(8).max(2)])
     }
+    #[inline]
     fn bytes(&self) -> &[u8] {
         bytemuck::cast_slice(&self.0)
     }
+    #[inline]
     fn bytes_mut(&mut self) -> &mut [u8] {
         bytemuck::cast_slice_mut(&mut self.0)
     }
+    #[inline]
     fn ptr(&mut self) -> *mut u8 {
         self.0.as_mut_ptr().cast()
     }
@@ -438,28 +441,25 @@ impl StateBlock {
     }
 
     /// Sets a `float3` state variable without building a `Value` (the per-point fast path).
+    #[inline]
     pub fn set_float3(&mut self, v: StateVar, x: [f32; 3]) {
         let off = self.module_state.offsets[v.index()] as usize;
-        let bytes = self.values.bytes_mut();
-        for (i, c) in x.iter().enumerate() {
-            bytes[off + 4 * i..off + 4 * i + 4].copy_from_slice(&c.to_le_bytes());
-        }
+        self.values.bytes_mut()[off..off + 12].copy_from_slice(bytemuck::bytes_of(&x));
     }
 
     /// Sets a `float` state variable.
+    #[inline]
     pub fn set_float(&mut self, v: StateVar, x: f32) {
         let off = self.module_state.offsets[v.index()] as usize;
         self.values.bytes_mut()[off..off + 4].copy_from_slice(&x.to_le_bytes());
     }
 
     /// Sets texture coordinate `space` (`state::texture_coordinate[space]`, a `float4`).
+    #[inline]
     pub fn set_texture_coordinate(&mut self, space: usize, uv: [f32; 4]) {
         let off = self.module_state.offsets[StateVar::TextureCoordinate.index()] as usize
             + 16 * space.min(3);
-        let bytes = self.values.bytes_mut();
-        for (i, c) in uv.iter().enumerate() {
-            bytes[off + 4 * i..off + 4 * i + 4].copy_from_slice(&c.to_le_bytes());
-        }
+        self.values.bytes_mut()[off..off + 16].copy_from_slice(bytemuck::bytes_of(&uv));
     }
 
     /// Reads a state variable back.
@@ -711,6 +711,7 @@ impl Unit {
     }
 
     /// Runs compiled entry `entry` (an address from this unit's engine) with the given blocks.
+    #[inline]
     fn run_entry(
         &self,
         entry: usize,
@@ -1254,6 +1255,7 @@ impl Instance {
         ))
     }
 
+    #[inline]
     fn follow_state(&mut self, state: &StateBlock) {
         for &(dst, src, len) in &self.from_state {
             self.block.bytes_mut()[dst..dst + len]
@@ -1331,6 +1333,7 @@ impl Instance {
     }
 
     /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
+    #[inline]
     pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
         let Some(main) = self.main else {
             return Err(CallError::NotFound {
@@ -1414,6 +1417,7 @@ impl Instance {
     /// Copies the lanes of `output` (from [`Instance::float_output`] on an instance of the same
     /// shader) into the start of `out`; returns how many were copied (0 for a handle of another
     /// shader).
+    #[inline]
     pub fn read_output(&self, output: FloatOutput, out: &mut [f32]) -> usize {
         if output.shader != self.shader || output.unit != Arc::as_ptr(&self.unit.inner) as usize {
             return 0;
@@ -1423,9 +1427,7 @@ impl Instance {
         let Some(src) = bytes.get(output.offset..output.offset + 4 * n) else {
             return 0;
         };
-        for (o, b) in out.iter_mut().zip(src.chunks_exact(4)) {
-            *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-        }
+        bytemuck::cast_slice_mut::<f32, u8>(&mut out[..n]).copy_from_slice(src);
         n
     }
 

@@ -32,7 +32,7 @@ use metasl::ir::FunctionKind;
 use metasl::jit::StateVar;
 use metasl::{Engine, EngineConfig, FloatOutput, Instance, MathMode, StateBlock, Unit};
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Shading points per benchmark iteration (and points checked against native).
 const N: usize = 512;
@@ -853,6 +853,8 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         );
     }
 
+    interleaved_ratios(&s, &pts, &native_dynamic, &mut jits);
+
     let mut g = c.benchmark_group(format!("per_point/{}", s.name));
     g.throughput(Throughput::Elements(pts.len() as u64));
     for (label, inst, _) in &mut jits {
@@ -885,6 +887,85 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         })
     });
     g.finish();
+}
+
+/// Rounds of the interleaved measurement.
+const ROUNDS: usize = 1000;
+
+/// JIT-to-native time ratios measured interleaved, next to criterion's figures: each of [`ROUNDS`]
+/// rounds times the native loop, the native loop with run-time inputs and every JIT variant once over
+/// all points, back to back; the minimum over the rounds is kept for each (the least disturbed pass: on a
+/// shared machine, load from elsewhere only ever adds time, and it hits all variants of a round alike).
+fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
+    s: &Shader<F>,
+    pts: &[Point],
+    native_dynamic: &D,
+    jits: &mut [(&'static str, Instance, Tol)],
+) {
+    fn time(f: impl FnOnce()) -> f64 {
+        let t = Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    }
+    let handles: Vec<Vec<FloatOutput>> = jits
+        .iter()
+        .map(|(_, inst, _)| output_handles(inst, s.outputs))
+        .collect();
+    let mut st = StateBlock::new();
+    let mut best = vec![f64::MAX; 2 + jits.len()];
+    for _ in 0..ROUNDS {
+        let t = time(|| {
+            for p in black_box(pts) {
+                black_box((s.native)(black_box(p)));
+            }
+        });
+        best[0] = best[0].min(t);
+        let t = time(|| {
+            for p in black_box(pts) {
+                black_box(native_dynamic(black_box(p)));
+            }
+        });
+        best[1] = best[1].min(t);
+        for (k, (_, inst, _)) in jits.iter_mut().enumerate() {
+            let t = time(|| {
+                let mut out = [0.0f32; 8];
+                for p in black_box(pts) {
+                    jit_point(
+                        inst,
+                        &mut st,
+                        s.set_state,
+                        &handles[k],
+                        black_box(p),
+                        &mut out,
+                    );
+                    black_box(&out);
+                }
+            });
+            best[2 + k] = best[2 + k].min(t);
+        }
+    }
+    let ns = |t: f64| t * 1e9 / pts.len() as f64;
+    let mut line = format!(
+        "ratio {}: native {:.1} ns/pt, native_runtime_inputs {:.1}",
+        s.name,
+        ns(best[0]),
+        ns(best[1])
+    );
+    for (k, (label, _, _)) in jits.iter().enumerate() {
+        // Specialised code knows the inputs as the native code does; generic code is compared with the
+        // native code that reads them at run time.
+        let reference = if label.ends_with("specialized") {
+            best[0]
+        } else {
+            best[1]
+        };
+        line += &format!(
+            "; {label} {:.1} ({:.2}x)",
+            ns(best[2 + k]),
+            best[2 + k] / reference
+        );
+    }
+    eprintln!("{line}");
 }
 
 fn bench_per_point(c: &mut Criterion) {

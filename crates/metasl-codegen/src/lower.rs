@@ -778,6 +778,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         } else {
             Some(self.new_slot(&f.ret)?)
         };
+        // Locals declared at the top level of the body are zeroed (or initialised) by their declaration,
+        // which runs before any use; others (nested, where a `switch` may jump past the declaration)
+        // start at zero here.
+        let declared_at_top: Vec<usize> = f
+            .body
+            .iter()
+            .filter_map(|s| match s {
+                Stmt::Init { local, .. } => Some(local.index()),
+                _ => None,
+            })
+            .collect();
         let mut locals = Vec::with_capacity(f.locals.len());
         for (i, l) in f.locals.iter().enumerate() {
             let aliased = f
@@ -790,11 +801,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 locals.push(Slot::Vars(Vec::new()));
                 continue;
             }
+            let is_param = f.params.iter().any(|p| p.local.index() == i);
             locals.push(match &l.ty {
                 Type::Array(_, None) => Slot::Unsized {
                     addr: self.b.ins().iconst(self.ptr, 0),
                     len: self.b.ins().iconst(types::I32, 0),
                 },
+                t if !is_flat(self.ir(), t) && !is_param && declared_at_top.contains(&i) => {
+                    let (size, align) = size_align(self.ir(), t);
+                    Slot::Mem(self.stack_alloc(size, align)?)
+                }
                 t => self.new_slot(t)?,
             });
         }
@@ -1656,13 +1672,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Projection::Index(e),
                 ) => {
                     let (addr, n, elem, valid) = (*addr, *n, (**elem).clone(), *valid);
-                    let i = self.scalar(*e)?;
-                    let len = self.b.ins().iconst(types::I32, i64::from(n));
-                    let (a, ok) = self.element_addr(addr, i, len, &elem);
-                    let valid = Some(match valid {
-                        Some(v) => self.b.ins().band(v, ok),
-                        None => ok,
-                    });
+                    let (a, valid) = match literal_index(self.func(), *e) {
+                        // A literal in-bounds index: a fixed offset, nothing to check.
+                        Some(k) if (0..i64::from(n)).contains(&k) => {
+                            let stride = i64::from(array_stride(m, &elem));
+                            (self.b.ins().iadd_imm_s(addr, k * stride), valid)
+                        }
+                        _ => {
+                            let i = self.scalar(*e)?;
+                            let len = self.b.ins().iconst(types::I32, i64::from(n));
+                            let (a, ok) = self.element_addr(addr, i, len, &elem);
+                            let valid = Some(match valid {
+                                Some(v) => self.b.ins().band(v, ok),
+                                None => ok,
+                            });
+                            (a, valid)
+                        }
+                    };
                     base = if is_flat(m, &elem) {
                         LocBase::FlatMem {
                             addr: a,

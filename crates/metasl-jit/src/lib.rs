@@ -1427,7 +1427,15 @@ impl Instance {
         let Some(src) = bytes.get(output.offset..output.offset + 4 * n) else {
             return 0;
         };
-        bytemuck::cast_slice_mut::<f32, u8>(&mut out[..n]).copy_from_slice(src);
+        let src: &[f32] = bytemuck::cast_slice(src);
+        // Fixed lengths for the common shapes: inline moves instead of a `memmove` call per output.
+        match n {
+            1 => out[0] = src[0],
+            2 => out[..2].copy_from_slice(&src[..2]),
+            3 => out[..3].copy_from_slice(&src[..3]),
+            4 => out[..4].copy_from_slice(&src[..4]),
+            _ => out[..n].copy_from_slice(src),
+        }
         n
     }
 

@@ -989,7 +989,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
                 Expr::Binary { op, .. } => {
                     let int = node.ty.scalar() == Some(Scalar::Int);
-                    !matches!(op, Rem | MatMul) && !(int && *op == Div)
+                    let traps_or_calls = matches!(op, Rem | MatMul) || (int && *op == Div);
+                    !traps_or_calls
                 }
                 Expr::Select { .. } => true,
                 Expr::Builtin { func, args } => {

@@ -181,8 +181,16 @@ impl Builtin {
         }
     }
 
-    /// Every overload the seed lists, expanded over its type sets.
-    pub fn overloads(self) -> Vec<Signature> {
+    /// Every overload the seed lists, expanded over its type sets (built once per process: overload
+    /// resolution asks for them at every call site).
+    pub fn overloads(self) -> &'static [Signature] {
+        static TABLE: std::sync::OnceLock<Vec<Vec<Signature>>> = std::sync::OnceLock::new();
+        let table =
+            TABLE.get_or_init(|| Builtin::ALL.iter().map(|b| b.build_overloads()).collect());
+        &table[self as usize]
+    }
+
+    fn build_overloads(self) -> Vec<Signature> {
         use Builtin::*;
         use ParamMode::{InOut, Out};
         let f3 = Type::FLOAT3;
@@ -297,13 +305,16 @@ impl Builtin {
     /// The overload whose parameter types and modes accept exactly these argument types and modes
     /// (an unsized-array parameter accepts any array of its element type).
     pub fn find_overload(self, args: &[(Type, ParamMode)]) -> Option<Signature> {
-        self.overloads().into_iter().find(|s| {
-            s.params.len() == args.len()
-                && s.params
-                    .iter()
-                    .zip(args)
-                    .all(|((pt, pm), (at, am))| pm == am && pt.accepts(at))
-        })
+        self.overloads()
+            .iter()
+            .find(|s| {
+                s.params.len() == args.len()
+                    && s.params
+                        .iter()
+                        .zip(args)
+                        .all(|((pt, pm), (at, am))| pm == am && pt.accepts(at))
+            })
+            .cloned()
     }
 }
 
@@ -311,6 +322,13 @@ impl Builtin {
 mod tests {
     use super::*;
     use std::collections::HashSet;
+
+    #[test]
+    fn the_cached_table_is_indexed_by_builtin() {
+        for b in Builtin::ALL {
+            assert_eq!(b.overloads(), &b.build_overloads()[..], "{}", b.name());
+        }
+    }
 
     #[test]
     fn overload_counts_match_the_seed() {

@@ -667,7 +667,7 @@ impl<'a> FnCheck<'a> {
                         Arg::Place(p) => (self.place_type(p, true)?, false),
                     });
                 }
-                let sig = func.overloads().into_iter().find(|s| {
+                let sig = func.overloads().iter().find(|s| {
                     s.params.len() == got.len()
                         && s.params.iter().zip(&got).all(|((pt, pm), (at, by_value))| {
                             if *by_value {

@@ -1844,7 +1844,7 @@ impl<'c> FnLower<'c> {
         }
         if let Some(b) = Builtin::from_name(&name.name) {
             let sigs = b.overloads();
-            let (chosen, call_args, ret) = self.resolve_call(&name, &sigs, args, span)?;
+            let (chosen, call_args, ret) = self.resolve_call(&name, sigs, args, span)?;
             let _ = chosen;
             if matches!(b, Builtin::Ddx | Builtin::Ddy) {
                 let Arg::Value(arg) = call_args[0] else {

@@ -194,6 +194,7 @@ impl Jit {
             b.seal_all_blocks();
             b.finalize(self.module.target_config());
         }
+        crate::regions::assign_alias_regions(&mut self.ctx.func);
 
         let isa = self.module.isa();
         let (alignment, bytes, mach_relocs, vcode) =

@@ -10,6 +10,9 @@
 //! - [`jit`]: the only code that drives `cranelift-jit`; panicking paths are ruled out and
 //!   reported as [`CodegenError`].
 //! - [`kernel`]: array-map kernels over one operation, the harness of tests and benchmarks.
+//! - [`lower`]: the IR lowering; [`layout`]: the host ABI of values.
+//! - [`regions`]: alias regions for stack slots and host blocks, run on each lowered function before
+//!   compiling.
 //!
 //! The library contains no `unsafe`: it produces code pointers, and calling them is the
 //! caller's (runtime's or test's) responsibility.
@@ -22,6 +25,7 @@ pub mod kernel;
 pub mod layout;
 pub mod lower;
 pub mod precise;
+pub mod regions;
 pub mod width;
 
 pub use error::{CodegenError, Result};

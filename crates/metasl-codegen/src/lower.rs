@@ -84,7 +84,9 @@ pub struct LowerOptions {
     pub loop_bound: bool,
 }
 
-/// What compiled code receives: pointers to the runtime table and the host blocks.
+/// What compiled code receives: pointers to the runtime table and the host blocks. The blocks must not
+/// overlap one another (the state blocks may, being read-only): compiled code keeps what it knows about
+/// each separately ([`crate::regions`]).
 #[repr(C)]
 #[derive(Debug)]
 pub struct CallContext {
@@ -242,7 +244,8 @@ fn folded_input(
     Some(out)
 }
 
-/// Builds the entry of `func` into `b` (a builder for a function with [`entry_signature`]).
+/// Builds the entry of `func` into `b` (a builder for a function with [`entry_signature`]). The caller
+/// seals and finalizes the builder, then runs [`crate::regions::assign_alias_regions`] on the function.
 pub fn lower_entry<M: Module>(
     b: &mut FunctionBuilder,
     module: &mut M,

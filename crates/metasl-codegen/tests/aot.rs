@@ -67,6 +67,7 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
             lower_entry(&mut b, &mut module, &env, FunctionId(i as u32)).expect("lower");
             b.seal_all_blocks();
             b.finalize(module.target_config());
+            metasl_codegen::regions::assign_alias_regions(&mut ctx.func);
         }
         module.define_function(id, &mut ctx).expect("define");
         ids.push(id);

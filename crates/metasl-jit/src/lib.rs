@@ -1,12 +1,18 @@
 //! The embedding API of MetaSL: compile shaders to native code with Cranelift and call them.
 //!
 //! ```text
-//! Engine (configuration: math mode, opt level, loop bound)
+//! Engine (configuration: math mode, opt level, loop bound, specialisation)
 //!   └─ compile(source, name) -> Unit          compiled code + reflection; Clone, Send + Sync
 //!        ├─ call(function, &[Value])           any global function, typed arguments
 //!        └─ instantiate(shader, inputs) -> Instance    inputs bound (defaults where unset)
-//!             └─ call_method(name, &StateBlock) / shade(&StateBlock)   outputs read back by name
+//!             ├─ specialize()                  main() recompiled with the input values as constants
+//!             └─ call_method(name, &StateBlock) / shade(&StateBlock)
+//!                  outputs read back by name, or through FloatOutput handles per point
 //! ```
+//!
+//! Inputs cannot change after instantiation (methods cannot write them, and the API has no setter), which
+//! is what makes specialisation sound: a specialised instance computes bit for bit what the generic code
+//! computes for it, only faster.
 //!
 //! Values are [`metasl_interp::Value`], the same as the reference interpreter's, so the two engines are
 //! interchangeable in tests. A [`StateBlock`] holds every state variable (and its d/dx, d/dy) in the
@@ -14,7 +20,7 @@
 //!
 //! Safety model: compiled code is produced only from validated IR, never traps (dialect section 10),
 //! and reads and writes only the blocks this crate allocates with the sizes the layout computes. The
-//! `unsafe` calls into it live in [`Unit::run`] alone. Code memory is freed when the last [`Unit`] (or
+//! `unsafe` calls into it live in `Unit::run_entry` alone. Code memory is freed when the last [`Unit`] (or
 //! [`Instance`]) referring to it is dropped.
 
 #![allow(unsafe_code)]

@@ -1,0 +1,330 @@
+//! Alias regions, so Cranelift's alias analysis can keep arrays, structs and outputs in registers.
+//!
+//! The lowering keeps arrays (and structs holding them) in stack slots, and shader variables, state and
+//! arguments in host blocks. Untagged, every load and store is in one "other" memory region, and a store
+//! there is a barrier to everything: a store to an output makes Cranelift forget what it knew about every
+//! array, so it can neither forward a store to a later load nor drop a store that is overwritten.
+//!
+//! [`assign_alias_regions`] gives each *root* its own region: every stack slot, and every host block
+//! reached through a pointer the entry loads from its call context (runtime table, state blocks,
+//! instance block, argument block; separate allocations, see `lower::CallContext`). That is exactly
+//! true: a root is reached only through its own `stack_addr` or pointer, and no other access can touch
+//! it. A root accessed only at fixed offsets by 4-byte loads and stores gets one region per lane, so the
+//! elements of an array are tracked one by one (the analysis forwards a store to a load only while it is
+//! the last store to its region). Then stores forward to loads, repeated loads merge and overwritten
+//! stores disappear.
+//!
+//! A root whose address escapes keeps the default region, with every access to it: an address escapes
+//! when it is used other than as the address of a load or store or as the base of further address
+//! arithmetic (`iadd` of an offset), i.e. stored to memory as data, passed through a block parameter,
+//! compared or selected. A call that receives the address is fine: calls are barriers for every region.
+//! Memory reached through a pointer loaded from memory (the data of an unsized array argument) is never a
+//! root and stays in the default region, whose stores remain barriers.
+
+use cranelift_codegen::ir::{
+    AliasRegion, AliasRegionData, Function, InstructionData, Opcode, StackSlot, Value, ValueDef,
+};
+use std::collections::{HashMap, HashSet};
+
+/// Address arithmetic is followed this many steps back (the lowering's chains are two or three long).
+const MAX_CHAIN: usize = 8;
+
+/// A piece of memory no other piece overlaps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Root {
+    /// A stack slot.
+    Slot(StackSlot),
+    /// The host block whose pointer is loaded (read-only) from this offset of the entry's first
+    /// parameter, the call context: the runtime table, the state blocks, the instance block, the
+    /// argument block (`lower::CallContext`; the host allocates them apart).
+    Block(i32),
+}
+
+/// The root `v` points into: a `stack_addr` or a host-block pointer plus any chain of `iadd`s of
+/// offsets to it.
+fn root_of(func: &Function, v: Value) -> Option<Root> {
+    let context = func
+        .layout
+        .entry_block()
+        .and_then(|b| func.dfg.block_params(b).first().copied());
+    let mut v = func.dfg.resolve_aliases(v);
+    for _ in 0..MAX_CHAIN {
+        let ValueDef::Result(inst, 0) = func.dfg.value_def(v) else {
+            return None;
+        };
+        match func.dfg.insts[inst] {
+            InstructionData::StackAddr {
+                opcode: Opcode::StackAddr,
+                stack_slot,
+                ..
+            } => return Some(Root::Slot(stack_slot)),
+            InstructionData::Load {
+                opcode: Opcode::Load,
+                arg,
+                flags,
+                offset,
+            } if Some(func.dfg.resolve_aliases(arg)) == context
+                && func.dfg.mem_flags[flags].readonly() =>
+            {
+                return Some(Root::Block(offset.into()));
+            }
+            InstructionData::Binary {
+                opcode: Opcode::Iadd,
+                args: [a, b],
+            } => {
+                // Base plus offset: exactly one operand may point into a slot.
+                match (points_into_root(func, a), points_into_root(func, b)) {
+                    (true, false) => v = func.dfg.resolve_aliases(a),
+                    (false, true) => v = func.dfg.resolve_aliases(b),
+                    _ => return None,
+                }
+            }
+            _ => return None,
+        }
+    }
+    None
+}
+
+/// Whether `v` is (derived from) a root's address.
+fn points_into_root(func: &Function, v: Value) -> bool {
+    let v = func.dfg.resolve_aliases(v);
+    let ValueDef::Result(inst, 0) = func.dfg.value_def(v) else {
+        return false;
+    };
+    matches!(
+        func.dfg.insts[inst].opcode(),
+        Opcode::StackAddr | Opcode::Iadd | Opcode::Load
+    ) && root_of(func, v).is_some()
+}
+
+/// `v` as a base and a constant: `iadd(base, iconst k)` chains folded, `None` when `v` is no such sum.
+fn split_constant_offset(func: &Function, v: Value) -> Option<(Value, i64)> {
+    let mut v = func.dfg.resolve_aliases(v);
+    let mut total = 0i64;
+    let mut folded = false;
+    for _ in 0..MAX_CHAIN {
+        let ValueDef::Result(inst, 0) = func.dfg.value_def(v) else {
+            break;
+        };
+        let InstructionData::Binary {
+            opcode: Opcode::Iadd,
+            args: [a, b],
+        } = func.dfg.insts[inst]
+        else {
+            break;
+        };
+        let constant = |x: Value| match func.dfg.value_def(func.dfg.resolve_aliases(x)) {
+            ValueDef::Result(i, 0) => match func.dfg.insts[i] {
+                InstructionData::UnaryImm {
+                    opcode: Opcode::Iconst,
+                    imm,
+                } => Some(imm.bits()),
+                _ => None,
+            },
+            _ => None,
+        };
+        match (constant(a), constant(b)) {
+            (None, Some(k)) => {
+                total = total.checked_add(k)?;
+                v = func.dfg.resolve_aliases(a);
+            }
+            (Some(k), None) => {
+                total = total.checked_add(k)?;
+                v = func.dfg.resolve_aliases(b);
+            }
+            _ => break,
+        }
+        folded = true;
+    }
+    folded.then_some((v, total))
+}
+
+/// Moves constant address arithmetic into the offset field of loads and stores (`load (p + 8), 4`
+/// becomes `load p, 12`), so that accesses to one location have one address expression: the alias
+/// analysis matches locations by expression.
+fn fold_address_offsets(func: &mut Function) {
+    let blocks: Vec<_> = func.layout.blocks().collect();
+    for block in blocks {
+        let insts: Vec<_> = func.layout.block_insts(block).collect();
+        for inst in insts {
+            let (addr, offset) = match func.dfg.insts[inst] {
+                InstructionData::Load { arg, offset, .. } => (arg, offset),
+                InstructionData::Store {
+                    args: [_, addr],
+                    offset,
+                    ..
+                } => (addr, offset),
+                _ => continue,
+            };
+            let Some((base, k)) = split_constant_offset(func, addr) else {
+                continue;
+            };
+            let Some(new) = i64::from(i32::from(offset))
+                .checked_add(k)
+                .and_then(|o| i32::try_from(o).ok())
+            else {
+                continue;
+            };
+            match &mut func.dfg.insts[inst] {
+                InstructionData::Load { arg, offset, .. } => {
+                    *arg = base;
+                    *offset = new.into();
+                }
+                InstructionData::Store {
+                    args: [_, addr],
+                    offset,
+                    ..
+                } => {
+                    *addr = base;
+                    *offset = new.into();
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Gives every root of `func` whose address does not escape its own alias region, or one per lane (see
+/// the module docs), after folding constant address arithmetic into load and store offsets.
+pub fn assign_alias_regions(func: &mut Function) {
+    fold_address_offsets(func);
+    // Accesses to tag, and roots whose address escapes.
+    let mut accesses = Vec::new();
+    let mut escaped = HashSet::new();
+    for block in func.layout.blocks() {
+        for inst in func.layout.block_insts(block) {
+            let data = &func.dfg.insts[inst];
+            let opcode = data.opcode();
+            let values: Vec<Value> = func.dfg.inst_values(inst).collect();
+            match data {
+                InstructionData::Load { arg, .. } => {
+                    if let Some(s) = root_of(func, *arg) {
+                        accesses.push((inst, s));
+                    }
+                }
+                InstructionData::Store {
+                    args: [data, addr], ..
+                } => {
+                    if let Some(s) = root_of(func, *addr) {
+                        accesses.push((inst, s));
+                    }
+                    if let Some(s) = root_of(func, *data) {
+                        escaped.insert(s);
+                    }
+                }
+                _ if opcode.is_call() => {}
+                _ if matches!(opcode, Opcode::StackAddr | Opcode::Iadd) => {
+                    // Address arithmetic is followed by `root_of`; an `iadd` of two slot addresses
+                    // is not.
+                    if opcode == Opcode::Iadd
+                        && values
+                            .iter()
+                            .filter(|v| root_of(func, **v).is_some())
+                            .count()
+                            > 1
+                    {
+                        escaped.extend(values.iter().filter_map(|v| root_of(func, *v)));
+                    }
+                }
+                _ => escaped.extend(values.iter().filter_map(|v| root_of(func, *v))),
+            }
+        }
+    }
+    // A root reached only at fixed offsets by 4-byte accesses is a set of disjoint lanes: one region
+    // per lane, so a store to one element does not hide what is known of the others (the alias analysis
+    // forwards a store to a load only while it is the last store to its region).
+    let lane_of = |func: &Function, inst| -> Option<i64> {
+        let (addr, offset, ty) = match func.dfg.insts[inst] {
+            InstructionData::Load { arg, offset, .. } => (
+                arg,
+                offset,
+                func.dfg.value_type(func.dfg.first_result(inst)),
+            ),
+            InstructionData::Store {
+                args: [data, addr],
+                offset,
+                ..
+            } => (addr, offset, func.dfg.value_type(data)),
+            _ => return None,
+        };
+        let addr = func.dfg.resolve_aliases(addr);
+        let ValueDef::Result(def, 0) = func.dfg.value_def(addr) else {
+            return None;
+        };
+        let base_offset = match func.dfg.insts[def] {
+            InstructionData::StackAddr { offset, .. } => i32::from(offset),
+            // A host-block pointer itself (its root is checked by the caller).
+            InstructionData::Load { .. } => 0,
+            _ => return None,
+        };
+        let at = i64::from(base_offset) + i64::from(i32::from(offset));
+        (ty.bytes() == 4 && at % 4 == 0).then_some(at)
+    };
+    let mut lanes_only: HashMap<Root, bool> = HashMap::new();
+    for &(inst, slot) in &accesses {
+        let direct = lane_of(func, inst).is_some();
+        *lanes_only.entry(slot).or_insert(true) &= direct;
+    }
+    let mut regions: HashMap<(Root, Option<i64>), AliasRegion> = HashMap::new();
+    for (inst, slot) in accesses {
+        if escaped.contains(&slot) {
+            continue;
+        }
+        let lane = if lanes_only.get(&slot).copied().unwrap_or(false) {
+            lane_of(func, inst)
+        } else {
+            None
+        };
+        let next_id = regions.len() as u32;
+        let region = *regions.entry((slot, lane)).or_insert_with(|| {
+            func.dfg.alias_regions.insert(AliasRegionData {
+                user_id: next_id,
+                description: match slot {
+                    Root::Slot(_) => "stack slot".into(),
+                    Root::Block(_) => "host block".into(),
+                },
+            })
+        });
+        let Some(flags) = func.dfg.insts[inst].memflags() else {
+            continue;
+        };
+        let tagged = func.dfg.mem_flags[flags].with_alias_region(Some(region));
+        let Ok(tagged) = func.dfg.mem_flags.insert(tagged) else {
+            // Too many distinct flags (not with this lowering's handful): leave the access untagged,
+            // and the whole slot with it.
+            return untag(func, slot);
+        };
+        if let Some(f) = func.dfg.insts[inst].memflags_mut() {
+            *f = tagged;
+        }
+    }
+}
+
+/// Takes the region off every access to `slot` again (a root's accesses are tagged all or none).
+fn untag(func: &mut Function, slot: Root) {
+    let blocks: Vec<_> = func.layout.blocks().collect();
+    for block in blocks {
+        let insts: Vec<_> = func.layout.block_insts(block).collect();
+        for inst in insts {
+            let addr = match func.dfg.insts[inst] {
+                InstructionData::Load { arg, .. } => arg,
+                InstructionData::Store {
+                    args: [_, addr], ..
+                } => addr,
+                _ => continue,
+            };
+            if root_of(func, addr) != Some(slot) {
+                continue;
+            }
+            let Some(flags) = func.dfg.insts[inst].memflags() else {
+                continue;
+            };
+            let plain = func.dfg.mem_flags[flags].with_alias_region(None);
+            if let Ok(plain) = func.dfg.mem_flags.insert(plain)
+                && let Some(f) = func.dfg.insts[inst].memflags_mut()
+            {
+                *f = plain;
+            }
+        }
+    }
+}

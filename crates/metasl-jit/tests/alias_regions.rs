@@ -1,0 +1,152 @@
+//! Alias regions (`metasl_codegen::regions`): arrays and host blocks each get their own region, so
+//! Cranelift forwards stores to loads. The results must not change where an address escapes, an index
+//! is dynamic, an array is copied, or a method writes outputs between reads of an array.
+
+use metasl_interp::{Interpreter, Value};
+use metasl_ir::StateVar;
+use metasl_jit::{Engine, EngineConfig, StateBlock, Unit};
+
+const SOURCE: &str = r#"
+float forwarded(float x) {
+    float a[3];
+    a[0] = x;
+    a[1] = x * 2.0;
+    a[2] = a[0] + a[1];
+    return a[2] * a[1];
+}
+
+float dynamic_write(float x, int i) {
+    float a[4] = { 1.0, 2.0, 3.0, 4.0 };
+    a[i] = x;             // any element, or none when out of bounds
+    return a[0] + a[1] * 10.0 + a[2] * 100.0 + a[3] * 1000.0;
+}
+
+float copies(float x, int i) {
+    float a[3] = { x, x + 1.0, x + 2.0 };
+    float b[3] = a;
+    a[1] = -1.0;
+    b[i] = 7.0;
+    return a[1] + b[0] * 10.0 + b[1] * 100.0 + b[2] * 1000.0;
+}
+
+void fill(out float p[3], float x) { p[0] = x; p[1] = p[0] * 3.0; p[2] = p[1] - x; }
+
+float through_out_parameter(float x) {
+    float p[3];
+    fill(p, x);
+    float q[3];
+    fill(q, p[2]);
+    return p[0] + p[1] + p[2] + q[2] * 0.5;
+}
+
+struct Pair { float v[2]; int n; };
+
+float in_struct(float x, int i) {
+    Pair s;
+    s.v[0] = x;
+    s.v[1] = x * x;
+    s.n = i;
+    Pair t = s;
+    t.v[i % 2] = -x;
+    return s.v[0] + s.v[1] + t.v[0] * 10.0 + t.v[1] * 100.0 + float(t.n);
+}
+
+shader Outputs {
+  input:
+    float gain = 2.0;
+  output:
+    float first;
+    float second;
+    float table[3];
+  void main() {
+      float a[3];
+      a[0] = state::position.x * gain;
+      first = a[0];
+      a[1] = first + 1.0;
+      table[0] = a[1];
+      table[1] = table[0] * 2.0;
+      second = table[1] + a[0];
+      a[2] = second;
+      table[2] = a[2] + table[int(state::position.y) % 3];
+  }
+};
+"#;
+
+fn unit() -> Unit {
+    Engine::new(EngineConfig::default())
+        .unwrap()
+        .compile(SOURCE, "regions.msl")
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn stores_to_array_elements_are_forwarded_to_later_loads() {
+    let listing = unit().disassemble("forwarded").unwrap();
+    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    // The values holding the array's address, and the address operand of every load.
+    let slots: Vec<&str> = clif
+        .lines()
+        .filter(|l| l.contains("= stack_addr"))
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert!(
+        !slots.is_empty(),
+        "the array lives in a stack slot:\n{clif}"
+    );
+    let load_addresses: Vec<&str> = clif
+        .lines()
+        .filter(|l| l.contains("= load"))
+        .filter_map(|l| l.split(';').next()?.split_whitespace().last())
+        .map(|a| a.split('+').next().unwrap_or(a))
+        .collect();
+    assert!(
+        !load_addresses.iter().any(|a| slots.contains(a)),
+        "loads from the array are left:\n{clif}"
+    );
+}
+
+#[test]
+fn results_match_the_interpreter() {
+    let unit = unit();
+    let m = unit.module().clone();
+    let interp = Interpreter::new(&m).unwrap();
+    let cases: &[(&str, Vec<Value>)] = &[
+        ("forwarded", vec![Value::Float(1.5)]),
+        ("forwarded", vec![Value::Float(-0.0)]),
+        ("through_out_parameter", vec![Value::Float(0.75)]),
+    ];
+    let mut all: Vec<(&str, Vec<Value>)> = cases.to_vec();
+    for i in [-1, 0, 1, 2, 3, 4, i32::MIN] {
+        for name in ["dynamic_write", "copies", "in_struct"] {
+            all.push((name, vec![Value::Float(2.5), Value::Int(i)]));
+        }
+    }
+    for (name, args) in all {
+        let f = m.find_function(name).unwrap();
+        let want = interp.call_function(f, &args).unwrap().0;
+        let got = unit.call(name, &args).unwrap().0;
+        assert_eq!(format!("{want:?}"), format!("{got:?}"), "{name}({args:?})");
+    }
+    // A method that writes outputs between reads and writes of an array, reading an output back with
+    // a dynamic index.
+    let mut jit = unit.instantiate("Outputs", &[]).unwrap();
+    let sid = m.find_shader("Outputs").unwrap();
+    let mut reference = interp.instantiate(sid, &[]).unwrap();
+    for (x, y) in [(0.5f32, 0.0f32), (-3.25, 1.0), (7.0, 2.0), (1.0, 5.0)] {
+        let mut st = StateBlock::new();
+        st.set_float3(StateVar::Position, [x, y, 0.0]);
+        let mut state = metasl_interp::State::default();
+        state.set(StateVar::Position, Value::Floats(vec![x, y, 0.0]));
+        jit.shade(&st).unwrap();
+        interp
+            .call_method(&mut reference, metasl_interp::Method::Name("main"), &state)
+            .unwrap();
+        for name in ["first", "second", "table"] {
+            assert_eq!(
+                format!("{:?}", reference.get(&m, name).unwrap()),
+                format!("{:?}", jit.get(name).unwrap()),
+                "{name} at ({x}, {y})"
+            );
+        }
+    }
+}

@@ -139,38 +139,7 @@ fn luminance(c: Vec3) -> f32 {
 // 1. Phong / Blinn-Phong surface
 // ---------------------------------------------------------------------------------------------------
 
-const PHONG_SRC: &str = r#"
-shader Bench_phong {
-  input:
-    Color3 diffuse_color = Color3(0.8, 0.3, 0.2);
-    Color3 specular_color = Color3(1.0, 0.95, 0.9);
-    float shininess = 40.0;
-    float ior = 1.5;
-    float3 light_direction = float3(0.3, 0.8, 0.52);
-  output:
-    Color result;
-
-  float schlick(float cos_theta) {
-      float r0 = (ior - 1.0) / (ior + 1.0);
-      r0 = r0 * r0;
-      return r0 + (1.0 - r0) * pow(1.0 - saturate(cos_theta), 5.0);
-  }
-
-  void main() {
-      float3 n = normalize(state::normal);
-      float3 l = normalize(light_direction);
-      float3 v = -normalize(state::direction);
-      float ndotl = saturate(dot(n, l));
-      float3 r = reflect(-l, n);
-      float phong = pow(saturate(dot(r, v)), shininess);
-      float3 h = normalize(l + v);
-      float blinn = pow(saturate(dot(n, h)), 4.0 * shininess);
-      float spec = ndotl > 0.0 ? 0.5 * (phong + blinn) * schlick(dot(h, v)) : 0.0;
-      Color3 c = diffuse_color * ndotl + specular_color * spec;
-      result = Color(c, 1.0);
-  }
-};
-"#;
+const PHONG_SRC: &str = include_str!("shaders/phong.msl");
 
 struct PhongInputs {
     diffuse_color: Vec3,
@@ -221,76 +190,7 @@ fn phong_state(st: &mut StateBlock, p: &Point) {
 // 2. Marble: integer-hash value noise, fbm with a sin/cos domain warp per octave, sin/pow/exp/log tone
 // ---------------------------------------------------------------------------------------------------
 
-const MARBLE_SRC: &str = r#"
-/* Integer lattice hash: exact in every engine, so noise differences stay as small as the
-   differences of the smooth parts around it. */
-int hash3i(int x, int y, int z) {
-    int h = x * 73856093 ^ y * 19349663 ^ z * 83492791;
-    h = (h ^ (h >> 13)) * 1274126177;
-    return h ^ (h >> 16);
-}
-
-float lattice(float3 c) {
-    int h = hash3i(int(c.x), int(c.y), int(c.z));
-    return float(h & 0xFFFFFF) / 16777216.0;
-}
-
-float value_noise(float3 p) {
-    float3 i = floor(p);
-    float3 f = p - i;
-    float3 u = f * f * (3.0 - 2.0 * f);
-    float n000 = lattice(i);
-    float n100 = lattice(i + float3(1, 0, 0));
-    float n010 = lattice(i + float3(0, 1, 0));
-    float n110 = lattice(i + float3(1, 1, 0));
-    float n001 = lattice(i + float3(0, 0, 1));
-    float n101 = lattice(i + float3(1, 0, 1));
-    float n011 = lattice(i + float3(0, 1, 1));
-    float n111 = lattice(i + float3(1, 1, 1));
-    float x00 = lerp(n000, n100, u.x);
-    float x10 = lerp(n010, n110, u.x);
-    float x01 = lerp(n001, n101, u.x);
-    float x11 = lerp(n011, n111, u.x);
-    return lerp(lerp(x00, x10, u.y), lerp(x01, x11, u.y), u.z);
-}
-
-/* Fractal sum with a transcendental domain warp: three sin/cos per octave. */
-float fbm(float3 p, int octaves) {
-    float sum = 0.0;
-    float amplitude = 0.5;
-    float3 q = p;
-    for (int k = 0; k < octaves; ++k) {
-        sum += amplitude * value_noise(q);
-        float3 warp = float3(sin(q.y * 1.7), cos(q.z * 1.3), sin(q.x * 2.1));
-        q = q * 2.03 + warp * 0.35;
-        amplitude *= 0.5;
-    }
-    return sum;
-}
-
-shader Bench_marble {
-  input:
-    Color3 base_color = Color3(0.92, 0.9, 0.85);
-    Color3 vein_color = Color3(0.25, 0.22, 0.3);
-    float scale = 3.0;
-    int octaves = 5;
-    float turbulence_amount = 6.0;
-    float vein_sharpness = 3.0;
-  output:
-    Color result;
-
-  void main() {
-      float3 p = state::position * scale;
-      float t = fbm(p, octaves);
-      float veins = 0.5 + 0.5 * sin(p.x * 2.0 + turbulence_amount * t);
-      veins = pow(veins, vein_sharpness);
-      float fade = exp(-1.5 * t);
-      float tone = log(1.0 + 4.0 * veins) / log(5.0);
-      Color3 c = lerp(vein_color, base_color, tone) * (0.75 + 0.25 * fade);
-      result = Color(c, 1.0);
-  }
-};
-"#;
+const MARBLE_SRC: &str = include_str!("shaders/marble.msl");
 
 struct MarbleInputs {
     base_color: Vec3,
@@ -377,57 +277,7 @@ fn marble_state(st: &mut StateBlock, p: &Point) {
 // 3. Tiles: multi-level checker (for loop, fmod, if) under a running-bond brick pattern (frac, ||)
 // ---------------------------------------------------------------------------------------------------
 
-const TILES_SRC: &str = r#"
-shader Bench_tiles {
-  input:
-    Color3 color_a = Color3(0.9, 0.85, 0.8);
-    Color3 color_b = Color3(0.2, 0.25, 0.3);
-    Color3 mortar_color = Color3(0.55, 0.55, 0.5);
-    float brick_width = 0.125;
-    float brick_height = 0.05;
-    float mortar = 0.006;
-    int levels = 4;
-  output:
-    Color result;
-
-  void main() {
-      float2 uv = state::texture_coordinate[0].xy;
-      float check = 0.0;
-      float w = 0.5;
-      float freq = 2.0;
-      for (int k = 0; k < levels; ++k) {
-          float2 st = uv * freq;
-          float parity = fmod(floor(st.x) + floor(st.y), 2.0);
-          if (parity < 0.0)
-              parity += 2.0;
-          if (parity >= 1.0)
-              check += w;
-          else
-              check -= 0.5 * w;
-          w *= 0.5;
-          freq *= 2.0;
-      }
-      float row = floor(uv.y / brick_height);
-      float u = uv.x / brick_width;
-      if (fmod(abs(row), 2.0) >= 1.0)
-          u += 0.5;
-      float su = frac(u) * brick_width;
-      float sv = frac(uv.y / brick_height) * brick_height;
-      Color3 c;
-      float alpha;
-      if (su < mortar || sv < mortar || su > brick_width - mortar) {
-          c = mortar_color;
-          alpha = 0.0;
-      } else {
-          float edge = min(min(su, brick_width - su), min(sv, brick_height - sv));
-          c = lerp(color_b, color_a, saturate(0.5 + check))
-              * (0.8 + 0.2 * smoothstep(0.0, 4.0 * mortar, edge));
-          alpha = 1.0;
-      }
-      result = Color(c, alpha);
-  }
-};
-"#;
+const TILES_SRC: &str = include_str!("shaders/tiles.msl");
 
 struct TilesInputs {
     color_a: Vec3,
@@ -500,56 +350,7 @@ fn tiles_state(st: &mut StateBlock, p: &Point) {
 // 4. BSDF component selection: pmf and Bsdf_components arrays, bsdf_choose_component, bsdf_component_sum
 // ---------------------------------------------------------------------------------------------------
 
-const BSDF_SRC: &str = r#"
-const int LOBES = 4;
-
-shader Bench_bsdf_select {
-  input:
-    Color3 diffuse_color = Color3(0.6, 0.5, 0.4);
-    Color3 glossy_color = Color3(0.2, 0.2, 0.25);
-    Color3 transmission_color = Color3(0.3, 0.4, 0.3);
-    float ior = 1.45;
-  output:
-    float4 selection;
-    float2 sums;
-
-  /* Fresnel-weighted selection probabilities of four lobes; `specular` scales the mirror lobe. */
-  void lobes(float cos_theta, float specular, out float pmf[LOBES], out Bsdf_components types[LOBES]) {
-      float r0 = (ior - 1.0) / (ior + 1.0);
-      r0 = r0 * r0;
-      float fr = r0 + (1.0 - r0) * pow(1.0 - saturate(cos_theta), 5.0);
-      pmf[0] = luminance(diffuse_color) * (1.0 - fr);
-      pmf[1] = luminance(glossy_color) * (1.0 - fr) + 0.25 * fr;
-      pmf[2] = fr * specular;
-      pmf[3] = luminance(transmission_color) * (1.0 - fr);
-      types[0] = bsdf::diffuse_reflection;
-      types[1] = bsdf::glossy_reflection;
-      types[2] = bsdf::specular_reflection;
-      types[3] = bsdf::diffuse_transmission;
-  }
-
-  void main() {
-      float4 xi = state::texture_coordinate[0];
-      float pmf[LOBES];
-      Bsdf_components types[LOBES];
-      lobes(dot(normalize(state::normal), -state::direction), xi.y, pmf, types);
-      int mask = int(xi.z);
-      Bsdf_components allowed = bsdf::no_components;
-      if ((mask & 1) != 0)
-          allowed = allowed | bsdf::diffuse;
-      if ((mask & 2) != 0)
-          allowed = allowed | bsdf::glossy;
-      if ((mask & 4) != 0)
-          allowed = allowed | bsdf::specular;
-      float select = xi.x;
-      float norm;
-      int k = bsdf_choose_component(pmf, types, select, allowed, norm);
-      selection = float4(float(k), select, norm, 0.0);
-      sums = float2(bsdf_component_sum(pmf, types, allowed & bsdf::reflection),
-                    bsdf_component_sum(pmf, types, allowed & bsdf::transmission));
-  }
-};
-"#;
+const BSDF_SRC: &str = include_str!("shaders/bsdf_select.msl");
 
 /// `Bsdf_components` flags (dialect section 7).
 mod bsdf {
@@ -690,15 +491,7 @@ fn bsdf_state(st: &mut StateBlock, p: &Point) {
 // Call overhead: an (almost) empty shader and an identity global function
 // ---------------------------------------------------------------------------------------------------
 
-const EMPTY_SRC: &str = r#"
-float3 identity(float3 x) { return x; }
-
-shader Bench_empty {
-  output:
-    Color result;
-  void main() { result = Color(1.0); }
-};
-"#;
+const EMPTY_SRC: &str = include_str!("shaders/empty.msl");
 
 // ---------------------------------------------------------------------------------------------------
 // Harness

@@ -1785,12 +1785,14 @@ fn compare_shader(
     state: &State,
     calls: usize,
 ) {
-    compare_shader_once(m, unit, shader, inputs, state, calls);
     let specializing = specializing_engine().compile_module(m.clone()).unwrap();
-    compare_shader_once(m, &specializing, shader, inputs, state, calls);
+    for unit in [unit, &specializing] {
+        compare_shader_with(m, unit, shader, inputs, state, calls);
+    }
 }
 
-fn compare_shader_once(
+/// [`compare_shader`] for one unit.
+fn compare_shader_with(
     m: &Module,
     unit: &metasl::Unit,
     shader: &str,

@@ -163,6 +163,19 @@ fn options(common: &Common) -> metasl::FrontendOptions {
     }
 }
 
+/// The validated IR of `file`, its diagnostics reported; `None` when it has errors.
+fn compile_file(file: &Path, common: &Common) -> Option<metasl_ir::Module> {
+    let mut sources = SourceMap::new();
+    let (module, diags) = metasl::compile(
+        &mut sources,
+        Source::Path(file),
+        &FsLoader,
+        &options(common),
+    );
+    report(common, &sources, &diags);
+    module
+}
+
 fn math_mode(fast_math: bool) -> metasl::MathMode {
     if fast_math {
         metasl::MathMode::Fast
@@ -193,23 +206,13 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
         }
-        Command::EmitIr { file, common } => {
-            let mut sources = SourceMap::new();
-            let (module, diags) = metasl::compile(
-                &mut sources,
-                Source::Path(&file),
-                &FsLoader,
-                &options(&common),
-            );
-            report(&common, &sources, &diags);
-            match module {
-                Some(m) => {
-                    print!("{}", metasl_ir::dump(&m));
-                    ExitCode::SUCCESS
-                }
-                None => ExitCode::from(1),
+        Command::EmitIr { file, common } => match compile_file(&file, &common) {
+            Some(m) => {
+                print!("{}", metasl_ir::dump(&m));
+                ExitCode::SUCCESS
             }
-        }
+            None => ExitCode::from(1),
+        },
         Command::EmitAsm {
             file,
             function,
@@ -217,15 +220,7 @@ fn main() -> ExitCode {
             specialize,
             common,
         } => {
-            let mut sources = SourceMap::new();
-            let (module, diags) = metasl::compile(
-                &mut sources,
-                Source::Path(&file),
-                &FsLoader,
-                &options(&common),
-            );
-            report(&common, &sources, &diags);
-            let Some(module) = module else {
+            let Some(module) = compile_file(&file, &common) else {
                 return ExitCode::from(1);
             };
             let config = metasl::EngineConfig {

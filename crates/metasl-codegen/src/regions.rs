@@ -40,15 +40,47 @@ enum Root {
     Block(i32),
 }
 
-/// The root `v` points into: a `stack_addr` or a host-block pointer plus any chain of `iadd`s of
-/// offsets to it.
-fn root_of(func: &Function, v: Value) -> Option<Root> {
-    let context = func
-        .layout
-        .entry_block()
-        .and_then(|b| func.dfg.block_params(b).first().copied());
-    let mut v = func.dfg.resolve_aliases(v);
-    for _ in 0..MAX_CHAIN {
+/// The root each value points into, computed once per value.
+struct Roots {
+    /// The entry's first parameter: the call context.
+    context: Option<Value>,
+    /// Per value index: `None` not computed yet, `Some(root)` computed.
+    memo: Vec<Option<Option<Root>>>,
+}
+
+impl Roots {
+    fn new(func: &Function) -> Roots {
+        Roots {
+            context: func
+                .layout
+                .entry_block()
+                .and_then(|b| func.dfg.block_params(b).first().copied()),
+            memo: vec![None; func.dfg.num_values()],
+        }
+    }
+
+    /// The root `v` points into: a `stack_addr` or a host-block pointer plus any chain of `iadd`s of
+    /// offsets to it.
+    fn of(&mut self, func: &Function, v: Value) -> Option<Root> {
+        self.of_within(func, v, MAX_CHAIN)
+    }
+
+    fn of_within(&mut self, func: &Function, v: Value, steps: usize) -> Option<Root> {
+        let v = func.dfg.resolve_aliases(v);
+        if let Some(Some(known)) = self.memo.get(v.as_u32() as usize) {
+            return *known;
+        }
+        let root = self.compute(func, v, steps);
+        if let Some(slot) = self.memo.get_mut(v.as_u32() as usize) {
+            *slot = Some(root);
+        }
+        root
+    }
+
+    fn compute(&mut self, func: &Function, v: Value, steps: usize) -> Option<Root> {
+        if steps == 0 {
+            return None;
+        }
         let ValueDef::Result(inst, 0) = func.dfg.value_def(v) else {
             return None;
         };
@@ -57,44 +89,33 @@ fn root_of(func: &Function, v: Value) -> Option<Root> {
                 opcode: Opcode::StackAddr,
                 stack_slot,
                 ..
-            } => return Some(Root::Slot(stack_slot)),
+            } => Some(Root::Slot(stack_slot)),
             InstructionData::Load {
                 opcode: Opcode::Load,
                 arg,
                 flags,
                 offset,
-            } if Some(func.dfg.resolve_aliases(arg)) == context
+            } if Some(func.dfg.resolve_aliases(arg)) == self.context
                 && func.dfg.mem_flags[flags].readonly() =>
             {
-                return Some(Root::Block(offset.into()));
+                Some(Root::Block(offset.into()))
             }
             InstructionData::Binary {
                 opcode: Opcode::Iadd,
                 args: [a, b],
             } => {
-                // Base plus offset: exactly one operand may point into a slot.
-                match (points_into_root(func, a), points_into_root(func, b)) {
-                    (true, false) => v = func.dfg.resolve_aliases(a),
-                    (false, true) => v = func.dfg.resolve_aliases(b),
-                    _ => return None,
+                // Base plus offset: exactly one operand may point into a root.
+                match (
+                    self.of_within(func, a, steps - 1),
+                    self.of_within(func, b, steps - 1),
+                ) {
+                    (Some(r), None) | (None, Some(r)) => Some(r),
+                    _ => None,
                 }
             }
-            _ => return None,
+            _ => None,
         }
     }
-    None
-}
-
-/// Whether `v` is (derived from) a root's address.
-fn points_into_root(func: &Function, v: Value) -> bool {
-    let v = func.dfg.resolve_aliases(v);
-    let ValueDef::Result(inst, 0) = func.dfg.value_def(v) else {
-        return false;
-    };
-    matches!(
-        func.dfg.insts[inst].opcode(),
-        Opcode::StackAddr | Opcode::Iadd | Opcode::Load
-    ) && root_of(func, v).is_some()
 }
 
 /// `v` as a base and a constant: `iadd(base, iconst k)` chains folded, `None` when `v` is no such sum.
@@ -189,44 +210,46 @@ fn fold_address_offsets(func: &mut Function) {
 pub fn assign_alias_regions(func: &mut Function) {
     fold_address_offsets(func);
     // Accesses to tag, and roots whose address escapes.
+    let mut roots = Roots::new(func);
     let mut accesses = Vec::new();
     let mut escaped = HashSet::new();
     for block in func.layout.blocks() {
         for inst in func.layout.block_insts(block) {
             let data = &func.dfg.insts[inst];
             let opcode = data.opcode();
-            let values: Vec<Value> = func.dfg.inst_values(inst).collect();
             match data {
                 InstructionData::Load { arg, .. } => {
-                    if let Some(s) = root_of(func, *arg) {
+                    if let Some(s) = roots.of(func, *arg) {
                         accesses.push((inst, s));
                     }
                 }
                 InstructionData::Store {
                     args: [data, addr], ..
                 } => {
-                    if let Some(s) = root_of(func, *addr) {
+                    if let Some(s) = roots.of(func, *addr) {
                         accesses.push((inst, s));
                     }
-                    if let Some(s) = root_of(func, *data) {
+                    if let Some(s) = roots.of(func, *data) {
                         escaped.insert(s);
                     }
                 }
-                _ if opcode.is_call() => {}
-                _ if matches!(opcode, Opcode::StackAddr | Opcode::Iadd) => {
-                    // Address arithmetic is followed by `root_of`; an `iadd` of two slot addresses
-                    // is not.
-                    if opcode == Opcode::Iadd
-                        && values
-                            .iter()
-                            .filter(|v| root_of(func, **v).is_some())
-                            .count()
-                            > 1
-                    {
-                        escaped.extend(values.iter().filter_map(|v| root_of(func, *v)));
+                _ if opcode.is_call() || opcode == Opcode::StackAddr => {}
+                InstructionData::Binary {
+                    opcode: Opcode::Iadd,
+                    args: [a, b],
+                } => {
+                    // Address arithmetic is followed by `Roots`; a sum of two addresses is not.
+                    if let (Some(x), Some(y)) = (roots.of(func, *a), roots.of(func, *b)) {
+                        escaped.extend([x, y]);
                     }
                 }
-                _ => escaped.extend(values.iter().filter_map(|v| root_of(func, *v))),
+                _ => {
+                    for v in func.dfg.inst_values(inst) {
+                        if let Some(s) = roots.of(func, v) {
+                            escaped.insert(s);
+                        }
+                    }
+                }
             }
         }
     }
@@ -302,6 +325,7 @@ pub fn assign_alias_regions(func: &mut Function) {
 
 /// Takes the region off every access to `slot` again (a root's accesses are tagged all or none).
 fn untag(func: &mut Function, slot: Root) {
+    let mut roots = Roots::new(func);
     let blocks: Vec<_> = func.layout.blocks().collect();
     for block in blocks {
         let insts: Vec<_> = func.layout.block_insts(block).collect();
@@ -313,7 +337,7 @@ fn untag(func: &mut Function, slot: Root) {
                 } => addr,
                 _ => continue,
             };
-            if root_of(func, addr) != Some(slot) {
+            if roots.of(func, addr) != Some(slot) {
                 continue;
             }
             let Some(flags) = func.dfg.insts[inst].memflags() else {

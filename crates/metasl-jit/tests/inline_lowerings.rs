@@ -36,25 +36,30 @@ Bsdf_components flags(int bits) {
     return c;
 }
 
+void lobes(float4 p, int4 t, out float pmf[4], out Bsdf_components types[4]) {
+    pmf[0] = p.x; pmf[1] = p.y; pmf[2] = p.z; pmf[3] = p.w;
+    types[0] = flags(t.x); types[1] = flags(t.y); types[2] = flags(t.z); types[3] = flags(t.w);
+}
+
 float sum_inline(float4 p, int4 t, int allowed) {
-    float pmf[4] = { p.x, p.y, p.z, p.w };
-    Bsdf_components types[4] = { flags(t.x), flags(t.y),
-                                 flags(t.z), flags(t.w) };
+    float pmf[4];
+    Bsdf_components types[4];
+    lobes(p, t, pmf, types);
     return bsdf_component_sum(pmf, types, flags(allowed));
 }
 float sum_called(float pmf[], Bsdf_components types[], Bsdf_components allowed) {
     return bsdf_component_sum(pmf, types, allowed);
 }
 float sum_runtime(float4 p, int4 t, int allowed) {
-    float pmf[4] = { p.x, p.y, p.z, p.w };
-    Bsdf_components types[4] = { flags(t.x), flags(t.y),
-                                 flags(t.z), flags(t.w) };
+    float pmf[4];
+    Bsdf_components types[4];
+    lobes(p, t, pmf, types);
     return sum_called(pmf, types, flags(allowed));
 }
 float3 choose_inline(float4 p, int4 t, int allowed, float select) {
-    float pmf[4] = { p.x, p.y, p.z, p.w };
-    Bsdf_components types[4] = { flags(t.x), flags(t.y),
-                                 flags(t.z), flags(t.w) };
+    float pmf[4];
+    Bsdf_components types[4];
+    lobes(p, t, pmf, types);
     float s = select;
     float norm = 7.0;
     int k = bsdf_choose_component(pmf, types, s, flags(allowed), norm);
@@ -65,9 +70,9 @@ int choose_called(float pmf[], Bsdf_components types[], Bsdf_components allowed,
     return bsdf_choose_component(pmf, types, s, allowed, norm);
 }
 float3 choose_runtime(float4 p, int4 t, int allowed, float select) {
-    float pmf[4] = { p.x, p.y, p.z, p.w };
-    Bsdf_components types[4] = { flags(t.x), flags(t.y),
-                                 flags(t.z), flags(t.w) };
+    float pmf[4];
+    Bsdf_components types[4];
+    lobes(p, t, pmf, types);
     float s = select;
     float norm = 7.0;
     int k = choose_called(pmf, types, flags(allowed), s, norm);

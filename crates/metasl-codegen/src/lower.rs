@@ -205,6 +205,16 @@ impl<'a> LowerEnv<'a> {
     }
 }
 
+/// A place base in memory at `addr`: flat (loaded and stored whole) or an aggregate.
+fn mem_base(m: &IrModule, addr: Value, ty: &Type, valid: Option<Value>) -> LocBase {
+    let ty = ty.clone();
+    if is_flat(m, &ty) {
+        LocBase::FlatMem { addr, ty, valid }
+    } else {
+        LocBase::AggMem { addr, ty, valid }
+    }
+}
+
 /// `1 / c` when `c` is a power of two (of either sign) whose reciprocal is a normal float.
 fn exact_reciprocal(c: f32) -> Option<f32> {
     let bits = c.to_bits() & 0x7fff_ffff;
@@ -1612,25 +1622,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         .b
                         .ins()
                         .iadd_imm_s(self.instance, i64::from(layout.offsets[v.index()]));
-                    if is_flat(m, &ty) {
-                        (
-                            LocBase::FlatMem {
-                                addr,
-                                ty: ty.clone(),
-                                valid: None,
-                            },
-                            ty,
-                        )
-                    } else {
-                        (
-                            LocBase::AggMem {
-                                addr,
-                                ty: ty.clone(),
-                                valid: None,
-                            },
-                            ty,
-                        )
-                    }
+                    (mem_base(m, addr, &ty, None), ty)
                 }
             }
         };
@@ -1651,19 +1643,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let fty = struct_field(m, mty, *k);
                     let a = self.b.ins().iadd_imm_s(*addr, i64::from(off));
                     let v = *valid;
-                    base = if is_flat(m, &fty) {
-                        LocBase::FlatMem {
-                            addr: a,
-                            ty: fty.clone(),
-                            valid: v,
-                        }
-                    } else {
-                        LocBase::AggMem {
-                            addr: a,
-                            ty: fty.clone(),
-                            valid: v,
-                        }
-                    };
+                    base = mem_base(m, a, &fty, v);
                     ty = fty.clone();
                     alts = vec![(None, (0..flat_lanes(m, &fty).len()).collect())];
                 }
@@ -1693,19 +1673,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                             (a, valid)
                         }
                     };
-                    base = if is_flat(m, &elem) {
-                        LocBase::FlatMem {
-                            addr: a,
-                            ty: elem.clone(),
-                            valid,
-                        }
-                    } else {
-                        LocBase::AggMem {
-                            addr: a,
-                            ty: elem.clone(),
-                            valid,
-                        }
-                    };
+                    base = mem_base(m, a, &elem, valid);
                     alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
                     ty = elem;
                 }
@@ -1713,19 +1681,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let (addr, len, elem) = (*addr, *len, elem.clone());
                     let i = self.scalar(*e)?;
                     let (a, ok) = self.element_addr(addr, i, len, &elem);
-                    base = if is_flat(m, &elem) {
-                        LocBase::FlatMem {
-                            addr: a,
-                            ty: elem.clone(),
-                            valid: Some(ok),
-                        }
-                    } else {
-                        LocBase::AggMem {
-                            addr: a,
-                            ty: elem.clone(),
-                            valid: Some(ok),
-                        }
-                    };
+                    base = mem_base(m, a, &elem, Some(ok));
                     alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
                     ty = elem;
                 }
@@ -1989,19 +1945,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     fn read_element(&mut self, addr: Value, len: Value, elem: &Type, i: Value) -> Result<Val> {
         let m = self.ir();
         let (a, ok) = self.element_addr(addr, i, len, elem);
-        let base = if is_flat(m, elem) {
-            LocBase::FlatMem {
-                addr: a,
-                ty: elem.clone(),
-                valid: Some(ok),
-            }
-        } else {
-            LocBase::AggMem {
-                addr: a,
-                ty: elem.clone(),
-                valid: Some(ok),
-            }
-        };
+        let base = mem_base(m, a, elem, Some(ok));
         let alts = vec![(None, (0..flat_lanes(m, elem).len()).collect())];
         self.read_loc(&Loc {
             base,

@@ -266,6 +266,7 @@ pub fn lower_entry<M: Module>(
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
     b.switch_to_block(entry);
+    b.seal_block(entry);
     let ctx = b.block_params(entry)[0];
     let f = env.ir.function(func);
     let fl = MemFlagsData::trusted().with_readonly().with_can_move();
@@ -313,6 +314,8 @@ pub fn lower_entry<M: Module>(
         sigs: Vec::new(),
         abort,
         spec_inputs,
+        consts: std::collections::HashMap::new(),
+        dead: None,
     };
     // Parameters come from the argument block.
     let layout = arg_layout(env.ir, f);
@@ -362,7 +365,7 @@ pub fn lower_entry<M: Module>(
     }
     let ok = lw.b.ins().iconst(types::I32, i64::from(STATUS_OK));
     lw.b.ins().return_(&[ok]);
-    lw.b.switch_to_block(abort);
+    lw.enter(abort);
     let limit = lw.b.ins().iconst(types::I32, i64::from(STATUS_LOOP_LIMIT));
     lw.b.ins().return_(&[limit]);
     Ok(())
@@ -460,6 +463,12 @@ struct Lower<'a, 'b, 'c, M: Module> {
     abort: Block,
     /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
     spec_inputs: Vec<Option<Vec<Value>>>,
+    /// Constants already made in a block, by type and bits: reused instead of made again (most of
+    /// the instructions of an inlined program were repeated zeros and literals, and every one costs
+    /// compile time before Cranelift's value numbering removes it).
+    consts: std::collections::HashMap<(Block, ClifType, u64), Value>,
+    /// The last block made for unreachable code ([`Self::continue_unreachable`]).
+    dead: Option<Block>,
 }
 
 fn reg_ty(k: LaneKind) -> ClifType {
@@ -658,19 +667,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .ins()
             .icmp_imm_s(IntCC::UnsignedGreaterThanOrEqual, i, i64::from(n));
         self.b.ins().brif(done, exit, &[], body_block, &[]);
-        self.b.switch_to_block(body_block);
+        self.enter(body_block);
         body(self, i);
         let next = self.b.ins().iadd_imm_s(i, 1);
         self.b.ins().jump(header, &[next.into()]);
-        self.b.switch_to_block(exit);
+        self.b.seal_block(header);
+        self.enter(exit);
     }
 
     fn zero_lane_raw(&mut self, t: ClifType) -> Value {
-        match t {
-            types::F32 => self.b.ins().f32const(0.0),
-            types::F64 => self.b.ins().f64const(0.0),
-            t => self.b.ins().iconst(t, 0),
-        }
+        self.konst(t, 0)
     }
 
     fn zero_lane(&mut self, k: LaneKind) -> Value {
@@ -792,8 +798,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Some(self.new_slot(&f.ret)?)
         };
         // Locals declared at the top level of the body are zeroed (or initialised) by their declaration,
-        // which runs before any use; others (nested, where a `switch` may jump past the declaration)
-        // start at zero here.
+        // which runs before any use, so they get no definition here; others (nested, where a `switch`
+        // may jump past the declaration) start at zero here.
         let declared_at_top: Vec<usize> = f
             .body
             .iter()
@@ -820,9 +826,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     addr: self.b.ins().iconst(self.ptr, 0),
                     len: self.b.ins().iconst(types::I32, 0),
                 },
-                t if !is_flat(self.ir(), t) && !is_param && declared_at_top.contains(&i) => {
-                    let (size, align) = size_align(self.ir(), t);
-                    Slot::Mem(self.stack_alloc(size, align)?)
+                t if !is_param && declared_at_top.contains(&i) => {
+                    if is_flat(self.ir(), t) {
+                        let vars = flat_lanes(self.ir(), t)
+                            .into_iter()
+                            .map(|k| self.b.declare_var(reg_ty(k)))
+                            .collect();
+                        Slot::Vars(vars)
+                    } else {
+                        let (size, align) = size_align(self.ir(), t);
+                        Slot::Mem(self.stack_alloc(size, align)?)
+                    }
                 }
                 t => self.new_slot(t)?,
             });
@@ -873,7 +887,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if !self.is_filled() {
             self.b.ins().jump(ret_block, &[]);
         }
-        self.b.switch_to_block(ret_block);
+        self.enter(ret_block);
         let frame = self.frames.pop().expect("frame pushed above");
         let ret = match &frame.ret_vars {
             Some(slot) => Some(self.take_slot(slot, &f.ret)?),
@@ -958,14 +972,27 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         };
         match self.b.func.layout.last_inst(block) {
             Some(inst) => self.b.func.dfg.insts[inst].opcode().is_terminator(),
-            None => false,
+            // The empty block after a `return`/`break`/`continue` is unreachable: it needs no jump,
+            // which would give the target a dead predecessor (and a block parameter, fed with zeros, for
+            // every variable live there).
+            None => self.dead == Some(block),
         }
+    }
+
+    /// Switches to `block`, all of whose predecessors have been emitted, and seals it: the SSA builder
+    /// then resolves variables there directly, instead of through placeholder block parameters and the
+    /// zero constants it makes for them (most of a large program's instructions otherwise). Loop headers
+    /// are sealed after their back edge instead.
+    fn enter(&mut self, block: Block) {
+        self.b.switch_to_block(block);
+        self.b.seal_block(block);
     }
 
     /// After a jump/return, code that follows is unreachable: give it a fresh block.
     fn continue_unreachable(&mut self) {
         let dead = self.b.create_block();
-        self.b.switch_to_block(dead);
+        self.enter(dead);
+        self.dead = Some(dead);
     }
 
     // ---- statements --------------------------------------------------------------------------
@@ -1131,17 +1158,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     self.b.create_block(),
                 );
                 self.b.ins().brif(c, tb, &[], eb, &[]);
-                self.b.switch_to_block(tb);
+                self.enter(tb);
                 self.block(then)?;
                 if !self.is_filled() {
                     self.b.ins().jump(merge, &[]);
                 }
-                self.b.switch_to_block(eb);
+                self.enter(eb);
                 self.block(else_)?;
                 if !self.is_filled() {
                     self.b.ins().jump(merge, &[]);
                 }
-                self.b.switch_to_block(merge);
+                self.enter(merge);
             }
             Stmt::Loop { body, continuing } => {
                 let (header, cont, exit) = (
@@ -1160,7 +1187,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if !self.is_filled() {
                     self.b.ins().jump(cont, &[]);
                 }
-                self.b.switch_to_block(cont);
+                self.enter(cont);
                 self.frames.last_mut().expect("frame").targets.pop();
                 // `continuing` may not break or continue (validated), so it needs no targets.
                 self.frames
@@ -1174,7 +1201,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     self.loop_budget_check();
                     self.b.ins().jump(header, &[]);
                 }
-                self.b.switch_to_block(exit);
+                // The back edge is the header's last predecessor.
+                self.b.seal_block(header);
+                self.enter(exit);
             }
             Stmt::Switch { selector, cases } => {
                 let sel = self.scalar(*selector)?;
@@ -1197,7 +1226,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .targets
                     .push((exit, None));
                 for (i, c) in cases.iter().enumerate() {
-                    self.b.switch_to_block(bodies[i]);
+                    self.enter(bodies[i]);
                     self.block(&c.body)?;
                     if !self.is_filled() {
                         let next = bodies.get(i + 1).copied().unwrap_or(exit);
@@ -1205,7 +1234,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     }
                 }
                 self.frames.last_mut().expect("frame").targets.pop();
-                self.b.switch_to_block(exit);
+                self.enter(exit);
             }
             Stmt::Break => {
                 let target = self.frame().targets.last().map(|t| t.0);
@@ -1251,7 +1280,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let go = self.b.create_block();
         let abort = self.abort;
         self.b.ins().brif(out, abort, &[], go, &[]);
-        self.b.switch_to_block(go);
+        self.enter(go);
         let next = self.b.ins().iadd_imm_s(left, -1);
         self.b
             .ins()
@@ -1288,10 +1317,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let ty = &node.ty;
         match &node.kind {
             Expr::Literal(lit) => Ok(Val::Lanes(vec![match lit {
-                Literal::Bool(v) => self.b.ins().iconst(types::I8, i64::from(*v)),
-                Literal::Int(v) => self.b.ins().iconst(types::I32, i64::from(*v)),
-                Literal::Float(v) => self.b.ins().f32const(*v),
-                Literal::Double(v) => self.b.ins().f64const(*v),
+                Literal::Bool(v) => self.konst(types::I8, u64::from(*v)),
+                Literal::Int(v) => self.konst(types::I32, i64::from(*v) as u64),
+                Literal::Float(v) => self.fconst(*v),
+                Literal::Double(v) => self.konst(types::F64, v.to_bits()),
                 Literal::String(_) => return Err(unsupported("String values")),
             }])),
             Expr::Load(place) => {
@@ -1425,11 +1454,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.b.create_block(),
         );
         self.b.ins().brif(c, tb, &[], eb, &[]);
-        self.b.switch_to_block(tb);
+        self.enter(tb);
         let a = self.expr(then)?;
         let a_args = self.val_params(&a, ty, merge)?;
         self.b.ins().jump(merge, &a_args);
-        self.b.switch_to_block(eb);
+        self.enter(eb);
         let b = self.expr(else_)?;
         let b_args: Vec<cranelift_codegen::ir::BlockArg> = match &b {
             Val::Lanes(l) => l.iter().map(|v| (*v).into()).collect(),
@@ -1437,7 +1466,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Val::Unsized { addr, len, .. } => vec![(*addr).into(), (*len).into()],
         };
         self.b.ins().jump(merge, &b_args);
-        self.b.switch_to_block(merge);
+        self.enter(merge);
         let params = self.b.block_params(merge).to_vec();
         Ok(match a {
             Val::Lanes(_) => Val::Lanes(params),
@@ -1778,10 +1807,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let (copy, ty) = (*copy, ty.clone());
                     let (zb, done) = (self.b.create_block(), self.b.create_block());
                     self.b.ins().brif(*ok, done, &[], zb, &[]);
-                    self.b.switch_to_block(zb);
+                    self.enter(zb);
                     self.zero_mem(copy, &ty);
                     self.b.ins().jump(done, &[]);
-                    self.b.switch_to_block(done);
+                    self.enter(done);
                 }
                 Ok(v)
             }
@@ -1885,10 +1914,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let Some(ok) = valid else { return f(self) };
         let (wb, done) = (self.b.create_block(), self.b.create_block());
         self.b.ins().brif(ok, wb, &[], done, &[]);
-        self.b.switch_to_block(wb);
+        self.enter(wb);
         f(self)?;
         self.b.ins().jump(done, &[]);
-        self.b.switch_to_block(done);
+        self.enter(done);
         Ok(())
     }
 
@@ -2127,10 +2156,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             } else {
                 self.b.ins().brif(a, merge, &[a.into()], rb, &[]);
             }
-            self.b.switch_to_block(rb);
+            self.enter(rb);
             let r = self.scalar(rhs)?;
             self.b.ins().jump(merge, &[r.into()]);
-            self.b.switch_to_block(merge);
+            self.enter(merge);
             return Ok(Val::Lanes(vec![self.b.block_params(merge)[0]]));
         }
         let a = self.expr(lhs)?;
@@ -2296,7 +2325,26 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     fn fconst(&mut self, v: f32) -> Value {
-        self.b.ins().f32const(v)
+        self.konst(types::F32, u64::from(v.to_bits()))
+    }
+
+    /// A constant of type `ty` with these bits (ints sign-extended), made once per block.
+    fn konst(&mut self, ty: ClifType, bits: u64) -> Value {
+        let block = self.b.current_block();
+        if let Some(block) = block
+            && let Some(v) = self.consts.get(&(block, ty, bits))
+        {
+            return *v;
+        }
+        let v = match ty {
+            types::F32 => self.b.ins().f32const(f32::from_bits(bits as u32)),
+            types::F64 => self.b.ins().f64const(f64::from_bits(bits)),
+            t => self.b.ins().iconst(t, bits as i64),
+        };
+        if let Some(block) = block {
+            self.consts.insert((block, ty, bits), v);
+        }
+        v
     }
 
     fn fmin(&mut self, a: Value, b: Value) -> Value {
@@ -2434,7 +2482,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         );
         let done = self.b.ins().icmp_imm_s(IntCC::Equal, e, 0);
         self.b.ins().brif(done, exit, &[r.into()], body, &[]);
-        self.b.switch_to_block(body);
+        self.enter(body);
         let bit = self.b.ins().band_imm_s(e, 1);
         let odd = self.b.ins().icmp_imm_s(IntCC::NotEqual, bit, 0);
         let rb = self.b.ins().imul(r, bb);
@@ -2444,7 +2492,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b
             .ins()
             .jump(header, &[r2.into(), b2.into(), e2.into()]);
-        self.b.switch_to_block(exit);
+        self.b.seal_block(header);
+        self.enter(exit);
         let pos = self.b.block_params(exit)[0];
         // Negative exponents.
         let is1 = self.b.ins().icmp_imm_s(IntCC::Equal, base, 1);
@@ -3431,16 +3480,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     self.b.create_block(),
                 );
                 self.b.ins().brif(c, tb, &[], eb, &[]);
-                self.b.switch_to_block(tb);
+                self.enter(tb);
                 let a = self.derivative(*then, axis)?;
                 let args = self.val_params(&a, &ty, merge)?;
                 self.b.ins().jump(merge, &args);
-                self.b.switch_to_block(eb);
+                self.enter(eb);
                 let b = self.derivative(*else_, axis)?;
                 let bargs: Vec<cranelift_codegen::ir::BlockArg> =
                     b.lanes().iter().map(|v| (*v).into()).collect();
                 self.b.ins().jump(merge, &bargs);
-                self.b.switch_to_block(merge);
+                self.enter(merge);
                 Ok(Val::Lanes(self.b.block_params(merge).to_vec()))
             }
             _ => Err(unsupported(

@@ -367,6 +367,11 @@ mod bsdf {
 }
 
 /// Dialect section 7: sum of `pmf[i]` with `(types[i] & allowed) != 0`.
+///
+/// This and `bsdf_choose_component` restate `metasl_runtime::bsdf` on purpose: the native reference is
+/// what a hand-written Rust shader would be, inlined and folded by LLVM, which a call into the runtime
+/// crate (not inlinable across crates without LTO) would not be. The JIT-against-native check before
+/// timing makes the two agree.
 #[inline]
 fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
     let mut sum = 0.0;

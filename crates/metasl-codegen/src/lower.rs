@@ -591,21 +591,34 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// Copies a value of type `ty`; large arrays copy element by element in a loop.
-    fn copy_mem(&mut self, dst: Value, src: Value, ty: &Type) {
+    /// For an array of more than 64 lanes: runs `f` on the byte offset of each element in an emitted
+    /// loop (so large arrays do not become straight-line code) and returns true.
+    fn per_element_loop(&mut self, ty: &Type, mut f: impl FnMut(&mut Self, Value, &Type)) -> bool {
         let m = self.ir();
-        if let Type::Array(elem, Some(n)) = ty
-            && flat_lanes(m, ty).len() > 64
-        {
-            let stride = array_stride(m, elem);
-            let elem = (**elem).clone();
-            self.counted_loop(*n, |lw, i| {
-                let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
-                let s = lw.b.ins().iadd(src, off);
-                let d = lw.b.ins().iadd(dst, off);
-                lw.copy_mem(d, s, &elem);
-            });
+        let Type::Array(elem, Some(n)) = ty else {
+            return false;
+        };
+        if flat_lanes(m, ty).len() <= 64 {
+            return false;
+        }
+        let stride = array_stride(m, elem);
+        let elem = (**elem).clone();
+        self.counted_loop(*n, |lw, i| {
+            let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
+            f(lw, off, &elem);
+        });
+        true
+    }
+
+    fn copy_mem(&mut self, dst: Value, src: Value, ty: &Type) {
+        if self.per_element_loop(ty, |lw, off, elem| {
+            let s = lw.b.ins().iadd(src, off);
+            let d = lw.b.ins().iadd(dst, off);
+            lw.copy_mem(d, s, elem);
+        }) {
             return;
         }
+        let m = self.ir();
         let kinds = flat_lanes(m, ty);
         let offs = lane_offsets(m, ty);
         for (k, o) in kinds.iter().zip(&offs) {
@@ -624,19 +637,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     fn zero_mem(&mut self, dst: Value, ty: &Type) {
-        let m = self.ir();
-        if let Type::Array(elem, Some(n)) = ty
-            && flat_lanes(m, ty).len() > 64
-        {
-            let stride = array_stride(m, elem);
-            let elem = (**elem).clone();
-            self.counted_loop(*n, |lw, i| {
-                let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
-                let d = lw.b.ins().iadd(dst, off);
-                lw.zero_mem(d, &elem);
-            });
+        if self.per_element_loop(ty, |lw, off, elem| {
+            let d = lw.b.ins().iadd(dst, off);
+            lw.zero_mem(d, elem);
+        }) {
             return;
         }
+        let m = self.ir();
         let kinds = flat_lanes(m, ty);
         let offs = lane_offsets(m, ty);
         for (k, o) in kinds.iter().zip(&offs) {

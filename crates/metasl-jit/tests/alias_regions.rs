@@ -1,6 +1,7 @@
 //! Alias regions (`metasl_codegen::regions`): arrays and host blocks each get their own region, so
 //! Cranelift forwards stores to loads. The results must not change where an address escapes, an index
-//! is dynamic, an array is copied, or a method writes outputs between reads of an array.
+//! is dynamic, an array is copied (also a large one, copied in a loop), or a method writes outputs
+//! between reads of an array.
 
 use metasl_interp::{Interpreter, Value};
 use metasl_ir::StateVar;
@@ -49,6 +50,18 @@ float in_struct(float x, int i) {
     Pair t = s;
     t.v[i % 2] = -x;
     return s.v[0] + s.v[1] + t.v[0] * 10.0 + t.v[1] * 100.0 + float(t.n);
+}
+
+/* More than 64 lanes: zeroed and copied in emitted loops rather than lane by lane. */
+float large(float x, int i) {
+    float a[100];
+    a[i] = x;
+    a[99] = a[i] * 2.0;
+    float b[100] = a;
+    b[0] = -1.0;
+    float s = 0.0;
+    for (int k = 0; k < 100; ++k) s += a[k] + b[k] * 0.5;
+    return s + b[i] + a[0];
 }
 
 shader Outputs {
@@ -116,8 +129,8 @@ fn results_match_the_interpreter() {
         ("through_out_parameter", vec![Value::Float(0.75)]),
     ];
     let mut all: Vec<(&str, Vec<Value>)> = cases.to_vec();
-    for i in [-1, 0, 1, 2, 3, 4, i32::MIN] {
-        for name in ["dynamic_write", "copies", "in_struct"] {
+    for i in [-1, 0, 1, 2, 3, 4, 99, 100, i32::MIN] {
+        for name in ["dynamic_write", "copies", "in_struct", "large"] {
             all.push((name, vec![Value::Float(2.5), Value::Int(i)]));
         }
     }

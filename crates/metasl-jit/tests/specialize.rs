@@ -213,8 +213,10 @@ fn clones_share_specialized_code_and_it_is_freed_with_the_last() {
         inst.shade(&st).unwrap();
     }
     let grown = rss_bytes().saturating_sub(before);
+    // Holding the 2,000 instances instead grows RSS by about 26 MB (13 KiB each, most of it code
+    // pages); dropped, they leave allocator noise of tens of KiB.
     assert!(
-        grown < 16 << 20,
+        grown < 4 << 20,
         "RSS grew by {grown} bytes over 2,000 specialised instances"
     );
 }

@@ -247,6 +247,12 @@ impl Target {
                 "false"
             },
         )?;
+        if purpose == Purpose::Jit {
+            // `cranelift-jit` registers no unwind tables and `Jit::define_function` keeps only the code,
+            // so unwind information would be computed and thrown away. Nothing unwinds through shader
+            // frames: runtime calls are `extern "C"` and abort rather than unwind on a panic.
+            set("unwind_info", "false")?;
+        }
         let isa = builder
             .finish(settings::Flags::new(flags))
             .map_err(|e| CodegenError::UnsupportedHost(e.to_string()))?;

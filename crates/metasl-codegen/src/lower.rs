@@ -316,6 +316,7 @@ pub fn lower_entry<M: Module>(
         spec_inputs,
         consts: std::collections::HashMap::new(),
         dead: None,
+        continued: Vec::new(),
     };
     // Parameters come from the argument block.
     let layout = arg_layout(env.ir, f);
@@ -406,7 +407,9 @@ enum Slot {
 struct Frame {
     func: FunctionId,
     locals: Vec<Slot>,
-    ret_block: Block,
+    /// Where a `return` before the end of the body jumps; made on the first such `return`, so a body
+    /// that returns only at its end adds no block (most inlined helpers).
+    ret_block: Option<Block>,
     ret_vars: Option<Slot>,
     /// (break target, continue target) of the enclosing loops and switches (continue `None` for a switch).
     targets: Vec<(Block, Option<Block>)>,
@@ -469,6 +472,9 @@ struct Lower<'a, 'b, 'c, M: Module> {
     consts: std::collections::HashMap<(Block, ClifType, u64), Value>,
     /// The last block made for unreachable code ([`Self::continue_unreachable`]).
     dead: Option<Block>,
+    /// The continue targets some `continue` has jumped to (a loop whose body never continues runs its
+    /// `continuing` part in the block where the body ends).
+    continued: Vec<Block>,
 }
 
 fn reg_ty(k: LaneKind) -> ClifType {
@@ -798,7 +804,6 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 "programs larger than {MAX_INLINED_EXPRS} expressions after inlining"
             )));
         }
-        let ret_block = self.b.create_block();
         let ret_vars = if f.ret == Type::Void {
             None
         } else {
@@ -885,16 +890,25 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.frames.push(Frame {
             func,
             locals,
-            ret_block,
+            ret_block: None,
             ret_vars,
             targets: Vec::new(),
         });
-        let body = &f.body;
+        // A `return` that ends the body falls through into the code after the call.
+        let (body, tail_return) = match f.body.split_last() {
+            Some((Stmt::Return(v), rest)) => (rest, Some(v)),
+            _ => (&f.body[..], None),
+        };
         self.block(body)?;
-        if !self.is_filled() {
-            self.b.ins().jump(ret_block, &[]);
+        if let (Some(v), false) = (tail_return, self.is_filled()) {
+            self.set_return_value(*v)?;
         }
-        self.enter(ret_block);
+        if let Some(ret_block) = self.frame().ret_block {
+            if !self.is_filled() {
+                self.b.ins().jump(ret_block, &[]);
+            }
+            self.enter(ret_block);
+        }
         let frame = self.frames.pop().expect("frame pushed above");
         let ret = match &frame.ret_vars {
             Some(slot) => Some(self.take_slot(slot, &f.ret)?),
@@ -1159,21 +1173,22 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if let Some(vars) = self.if_convertible(then, else_) {
                     return self.if_convert(c, then, else_, &vars);
                 }
-                let (tb, eb, merge) = (
-                    self.b.create_block(),
-                    self.b.create_block(),
-                    self.b.create_block(),
-                );
-                self.b.ins().brif(c, tb, &[], eb, &[]);
-                self.enter(tb);
-                self.block(then)?;
-                if !self.is_filled() {
-                    self.b.ins().jump(merge, &[]);
+                let merge = self.b.create_block();
+                let (tb, lower_then) = self.branch_target(then, merge);
+                let (eb, lower_else) = self.branch_target(else_, merge);
+                if tb == eb {
+                    self.b.ins().jump(tb, &[]);
+                } else {
+                    self.b.ins().brif(c, tb, &[], eb, &[]);
                 }
-                self.enter(eb);
-                self.block(else_)?;
-                if !self.is_filled() {
-                    self.b.ins().jump(merge, &[]);
+                for (body, block, lower) in [(then, tb, lower_then), (else_, eb, lower_else)] {
+                    if lower {
+                        self.enter(block);
+                        self.block(body)?;
+                        if !self.is_filled() {
+                            self.b.ins().jump(merge, &[]);
+                        }
+                    }
                 }
                 self.enter(merge);
             }
@@ -1191,10 +1206,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .targets
                     .push((exit, Some(cont)));
                 self.block(body)?;
-                if !self.is_filled() {
-                    self.b.ins().jump(cont, &[]);
+                if self.continued.contains(&cont) {
+                    if !self.is_filled() {
+                        self.b.ins().jump(cont, &[]);
+                    }
+                    self.enter(cont);
                 }
-                self.enter(cont);
                 self.frames.last_mut().expect("frame").targets.pop();
                 // `continuing` may not break or continue (validated), so it needs no targets.
                 self.frames
@@ -1253,23 +1270,53 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Stmt::Continue => {
                 let target = self.frame().targets.iter().rev().find_map(|t| t.1);
                 if let Some(t) = target {
+                    self.continued.push(t);
                     self.b.ins().jump(t, &[]);
                     self.continue_unreachable();
                 }
             }
             Stmt::Return(v) => {
-                if let Some(e) = v {
-                    let val = self.expr(*e)?;
-                    let ty = self.func().ret.clone();
-                    if let Some(slot) = self.frame().ret_vars.clone() {
-                        self.write_slot(&slot, &ty, &val)?;
-                    }
-                }
-                let rb = self.frame().ret_block;
+                self.set_return_value(*v)?;
+                let frame = self.frames.last_mut().expect("frame");
+                let rb = *frame.ret_block.get_or_insert_with(|| self.b.create_block());
                 self.b.ins().jump(rb, &[]);
                 self.continue_unreachable();
             }
             Stmt::Block(b) => self.block(b)?,
+        }
+        Ok(())
+    }
+
+    /// Where a branch of an `if` with `body` goes, and whether `body` must be lowered there: an empty
+    /// body goes to `merge`, a lone `break` or `continue` straight to its target; anything else to a
+    /// new block.
+    fn branch_target(&mut self, body: &[Stmt], merge: Block) -> (Block, bool) {
+        let targets = &self.frame().targets;
+        match body {
+            [] => (merge, false),
+            [Stmt::Break] => match targets.last() {
+                Some(&(exit, _)) => (exit, false),
+                None => (merge, false),
+            },
+            [Stmt::Continue] => match targets.iter().rev().find_map(|t| t.1) {
+                Some(cont) => {
+                    self.continued.push(cont);
+                    (cont, false)
+                }
+                None => (merge, false),
+            },
+            _ => (self.b.create_block(), true),
+        }
+    }
+
+    /// Evaluates a `return`'s value into the frame's return slot.
+    fn set_return_value(&mut self, value: Option<ExprId>) -> Result<()> {
+        if let Some(e) = value {
+            let val = self.expr(e)?;
+            let ty = self.func().ret.clone();
+            if let Some(slot) = self.frame().ret_vars.clone() {
+                self.write_slot(&slot, &ty, &val)?;
+            }
         }
         Ok(())
     }

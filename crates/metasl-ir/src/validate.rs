@@ -422,6 +422,17 @@ impl<'a> FnCheck<'a> {
     /// Rejects operand cycles (which would make evaluation recurse forever).
     fn check_acyclic(&self) -> FnRes {
         let n = self.f.exprs.len();
+        // What the front end builds: every operand made before its user. Such a graph has no cycle, and
+        // checking it is one pass instead of a depth-first search.
+        let topological = self
+            .f
+            .exprs
+            .iter()
+            .enumerate()
+            .all(|(i, e)| e.kind.operands().iter().all(|op| op.index() < i));
+        if topological {
+            return Ok(());
+        }
         // 0 = unvisited, 1 = on the stack, 2 = done.
         let mut state = vec![0u8; n];
         for start in 0..n {
@@ -540,16 +551,19 @@ impl<'a> FnCheck<'a> {
         let node = &self.f.exprs[id.index()];
         let ty = &node.ty;
         check_type(self.m, ty, true, true)?;
-        let want = |ok: bool, what: &str| {
+        // The description is built only on failure: validation runs on every compile.
+        let want_with = |ok: bool, what: &dyn Fn() -> String| {
             if ok {
                 Ok(())
             } else {
                 Err(format!(
-                    "{what}: node type {} is inconsistent",
+                    "{}: node type {} is inconsistent",
+                    what(),
                     self.m.type_name(ty)
                 ))
             }
         };
+        let want = |ok: bool, what: &str| want_with(ok, &|| what.to_owned());
         if *ty == Type::Void && !matches!(node.kind, Expr::Call { .. } | Expr::Builtin { .. }) {
             return Err("only calls may be void".into());
         }
@@ -580,19 +594,18 @@ impl<'a> FnCheck<'a> {
                                 || (a.is_int_based() && !matches!(a, Type::Matrix(..)))
                         }
                     };
-                want(ok, &format!("unary {op:?} on {}", self.m.type_name(a)))
+                want_with(ok, &|| format!("unary {op:?} on {}", self.m.type_name(a)))
             }
             Expr::Binary { op, lhs, rhs } => {
                 let (l, r) = (self.ty(*lhs)?, self.ty(*rhs)?);
-                want(
-                    binary_result(*op, l, r).as_ref() == Some(ty),
-                    &format!(
+                want_with(binary_result(*op, l, r).as_ref() == Some(ty), &|| {
+                    format!(
                         "`{}` on {} and {}",
                         op.symbol(),
                         self.m.type_name(l),
                         self.m.type_name(r)
-                    ),
-                )
+                    )
+                })
             }
             Expr::Select { cond, then, else_ } => {
                 if *self.ty(*cond)? != Type::BOOL {
@@ -602,10 +615,9 @@ impl<'a> FnCheck<'a> {
             }
             Expr::Convert { arg } => {
                 let a = self.ty(*arg)?;
-                want(
-                    convertible(a, ty),
-                    &format!("conversion from {}", self.m.type_name(a)),
-                )
+                want_with(convertible(a, ty), &|| {
+                    format!("conversion from {}", self.m.type_name(a))
+                })
             }
             Expr::Construct { args } => self.check_construct(ty, args),
             Expr::Swizzle { base, lanes } => {
@@ -623,10 +635,9 @@ impl<'a> FnCheck<'a> {
                     return Err("index is not int".into());
                 }
                 let b = self.ty(*base)?;
-                want(
-                    index_result(b).as_ref() == Some(ty),
-                    &format!("index of {}", self.m.type_name(b)),
-                )
+                want_with(index_result(b).as_ref() == Some(ty), &|| {
+                    format!("index of {}", self.m.type_name(b))
+                })
             }
             Expr::Call { func, args } => {
                 let callee = self.callee(*func)?;
@@ -690,7 +701,7 @@ impl<'a> FnCheck<'a> {
                         list.join(", ")
                     )
                 })?;
-                want(sig.ret == *ty, &format!("builtin `{}`", func.name()))
+                want_with(sig.ret == *ty, &|| format!("builtin `{}`", func.name()))
             }
             Expr::Derivative { arg, .. } => {
                 let a = self.ty(*arg)?;

@@ -190,7 +190,8 @@ impl Engine {
             let (module, more) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
             diags.extend(more);
             if let Some(m) = module {
-                return self.compile_module(m);
+                // `analyze` returns only modules that passed `metasl_ir::validate`.
+                return self.compile_validated(m);
             }
         }
         let rendered = render(&sources, &diags);
@@ -209,6 +210,12 @@ impl Engine {
             }
             .into());
         }
+        self.compile_validated(module)
+    }
+
+    /// [`Engine::compile_module`] for a module known to be valid (validation is a tenth of a small
+    /// shader's compile time, and `metasl_sema::analyze` has just done it).
+    fn compile_validated(&self, module: Module) -> Result<Unit, Error> {
         // Eagerly: each shader's `main()` and the input defaults that are not constants (what
         // instantiating and shading need). Other methods and global functions are compiled on their first
         // call, so helpers are not compiled twice (on their own and inlined into `main`); constant

@@ -2015,12 +2015,12 @@ impl<'c> FnLower<'c> {
         span: Span,
         name_span: Span,
     ) -> Option<Typed> {
-        let tn = self.tn(ty);
         match ty {
             Type::Struct(_) | Type::Array(..) => {
                 return self.init_list(args, ty, span).map(|id| (id, ty.clone()));
             }
             Type::Void | Type::String | Type::Texture(_) | Type::BsdfComponents | Type::Enum(_) => {
+                let tn = self.tn(ty);
                 self.error(
                     Diagnostic::error(format!("`{tn}` has no constructor"), name_span)
                         .with_span_label("cannot construct this type"),
@@ -2035,6 +2035,7 @@ impl<'c> FnLower<'c> {
         }
         let typed: Vec<Typed> = typed.into_iter().collect::<Option<Vec<_>>>()?;
         if typed.is_empty() {
+            let tn = self.tn(ty);
             self.error(
                 Diagnostic::error(format!("`{tn}(...)` needs at least one argument"), span)
                     .with_span_label("no arguments"),
@@ -2043,6 +2044,7 @@ impl<'c> FnLower<'c> {
         }
         if let Type::Scalar(s) = ty {
             if typed.len() != 1 {
+                let tn = self.tn(ty);
                 self.error(
                     Diagnostic::error(
                         format!("`{tn}(...)` takes one value, found {}", typed.len()),
@@ -2058,6 +2060,7 @@ impl<'c> FnLower<'c> {
                 || (v.1 == Type::BsdfComponents && *s == Scalar::Int);
             if !ok {
                 let t = self.tn(&v.1);
+                let tn = self.tn(ty);
                 self.error(
                     Diagnostic::error(format!("cannot convert `{t}` to `{tn}`"), args[0].span)
                         .with_span_label(format!("`{t}` has more than one component"))
@@ -2096,8 +2099,8 @@ impl<'c> FnLower<'c> {
         spans: &[Span],
         span: Span,
     ) -> Option<ExprId> {
-        let tn = self.tn(ty);
         let (Some(s), Some(count)) = (ty.scalar(), ty.component_count()) else {
+            let tn = self.tn(ty);
             self.error(
                 Diagnostic::error(
                     format!("cannot construct `{tn}` from a list of values"),
@@ -2118,6 +2121,7 @@ impl<'c> FnLower<'c> {
                 Type::Color3 => Type::Vector(s, 3),
                 other => {
                     let t = self.tn(other);
+                    let tn = self.tn(ty);
                     self.error(
                         Diagnostic::error(format!("`{tn}` cannot be built from a `{t}`"), *sp)
                             .with_span_label("expected scalars, vectors or colors"),
@@ -2127,6 +2131,7 @@ impl<'c> FnLower<'c> {
             };
             if v.1.is_bool_based() != (s == Scalar::Bool) {
                 let t = self.tn(&v.1);
+                let tn = self.tn(ty);
                 self.error(
                     Diagnostic::error(format!("`{tn}` cannot be built from a `{t}`"), *sp)
                         .with_span_label(
@@ -2139,6 +2144,7 @@ impl<'c> FnLower<'c> {
             pieces.push(self.convert(v, &piece_ty));
         }
         if total != count {
+            let tn = self.tn(ty);
             self.error(
                 Diagnostic::error(
                     format!("`{tn}` has {count} components, but {total} were given"),

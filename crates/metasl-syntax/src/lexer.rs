@@ -91,7 +91,8 @@ macro_rules! puncts {
             pub fn as_str(self) -> &'static str {
                 match self { $(Punct::$variant => $text,)* }
             }
-            /// All marks, longest first, for maximal munch.
+            /// All marks, longest first: maximal munch by list, the reference `punct_at` is tested against.
+            #[cfg(test)]
             const ALL: &'static [Punct] = &[$(Punct::$variant,)*];
         }
     };
@@ -223,12 +224,10 @@ impl Lexer<'_, '_> {
         }
     }
 
+    /// The longest mark at the current position (maximal munch), decided on its bytes: trying every
+    /// mark in turn with `starts_with` made punctuation most of the lexing time.
     fn punct(&self) -> Option<Punct> {
-        let rest = &self.bytes[self.pos..];
-        Punct::ALL
-            .iter()
-            .copied()
-            .find(|p| rest.starts_with(p.as_str().as_bytes()))
+        punct_at(self.peek(0), self.peek(1), self.peek(2))
     }
 
     fn skip_trivia(&mut self) {
@@ -536,9 +535,98 @@ impl Lexer<'_, '_> {
     }
 }
 
+/// The longest mark spelled by the bytes `a b c` (0 past the end), or `None`.
+fn punct_at(a: u8, b: u8, c: u8) -> Option<Punct> {
+    use Punct::*;
+    Some(match (a, b, c) {
+        (b'<', b'<', b'=') => ShlAssign,
+        (b'>', b'>', b'=') => ShrAssign,
+        (b':', b':', _) => ColonColon,
+        (b'+', b'+', _) => PlusPlus,
+        (b'-', b'-', _) => MinusMinus,
+        (b'+', b'=', _) => PlusAssign,
+        (b'-', b'=', _) => MinusAssign,
+        (b'*', b'=', _) => StarAssign,
+        (b'/', b'=', _) => SlashAssign,
+        (b'%', b'=', _) => PercentAssign,
+        (b'&', b'=', _) => AmpAssign,
+        (b'|', b'=', _) => PipeAssign,
+        (b'^', b'=', _) => CaretAssign,
+        (b'=', b'=', _) => EqEq,
+        (b'!', b'=', _) => NotEq,
+        (b'<', b'=', _) => LtEq,
+        (b'>', b'=', _) => GtEq,
+        (b'&', b'&', _) => AndAnd,
+        (b'|', b'|', _) => OrOr,
+        (b'^', b'^', _) => CaretCaret,
+        (b'<', b'<', _) => Shl,
+        (b'>', b'>', _) => Shr,
+        (b'(', _, _) => LParen,
+        (b')', _, _) => RParen,
+        (b'{', _, _) => LBrace,
+        (b'}', _, _) => RBrace,
+        (b'[', _, _) => LBracket,
+        (b']', _, _) => RBracket,
+        (b';', _, _) => Semi,
+        (b',', _, _) => Comma,
+        (b'.', _, _) => Dot,
+        (b':', _, _) => Colon,
+        (b'?', _, _) => Question,
+        (b'=', _, _) => Assign,
+        (b'+', _, _) => Plus,
+        (b'-', _, _) => Minus,
+        (b'*', _, _) => Star,
+        (b'/', _, _) => Slash,
+        (b'%', _, _) => Percent,
+        (b'<', _, _) => Lt,
+        (b'>', _, _) => Gt,
+        (b'!', _, _) => Bang,
+        (b'~', _, _) => Tilde,
+        (b'&', _, _) => Amp,
+        (b'|', _, _) => Pipe,
+        (b'^', _, _) => Caret,
+        _ => return None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The byte decision agrees with maximal munch over the mark list (longest first) on every triple of
+    /// punctuation bytes, end of input (0) and a letter.
+    #[test]
+    fn punct_at_is_maximal_munch_over_all_marks() {
+        // 0 is what `peek` gives past the end of the input.
+        let alphabet = b"<>=:+-*/%&|^!()[]{};,.?~a\0";
+        let mut checked = 0;
+        for &a in alphabet {
+            for &b in alphabet {
+                for &c in alphabet {
+                    let text: Vec<u8> = [a, b, c].into_iter().take_while(|&x| x != 0).collect();
+                    // Past the end every byte is 0.
+                    let (b, c) = if a == 0 || b == 0 { (0, 0) } else { (b, c) };
+                    let by_list = Punct::ALL
+                        .iter()
+                        .copied()
+                        .find(|p| text.starts_with(p.as_str().as_bytes()));
+                    assert_eq!(
+                        punct_at(a, b, c),
+                        by_list,
+                        "{:?}",
+                        String::from_utf8_lossy(&text)
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, alphabet.len().pow(3));
+        for p in Punct::ALL {
+            let t = p.as_str().as_bytes();
+            let at = |i: usize| t.get(i).copied().unwrap_or(0);
+            assert_eq!(punct_at(at(0), at(1), at(2)), Some(*p));
+        }
+    }
 
     fn kinds(src: &str) -> (Vec<TokenKind>, Vec<Diagnostic>) {
         let mut d = Vec::new();

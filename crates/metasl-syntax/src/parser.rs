@@ -140,11 +140,18 @@ impl<'a> Parser<'a> {
     }
 
     fn bump(&mut self) -> Token {
-        let t = self.tok().clone();
-        if !matches!(t.kind, TokenKind::Eof) {
-            self.pos += 1;
+        let i = self.pos.min(self.tokens.len() - 1);
+        if matches!(self.tokens[i].kind, TokenKind::Eof) {
+            return self.tokens[i].clone();
         }
-        t
+        self.pos += 1;
+        // Moved out rather than cloned (an identifier's name is a `String`): the parser never moves back,
+        // and behind the current token it looks only at spans.
+        let kind = std::mem::replace(&mut self.tokens[i].kind, TokenKind::Error);
+        Token {
+            kind,
+            span: self.tokens[i].span,
+        }
     }
 
     fn is(&self, p: Punct) -> bool {

@@ -1135,7 +1135,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         for (v, t) in vars.iter().zip(&taken) {
             let e = self.b.use_var(*v);
             if *t != e {
-                let chosen = self.b.ins().select(c, *t, e);
+                let chosen = self.select_branchless(c, *t, e);
                 self.b.def_var(*v, chosen);
             }
         }
@@ -1309,6 +1309,25 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// `c ? a : b` without a branch, for a condition that depends on the data (an if-converted `if`, a
+    /// speculated `?:`, a dynamic index, the BSDF helpers' masks). x64 lowers a float `select` to a
+    /// conditional jump around a move, which mispredicts on such conditions as a real branch would
+    /// (bsdf_select's lobe masks); done on the bit patterns it is a `cmov`. Conditions that almost
+    /// always go one way (bounds, NaN and zero checks inside the math) keep the plain `select`.
+    fn select_branchless(&mut self, c: Value, a: Value, b: Value) -> Value {
+        let int_ty = match self.b.func.dfg.value_type(a) {
+            types::F32 => types::I32,
+            types::F64 => types::I64,
+            _ => return self.b.ins().select(c, a, b),
+        };
+        let float_ty = self.b.func.dfg.value_type(a);
+        let flags = MemFlagsData::new();
+        let ai = self.b.ins().bitcast(int_ty, flags, a);
+        let bi = self.b.ins().bitcast(int_ty, flags, b);
+        let r = self.b.ins().select(c, ai, bi);
+        self.b.ins().bitcast(float_ty, flags, r)
+    }
+
     /// Evaluates a `return`'s value into the frame's return slot.
     fn set_return_value(&mut self, value: Option<ExprId>) -> Result<()> {
         if let Some(e) = value {
@@ -1406,7 +1425,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let lanes = a
                         .iter()
                         .zip(&b)
-                        .map(|(x, y)| self.b.ins().select(c, *x, *y))
+                        .map(|(x, y)| self.select_branchless(c, *x, *y))
                         .collect();
                     return Ok(Val::Lanes(lanes));
                 }
@@ -1890,7 +1909,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     for j in 0..n {
                         let v = lanes[idx[j]];
                         out[j] = match cond {
-                            Some(c) => self.b.ins().select(*c, v, out[j]),
+                            Some(c) => self.select_branchless(*c, v, out[j]),
                             None => v,
                         };
                     }
@@ -1935,7 +1954,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 for (cond, idx) in &loc.alts {
                     for (j, &l) in idx.iter().enumerate() {
                         lanes[l] = match cond {
-                            Some(c) => self.b.ins().select(*c, new[j], lanes[l]),
+                            Some(c) => self.select_branchless(*c, new[j], lanes[l]),
                             None => new[j],
                         };
                     }
@@ -2008,7 +2027,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 for k in (0..count).rev() {
                     let is_k = self.b.ins().icmp_imm_s(IntCC::Equal, i, k as i64);
                     for j in 0..per {
-                        out[j] = self.b.ins().select(is_k, l[k * per + j], out[j]);
+                        out[j] = self.select_branchless(is_k, l[k * per + j], out[j]);
                     }
                 }
                 Ok(Val::Lanes(out))

@@ -63,6 +63,14 @@ float loops(float x, int n) {
     return s;
 }
 
+float pick(float a, float b, float c) {
+    float r = c > 0.5 ? a * 2.0 : b + 1.0;
+    if (a < b)
+        r = r * 3.0;
+    float4 v = float4(a, b, c, r);
+    return r + v[int(c) & 3];
+}
+
 int after_return(int x) {
     if (x > 3) {
         return 1;
@@ -121,6 +129,25 @@ fn no_block_only_forwards_to_another() {
     }
 }
 
+/// A float `select` on a data-dependent condition (a speculated `?:`, an if-converted `if`, a dynamic
+/// index) becomes a `cmov` on the bit patterns: x64 lowers a float `select` itself to a conditional jump
+/// around a move (shown as `jz $next` in the listing), which mispredicts like a branch.
+#[test]
+fn data_dependent_float_selects_do_not_branch() {
+    let listing = unit().disassemble("pick").unwrap();
+    let (clif, machine) = listing.split_once("\n\n  ").unwrap();
+    assert_eq!(
+        clif.lines().filter(|l| l.starts_with("block")).count(),
+        1,
+        "one block:\n{clif}"
+    );
+    assert!(clif.contains("select"), "{clif}");
+    assert!(
+        !machine.contains("$next"),
+        "a conditional jump around a move is left:\n{machine}"
+    );
+}
+
 #[test]
 fn results_match_the_interpreter() {
     let unit = unit();
@@ -140,6 +167,18 @@ fn results_match_the_interpreter() {
     ] {
         for name in ["helpers", "straight", "nested", "early"] {
             cases.push((name, vec![Value::Float(x)]));
+        }
+        for (b, c) in [
+            (0.25f32, 0.75f32),
+            (3.0, 0.5),
+            (-1.0, 2.9),
+            (f32::NAN, -0.0),
+            (x, 1e9),
+        ] {
+            cases.push((
+                "pick",
+                vec![Value::Float(x), Value::Float(b), Value::Float(c)],
+            ));
         }
         for n in [-1, 0, 1, 2, 7, 30, 1000] {
             cases.push(("loops", vec![Value::Float(x), Value::Int(n)]));

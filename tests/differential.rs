@@ -1437,6 +1437,19 @@ fn engine() -> &'static Engine {
     ENGINE.get_or_init(|| Engine::new(EngineConfig::default()).expect("host JIT engine"))
 }
 
+/// An engine that calls, rather than inlines, every global function it can (`EngineConfig::inline_limit`
+/// 0), so the generated helpers and the shaders' functions cross real calls.
+fn calling_engine() -> &'static Engine {
+    static ENGINE: OnceLock<Engine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        Engine::new(EngineConfig {
+            inline_limit: 0,
+            ..EngineConfig::default()
+        })
+        .expect("host JIT engine")
+    })
+}
+
 fn compile_text(text: &str) -> Result<Module, String> {
     let mut sources = SourceMap::new();
     let (module, diags) = compile(
@@ -1498,14 +1511,28 @@ fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
     let module = compile_text(&p.text)
         .map_err(|d| format!("generated program does not compile:\n{}\n{d}", p.text))?;
     let interp = Interpreter::new(&module).map_err(|e| format!("interpreter: {e}"))?;
-    let unit = engine()
-        .compile_module(module.clone())
-        .map_err(|e| format!("JIT compile failed: {e}\n{}", p.text))?;
+    for engine in [engine(), calling_engine()] {
+        let unit = engine
+            .compile_module(module.clone())
+            .map_err(|e| format!("JIT compile failed: {e}\n{}", p.text))?;
+        check_program_unit(p, &module, &interp, &unit, tuples)?;
+    }
+    Ok(())
+}
+
+/// [`check_program`] for one compiled unit.
+fn check_program_unit(
+    p: &Program,
+    module: &Module,
+    interp: &Interpreter,
+    unit: &metasl::Unit,
+    tuples: &[Args],
+) -> Result<(), String> {
     for t in tuples {
         compare_call(
-            &module,
-            &interp,
-            &unit,
+            module,
+            interp,
+            unit,
             "f",
             &t.main_values(),
             p.ret_bound,
@@ -1519,7 +1546,7 @@ fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
                 .enumerate()
                 .map(|(n, (ty, _))| t.value_of(*ty, n))
                 .collect();
-            compare_call(&module, &interp, &unit, &h.name, &args, None, &[])
+            compare_call(module, interp, unit, &h.name, &args, None, &[])
                 .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
         }
     }
@@ -1786,7 +1813,8 @@ fn compare_shader(
     calls: usize,
 ) {
     let specializing = specializing_engine().compile_module(m.clone()).unwrap();
-    for unit in [unit, &specializing] {
+    let calling = calling_engine().compile_module(m.clone()).unwrap();
+    for unit in [unit, &specializing, &calling] {
         compare_shader_with(m, unit, shader, inputs, state, calls);
     }
 }

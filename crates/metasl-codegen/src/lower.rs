@@ -3,9 +3,12 @@
 //! Every IR function (global function, shader method, constant initialiser, input default) becomes one
 //! exported entry `extern "C" fn(*mut CallContext) -> u32` (status). Arguments and results travel in the
 //! argument block, shader variables in the instance block, state variables in the state blocks, all laid
-//! out per [`crate::layout`]. Calls between IR functions are inlined (the IR has no recursion), so values
-//! cross no internal ABI; runtime services (textures, spectra, BSDF helpers) are called through the
-//! [`MslRuntimeTable`] the context points to, libm (precise mode) through explicitly registered imports.
+//! out per [`crate::layout`]. Calls between IR functions are inlined (the IR has no recursion), except
+//! global functions called from more than one place whose body is large ([`LowerOptions::inline_limit`]):
+//! those are called at their own entry, with the arguments in an argument block on the caller's stack and a
+//! copy of the caller's context, the same ABI a host uses. Runtime services (textures, spectra, BSDF
+//! helpers) are called through the [`MslRuntimeTable`] the context points to, libm (precise mode) through
+//! explicitly registered imports.
 //!
 //! Values are kept *scalarised*: a flat IR value (no arrays) is one Cranelift value per lane, so the same
 //! lane-wise code serves the four-lane quad kernels, where each lane becomes an `f32x4` (one pixel per
@@ -76,12 +79,98 @@ pub enum MathMode {
 }
 
 /// Lowering choices.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct LowerOptions {
     /// Precise or fast transcendentals.
     pub math: MathMode,
     /// Emit the loop-iteration budget check on every loop back-edge.
     pub loop_bound: bool,
+    /// A global function called from more than one place whose body, with what it inlines, exceeds this
+    /// many IR expressions is called, not inlined ([`DEFAULT_INLINE_LIMIT`]). 0 calls every global function
+    /// that can be called, also from a single place (the smallest code; and what tests use to run every
+    /// call through the call path).
+    pub inline_limit: usize,
+}
+
+impl Default for LowerOptions {
+    fn default() -> Self {
+        LowerOptions {
+            math: MathMode::default(),
+            loop_bound: false,
+            inline_limit: DEFAULT_INLINE_LIMIT,
+        }
+    }
+}
+
+/// The default [`LowerOptions::inline_limit`]. A call costs about 10-15 ns (the callee's context and
+/// argument block are written to memory, its results read back, and nothing folds across the call);
+/// a body of this size does a few hundred instructions, so the call adds a few percent where it is
+/// taken, and every call site beyond the first no longer compiles the body again.
+pub const DEFAULT_INLINE_LIMIT: usize = 400;
+
+/// The IR expressions `f` expands to when everything it inlines is inlined, and whether each
+/// function is called out of line (see [`LowerOptions::inline_limit`]). Only global functions
+/// qualify (methods see their instance's folded inputs when specialised), and not those with unsized
+/// array parameters (bound to the caller's memory by address).
+fn out_of_line_functions(ir: &IrModule, inline_limit: usize) -> Vec<bool> {
+    let n = ir.functions.len();
+    let callees = |f: &Function| -> Vec<FunctionId> {
+        f.exprs
+            .iter()
+            .filter_map(|e| match e.kind {
+                Expr::Call { func, .. } if func.index() < n => Some(func),
+                _ => None,
+            })
+            .collect()
+    };
+    let mut call_sites = vec![0usize; n];
+    for f in &ir.functions {
+        for c in callees(f) {
+            call_sites[c.index()] += 1;
+        }
+    }
+    // Callees first, by an explicit stack (call chains may be long); the IR has no recursion, and a
+    // function found on the stack again counts as size 0 rather than looping.
+    let mut size: Vec<Option<usize>> = vec![None; n];
+    let mut out_of_line = vec![false; n];
+    let mut on_stack = vec![false; n];
+    for root in 0..n {
+        let mut stack = vec![(root, false)];
+        while let Some((i, expanded)) = stack.pop() {
+            if size[i].is_some() {
+                continue;
+            }
+            let f = &ir.functions[i];
+            if !expanded {
+                on_stack[i] = true;
+                stack.push((i, true));
+                for c in callees(f) {
+                    if size[c.index()].is_none() && !on_stack[c.index()] {
+                        stack.push((c.index(), false));
+                    }
+                }
+                continue;
+            }
+            let inlined: usize = callees(f)
+                .iter()
+                .map(|c| match size[c.index()] {
+                    Some(s) if !out_of_line[c.index()] => s,
+                    _ => 0,
+                })
+                .fold(0usize, usize::saturating_add);
+            let total = f.exprs.len().saturating_add(inlined);
+            size[i] = Some(total);
+            on_stack[i] = false;
+            out_of_line[i] = f.kind == FunctionKind::Global
+                && (call_sites[i] >= 2 || inline_limit == 0)
+                && total > inline_limit
+                && !f
+                    .params
+                    .iter()
+                    .any(|p| matches!(p.ty, Type::Array(_, None)));
+        }
+    }
+    out_of_line
 }
 
 /// What compiled code receives: pointers to the runtime table and the host blocks. The blocks must not
@@ -122,6 +211,11 @@ const SPECULATION_BUDGET: usize = 24;
 /// Largest number of IR expressions after inlining, per entry point.
 pub const MAX_INLINED_EXPRS: usize = 400_000;
 
+/// The symbol of `f`'s entry, which out-of-line calls also call.
+pub fn entry_symbol(f: FunctionId) -> String {
+    format!("metasl_fn_{}", f.0)
+}
+
 /// The signature of every entry: `(ctx: pointer) -> u32`.
 pub fn entry_signature<M: Module>(module: &M) -> Signature {
     let mut sig = module.make_signature();
@@ -161,6 +255,11 @@ pub struct LowerEnv<'a> {
     pub state_layout: BlockLayout,
     /// Input values to compile in as constants, for one shader's instance.
     pub specialization: Option<Specialization<'a>>,
+    /// Per function: called out of line rather than inlined ([`LowerOptions::inline_limit`]).
+    out_of_line: Vec<bool>,
+    /// Functions calls were emitted to since the last [`LowerEnv::take_called`]: the module must
+    /// define them (each is an entry, `metasl_fn_<index>`).
+    called: std::cell::RefCell<Vec<FunctionId>>,
 }
 
 /// The input values of one shader instance, compiled into its methods as constants (what OSL calls
@@ -193,7 +292,20 @@ impl<'a> LowerEnv<'a> {
             precise,
             state_layout: BlockLayout::state(ir),
             specialization: None,
+            out_of_line: out_of_line_functions(ir, options.inline_limit),
+            called: std::cell::RefCell::new(Vec::new()),
         }
+    }
+
+    /// Whether calls to `f` are calls, not inlined copies.
+    pub fn calls_out_of_line(&self, f: FunctionId) -> bool {
+        self.out_of_line.get(f.index()).copied().unwrap_or(false)
+    }
+
+    /// The functions lowered code has called out of line since the last call (with repeats): the
+    /// module must define their entries too, under [`entry_symbol`].
+    pub fn take_called(&self) -> Vec<FunctionId> {
+        std::mem::take(&mut *self.called.borrow_mut())
     }
 
     /// The same environment, compiling the foldable inputs of `spec` in as constants.
@@ -924,6 +1036,77 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok((ret, outs))
     }
 
+    /// A call of `func`'s entry: the arguments go to an argument block on this function's stack, the
+    /// callee gets a copy of this call's context pointing to it, and the results (the return value, then
+    /// every `out`/`inout` parameter in order, as [`Lower::inline_call`] gives them) are read back from
+    /// the block. The callee's loop budget is this call's: what it used is taken over, and when it ran
+    /// out this call ends too.
+    fn out_of_line_call(
+        &mut self,
+        func: FunctionId,
+        args: Vec<Option<Val>>,
+    ) -> Result<(Option<Val>, Vec<Val>)> {
+        let f = self.env.ir.function(func);
+        let layout = arg_layout(self.env.ir, f);
+        let block = self.stack_alloc(layout.size, 16)?;
+        for (i, (p, v)) in f.params.iter().zip(&args).enumerate() {
+            // `out` parameters start at zero in the callee; nothing to pass.
+            let Some(v) = v else { continue };
+            let addr = self.b.ins().iadd_imm_s(block, i64::from(layout.offsets[i]));
+            self.store_value(addr, &p.ty, v)?;
+        }
+        let size = std::mem::size_of::<CallContext>() as u32;
+        let child = self.stack_alloc(size, 8)?;
+        let flags = MemFlagsData::trusted();
+        for (field, value) in [
+            (offset_of!(CallContext, runtime), self.runtime),
+            (offset_of!(CallContext, state), self.state),
+            (offset_of!(CallContext, state_dx), self.state_dx),
+            (offset_of!(CallContext, state_dy), self.state_dy),
+            (offset_of!(CallContext, instance), self.instance),
+            (offset_of!(CallContext, args), block),
+        ] {
+            self.b.ins().store(flags, value, child, field as i32);
+        }
+        let budget = offset_of!(CallContext, loop_budget) as i32;
+        if self.env.options.loop_bound {
+            let left = self.b.ins().load(types::I64, flags, self.ctx, budget);
+            self.b.ins().store(flags, left, child, budget);
+        }
+        let sig = entry_signature(self.module);
+        let id = self
+            .module
+            .declare_function(&entry_symbol(func), cranelift_module::Linkage::Local, &sig)
+            .map_err(|e| unsupported(&format!("declaring `{}`: {e}", f.name)))?;
+        self.env.called.borrow_mut().push(func);
+        let callee = self.module.declare_func_in_func(id, self.b.func);
+        let call = self.b.ins().call(callee, &[child]);
+        let status = self.b.inst_results(call)[0];
+        if self.env.options.loop_bound {
+            let left = self.b.ins().load(types::I64, flags, child, budget);
+            self.b.ins().store(flags, left, self.ctx, budget);
+            let go = self.b.create_block();
+            let abort = self.abort;
+            self.b.ins().brif(status, abort, &[], go, &[]);
+            self.enter(go);
+        }
+        let ret = if f.ret == Type::Void {
+            None
+        } else {
+            let at = layout.offsets[f.params.len()];
+            let addr = self.b.ins().iadd_imm_s(block, i64::from(at));
+            Some(self.load_value(addr, &f.ret)?)
+        };
+        let mut outs = Vec::new();
+        for (i, p) in f.params.iter().enumerate() {
+            if p.mode != ParamMode::In {
+                let addr = self.b.ins().iadd_imm_s(block, i64::from(layout.offsets[i]));
+                outs.push(self.load_value(addr, &p.ty)?);
+            }
+        }
+        Ok((ret, outs))
+    }
+
     /// The value of a slot of a frame that has just returned. A slot in memory is handed out as it is,
     /// without a copy: nothing writes it again before the caller has consumed the value (only the same
     /// call site running again would).
@@ -1642,7 +1825,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     fn call(&mut self, func: FunctionId, args: &[Arg]) -> Result<Val> {
         let callee = self.env.ir.function(func);
-        let alias = self.aliased_out_args(args);
+        let out_of_line = self.env.calls_out_of_line(func);
+        let alias = if out_of_line {
+            vec![None; args.len()]
+        } else {
+            self.aliased_out_args(args)
+        };
         let mut vals = Vec::with_capacity(args.len());
         let mut places = Vec::new();
         for ((a, p), aliased) in args.iter().zip(&callee.params).zip(&alias) {
@@ -1671,7 +1859,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
             }
         }
-        let (ret, outs) = self.inline_call(func, vals, &alias)?;
+        let (ret, outs) = if out_of_line {
+            self.out_of_line_call(func, vals)?
+        } else {
+            self.inline_call(func, vals, &alias)?
+        };
         for (loc, v) in places.iter().zip(outs) {
             self.write_loc(loc, &v)?;
         }

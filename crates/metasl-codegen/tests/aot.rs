@@ -1,6 +1,7 @@
 //! The lowering is generic over `cranelift_module::Module`: the same `lower_entry` that feeds the JIT
 //! builds an object file with `cranelift-object`, which the system `cc` links into a shared library that
-//! is loaded and called, and agrees with the reference interpreter.
+//! is loaded and called, and agrees with the reference interpreter. Calls that are not inlined go to the
+//! callee's entry symbol in the same object.
 #![allow(unsafe_code)]
 
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
@@ -8,7 +9,8 @@ use cranelift_module::{Linkage, Module, default_libcall_names};
 use cranelift_object::{ObjectBuilder, ObjectModule};
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
-    CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_signature, lower_entry,
+    CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_signature, entry_symbol,
+    lower_entry,
 };
 use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenOptions, Target};
@@ -24,6 +26,10 @@ float wave(float x, int n) {
     float s = 0.0;
     for (int i = 1; i <= n; i++) { s += sin(x * float(i)) / float(i); }
     return s + pow(2.0, x) + floor(x * 3.5);
+}
+
+float two_waves(float x) {
+    return wave(x, 3) - wave(x * 2.0, 5) * 0.5;
 }
 "#;
 
@@ -53,11 +59,17 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
     let mut module = ObjectModule::new(builder);
     let precise = PreciseImports::declare(&mut module, &PreciseFn::ALL).expect("imports");
     let sig = entry_signature(&module);
-    let env = LowerEnv::new(&ir, LowerOptions::default(), target.features(), &precise);
+    // Every call a call (not inlined), so `two_waves` calls `wave`'s entry in the object.
+    let options = LowerOptions {
+        inline_limit: 0,
+        ..LowerOptions::default()
+    };
+    let env = LowerEnv::new(&ir, options, target.features(), &precise);
+    assert!(env.calls_out_of_line(func));
     let mut ids = Vec::new();
     for i in 0..ir.functions.len() {
         let id = module
-            .declare_function(&format!("metasl_fn_{i}"), Linkage::Export, &sig)
+            .declare_function(&entry_symbol(FunctionId(i as u32)), Linkage::Export, &sig)
             .expect("declare");
         let mut ctx = module.make_context();
         ctx.func.signature = sig.clone();
@@ -91,46 +103,59 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
 
     // SAFETY: the library was just built from our object file; loading runs no initialisers of its own.
     let lib = unsafe { libloading::Library::new(&lib_path) }.expect("dlopen");
-    let name = format!("metasl_fn_{}", func.0);
-    // SAFETY: the symbol is an entry with `entry_signature`: `extern "C" fn(*mut CallContext) -> u32`.
-    let entry: libloading::Symbol<extern "C" fn(*mut CallContext) -> u32> =
-        unsafe { lib.get(name.as_bytes()) }.expect("symbol");
-
     let interp = Interpreter::new(&ir).unwrap();
-    let f = ir.function(func);
-    let layout = arg_layout(&ir, f);
     let state = vec![0u64; BlockLayout::state(&ir).size as usize / 8 + 1];
     let store = TextureStore::new();
     let table = MslRuntimeTable::builtin(&store);
-    for (x, n) in [(0.0f32, 0i32), (0.5, 3), (-1.25, 7), (2.0, 1), (10.0, 20)] {
-        let mut args = vec![0u64; layout.size as usize / 8 + 1];
-        let bytes: &mut [u8] = unsafe_bytes(&mut args);
-        bytes[layout.offsets[0] as usize..][..4].copy_from_slice(&x.to_le_bytes());
-        bytes[layout.offsets[1] as usize..][..4].copy_from_slice(&n.to_le_bytes());
-        let mut ctx = CallContext {
-            runtime: &table,
-            state: state.as_ptr().cast(),
-            state_dx: state.as_ptr().cast(),
-            state_dy: state.as_ptr().cast(),
-            instance: std::ptr::null_mut(),
-            args: args.as_mut_ptr().cast(),
-            loop_budget: u64::MAX,
-        };
-        assert_eq!(entry(&mut ctx), STATUS_OK);
-        let bytes = unsafe_bytes(&mut args);
-        let off = layout.offsets[2] as usize;
-        let got = f32::from_le_bytes(bytes[off..off + 4].try_into().unwrap());
-        let (want, _) = interp
-            .call_function(func, &[Value::Float(x), Value::Int(n)])
-            .unwrap();
-        let Value::Float(want) = want else {
-            panic!("float result")
-        };
-        // libm's sinf/powf in both; the interpreter rounds f64 results: a few ulp apart at most.
-        assert!(
-            (got - want).abs() <= 4.0 * f32::EPSILON * want.abs().max(1.0),
-            "wave({x}, {n}): aot {got}, interp {want}"
-        );
+    let two_waves = ir.find_function("two_waves").expect("two_waves");
+    let cases = [(0.0f32, 0i32), (0.5, 3), (-1.25, 7), (2.0, 1), (10.0, 20)];
+    for (func, cases) in [
+        (func, cases.to_vec()),
+        (two_waves, cases.iter().map(|&(x, _)| (x, -1)).collect()),
+    ] {
+        let name = entry_symbol(func);
+        // SAFETY: the symbol is an entry with `entry_signature`: `extern "C" fn(*mut CallContext) -> u32`.
+        let entry: libloading::Symbol<extern "C" fn(*mut CallContext) -> u32> =
+            unsafe { lib.get(name.as_bytes()) }.expect("symbol");
+        let f = ir.function(func);
+        let layout = arg_layout(&ir, f);
+        for (x, n) in cases {
+            // `n < 0`: `two_waves`, which takes only `x`.
+            let values: Vec<Value> = if n < 0 {
+                vec![Value::Float(x)]
+            } else {
+                vec![Value::Float(x), Value::Int(n)]
+            };
+            let mut args = vec![0u64; layout.size as usize / 8 + 1];
+            let bytes: &mut [u8] = unsafe_bytes(&mut args);
+            bytes[layout.offsets[0] as usize..][..4].copy_from_slice(&x.to_le_bytes());
+            if n >= 0 {
+                bytes[layout.offsets[1] as usize..][..4].copy_from_slice(&n.to_le_bytes());
+            }
+            let mut ctx = CallContext {
+                runtime: &table,
+                state: state.as_ptr().cast(),
+                state_dx: state.as_ptr().cast(),
+                state_dy: state.as_ptr().cast(),
+                instance: std::ptr::null_mut(),
+                args: args.as_mut_ptr().cast(),
+                loop_budget: u64::MAX,
+            };
+            assert_eq!(entry(&mut ctx), STATUS_OK);
+            let bytes = unsafe_bytes(&mut args);
+            let off = layout.offsets[values.len()] as usize;
+            let got = f32::from_le_bytes(bytes[off..off + 4].try_into().unwrap());
+            let (want, _) = interp.call_function(func, &values).unwrap();
+            let Value::Float(want) = want else {
+                panic!("float result")
+            };
+            // libm's sinf/powf in both; the interpreter rounds f64 results: a few ulp apart at most.
+            assert!(
+                (got - want).abs() <= 4.0 * f32::EPSILON * want.abs().max(1.0),
+                "{}({x}, {n}): aot {got}, interp {want}",
+                f.name
+            );
+        }
     }
     drop(lib);
     let _ = std::fs::remove_dir_all(Path::new(&dir));

@@ -37,7 +37,7 @@ use cranelift_module::Linkage;
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
     CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, Specialization, arg_layout,
-    entry_signature, instance_layout, lower_entry,
+    entry_signature, entry_symbol, instance_layout, lower_entry,
 };
 use metasl_codegen::precise::PreciseFn;
 use metasl_codegen::{CodegenError, CodegenOptions, Target, jit::Jit};
@@ -70,6 +70,12 @@ pub struct EngineConfig {
     /// on inputs folds, branches on them go away) at the price of one compile per instance; `compile`
     /// then leaves the generic `main()` to be compiled on first use.
     pub specialize: bool,
+    /// A global function called from more than one place whose body (with what it inlines) exceeds
+    /// this many IR expressions is compiled once and called, instead of inlined at every call
+    /// (default [`metasl_codegen::lower::DEFAULT_INLINE_LIMIT`]). `usize::MAX` inlines every call; 0 calls
+    /// every global function that can be called (not those with unsized array parameters), also from a
+    /// single place.
+    pub inline_limit: usize,
 }
 
 impl Default for EngineConfig {
@@ -82,6 +88,7 @@ impl Default for EngineConfig {
             texture_search_paths: Vec::new(),
             verifier: cfg!(debug_assertions),
             specialize: false,
+            inline_limit: metasl_codegen::lower::DEFAULT_INLINE_LIMIT,
         }
     }
 }
@@ -294,11 +301,12 @@ fn build_entries_with(
     let sig = entry_signature(jit.module());
     let mut ids = Vec::with_capacity(funcs.len());
     for f in funcs {
-        ids.push(jit.declare_function(&format!("metasl_fn_{}", f.0), Linkage::Export, &sig)?);
+        ids.push(jit.declare_function(&entry_symbol(*f), Linkage::Export, &sig)?);
     }
     let options = LowerOptions {
         math: config.math,
         loop_bound: config.loop_bound.is_some(),
+        inline_limit: config.inline_limit,
     };
     let mut env = LowerEnv::new(module, options, jit.features(), &precise);
     if let Some(spec) = spec {
@@ -307,11 +315,23 @@ fn build_entries_with(
     if listing.is_some() {
         jit.keep_disassembly();
     }
-    for (f, id) in funcs.iter().zip(&ids) {
-        jit.define_function(*id, |b, m| lower_entry(b, m, &env, *f))
-            .map_err(|e| name_function(e, &module.function(*f).name))?;
-        if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
-            out.push_str(&format!("; {}\n{text}\n", module.function(*f).name));
+    let mut todo: Vec<(FunctionId, cranelift_module::FuncId)> =
+        funcs.iter().copied().zip(ids.iter().copied()).collect();
+    let mut defined: std::collections::HashSet<FunctionId> = funcs.iter().copied().collect();
+    // The requested entries, then every function they call out of line, and what those call.
+    while !todo.is_empty() {
+        for (f, id) in std::mem::take(&mut todo) {
+            jit.define_function(id, |b, m| lower_entry(b, m, &env, f))
+                .map_err(|e| name_function(e, &module.function(f).name))?;
+            if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
+                out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
+            }
+        }
+        for f in env.take_called() {
+            if defined.insert(f) {
+                let id = jit.declare_function(&entry_symbol(f), Linkage::Local, &sig)?;
+                todo.push((f, id));
+            }
         }
     }
     let finalized = jit.finalize()?;

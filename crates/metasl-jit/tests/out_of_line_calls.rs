@@ -1,0 +1,230 @@
+//! Calls that are not inlined (`EngineConfig::inline_limit`): a global function called from more than one
+//! place whose expanded body is large is compiled once, as its own entry, and called. The results must be
+//! those of the inlined code and of the interpreter, bit for bit, for every way values cross a call (`in`,
+//! `out` and `inout` parameters of every shape, struct and array results, the state), the callee's loops
+//! must count against the caller's loop bound, and a call tree that would be millions of expressions
+//! inlined must compile.
+
+use metasl_interp::{Interpreter, Value};
+use metasl_jit::{CallError, Engine, EngineConfig, Unit};
+
+const SOURCE: &str = r#"
+struct Pair {
+    float a;
+    float b[3];
+};
+
+float big(float3 p, int n, out float side, inout float acc) {
+    float s = 0.0;
+    for (int k = 0; k < n; ++k)
+        s += sin(p.x * float(k)) * p.y - p.z / float(k + 1);
+    side = s * 0.5;
+    acc = acc + s;
+    return s + state::position.x;
+}
+
+Pair make_pair(float x) {
+    Pair q;
+    q.a = x;
+    q.b[0] = x * 2.0;
+    q.b[1] = x - 1.0;
+    q.b[2] = -x;
+    return q;
+}
+
+float sum_array(float v[3]) {
+    return v[0] + v[1] * 10.0 + v[2] * 100.0;
+}
+
+void scale_all(inout float v[3], float by, out int3 signs) {
+    for (int k = 0; k < 3; ++k)
+        v[k] = v[k] * by;
+    signs = int3(sign(v[0]), sign(v[1]), sign(v[2]));
+}
+
+float uses(float x, int n) {
+    float side = 0.0;
+    float acc = x;
+    float r = big(float3(x, 2.0, 3.0), n, side, acc);
+    float r2 = big(float3(-x, 0.5, 1.0), n + 1, side, acc);
+    Pair q = make_pair(x);
+    Pair q2 = make_pair(r);
+    float arr[3] = { x, r, r2 };
+    int3 s1;
+    int3 s2;
+    scale_all(arr, -2.0, s1);
+    scale_all(q.b, 0.5, s2);
+    return r + r2 + side + acc + q.a + q.b[0] + q.b[1] + q.b[2] + q2.b[2]
+        + sum_array(arr) + sum_array(q.b) + float(s1.x + s1.y * 3 + s2.z * 9);
+}
+
+float spins(int n) {
+    float s = 0.0;
+    for (int k = 0; k < n; ++k)
+        s += 1.0;
+    return s;
+}
+
+float twice(int n) {
+    return spins(n) + spins(n);
+}
+"#;
+
+fn engine(inline_limit: usize, loop_bound: Option<u64>) -> Engine {
+    Engine::new(EngineConfig {
+        inline_limit,
+        loop_bound,
+        ..EngineConfig::default()
+    })
+    .unwrap()
+}
+
+fn unit(inline_limit: usize, loop_bound: Option<u64>) -> Unit {
+    engine(inline_limit, loop_bound)
+        .compile(SOURCE, "calls.msl")
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The functions compiled for `name`: the listing has a section for each.
+fn compiled_functions(unit: &Unit, name: &str) -> Vec<String> {
+    unit.disassemble(name)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("; "))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn functions_called_from_two_places_are_compiled_once_and_called() {
+    let out_of_line = unit(0, None);
+    let mut got = compiled_functions(&out_of_line, "uses");
+    got.sort();
+    assert_eq!(got, ["big", "make_pair", "scale_all", "sum_array", "uses"]);
+    // By default these helpers are small enough to inline at every call.
+    assert_eq!(
+        compiled_functions(&unit(usize::MAX, None), "uses"),
+        ["uses"]
+    );
+    assert_eq!(
+        compiled_functions(
+            &Engine::new(EngineConfig::default())
+                .unwrap()
+                .compile(SOURCE, "c.msl")
+                .unwrap(),
+            "uses"
+        ),
+        ["uses"]
+    );
+}
+
+fn same(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Float(x), Value::Float(y)) => {
+            x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan())
+        }
+        _ => a == b,
+    }
+}
+
+#[test]
+fn called_and_inlined_code_agree_with_the_interpreter() {
+    let called = unit(0, None);
+    let inlined = unit(usize::MAX, None);
+    let m = called.module().clone();
+    let interp = Interpreter::new(&m).unwrap();
+    let f = m.find_function("uses").unwrap();
+    for x in [
+        -3.5f32,
+        -0.0,
+        0.0,
+        0.25,
+        1.0,
+        7.0,
+        1e20,
+        f32::NAN,
+        f32::INFINITY,
+    ] {
+        for n in [-1, 0, 1, 3, 8] {
+            let args = [Value::Float(x), Value::Int(n)];
+            let want = interp.call_function(f, &args).unwrap().0;
+            for (what, unit) in [("called", &called), ("inlined", &inlined)] {
+                let got = unit.call("uses", &args).unwrap().0;
+                assert!(
+                    same(&want, &got),
+                    "uses({x}, {n}) {what}: interpreter {want:?}, JIT {got:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_callee_spends_the_callers_loop_budget() {
+    for limit in [0, usize::MAX] {
+        let unit = unit(limit, Some(100));
+        // Two calls of 40 iterations each (and one more test per loop) fit in 100.
+        assert_eq!(
+            unit.call("twice", &[Value::Int(40)]).unwrap().0,
+            Value::Float(80.0)
+        );
+        // Two of 60 do not, though each alone would.
+        assert_eq!(
+            unit.call("spins", &[Value::Int(60)]).unwrap().0,
+            Value::Float(60.0)
+        );
+        assert_eq!(
+            unit.call("twice", &[Value::Int(60)]).unwrap_err(),
+            CallError::LoopLimit(100),
+            "inline limit {limit}"
+        );
+    }
+}
+
+/// `levels` functions, each calling the one below `fanout` times: `fanout^levels` copies of the bottom
+/// one when inlined.
+fn call_tree(levels: usize, fanout: usize) -> String {
+    let mut s = String::from(
+        "float t0(float x) {\n    float y = x * 1.5 - 0.25;\n    y = y * y - x;\n    \
+         return y * 0.125 + floor(y) * 0.5 + abs(x) * 0.001;\n}\n",
+    );
+    for level in 1..=levels {
+        let calls: Vec<String> = (0..fanout)
+            .map(|k| format!("t{}(x + {k}.0)", level - 1))
+            .collect();
+        s.push_str(&format!(
+            "float t{level}(float x) {{\n    return ({}) * 0.01;\n}}\n",
+            calls.join(" + ")
+        ));
+    }
+    s
+}
+
+#[test]
+fn a_call_tree_too_large_to_inline_compiles_with_calls() {
+    let src = call_tree(6, 6);
+    // 6^6 = 46,656 copies of `t0` inlined: past the lowering's limit on expressions per entry.
+    let inlined = engine(usize::MAX, None).compile(&src, "tree.msl").unwrap();
+    match inlined.call("t6", &[Value::Float(0.5)]) {
+        Err(CallError::Codegen(msg)) => {
+            assert!(msg.contains("expressions after inlining"), "{msg}")
+        }
+        other => panic!("expected the inlining limit, got {other:?}"),
+    }
+    // With the default limit, every level whose expanded body passes it (`t2`, 825 expressions, and
+    // `t5`) is compiled once and called; the levels between are inlined into them.
+    let called = engine(metasl_codegen::lower::DEFAULT_INLINE_LIMIT, None)
+        .compile(&src, "tree.msl")
+        .unwrap();
+    let mut compiled = compiled_functions(&called, "t6");
+    compiled.sort();
+    assert_eq!(compiled, ["t2", "t5", "t6"]);
+    let got = called.call("t6", &[Value::Float(0.5)]).unwrap().0;
+    let m = called.module().clone();
+    let want = Interpreter::new(&m)
+        .unwrap()
+        .call_function(m.find_function("t6").unwrap(), &[Value::Float(0.5)])
+        .unwrap()
+        .0;
+    assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
+}

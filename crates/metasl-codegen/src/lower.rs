@@ -203,6 +203,10 @@ pub const STATUS_LOOP_LIMIT: u32 = 1;
 /// Largest stack use of one entry point (local arrays and temporaries), in bytes.
 pub const MAX_STACK_BYTES: u32 = 1 << 20;
 
+/// Stack counted per frame of an out-of-line call on top of its own allocations: spill slots, saved
+/// registers and the return address ([`LowerEnv::check_stack`]).
+pub const FRAME_ALLOWANCE: u32 = 1 << 10;
+
 /// Largest number of expression nodes evaluated unconditionally in place of a branch (both arms of a
 /// `?:` or an `if`, the right operand of `&&`/`||`): enough for typical masks and clamps, small enough
 /// that computing the untaken side costs less than a mispredicted branch (about 15-20 cycles).
@@ -260,6 +264,8 @@ pub struct LowerEnv<'a> {
     /// Functions calls were emitted to since the last [`LowerEnv::take_called`]: the module must
     /// define them (each is an entry, `metasl_fn_<index>`).
     called: std::cell::RefCell<Vec<FunctionId>>,
+    /// Per lowered function: the stack it allocates itself, and the functions it calls out of line.
+    frames: std::cell::RefCell<std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>>,
 }
 
 /// The input values of one shader instance, compiled into its methods as constants (what OSL calls
@@ -294,7 +300,43 @@ impl<'a> LowerEnv<'a> {
             specialization: None,
             out_of_line: out_of_line_functions(ir, options.inline_limit),
             called: std::cell::RefCell::new(Vec::new()),
+            frames: std::cell::RefCell::new(std::collections::HashMap::new()),
         }
+    }
+
+    /// Checks that no chain of out-of-line calls from `entry` needs more than [`MAX_STACK_BYTES`] of
+    /// stack in all (each frame's own allocations plus [`FRAME_ALLOWANCE`] for what Cranelift adds),
+    /// the bound a single entry is held to; `entry` and every function it calls must have been lowered.
+    pub fn check_stack(&self, entry: FunctionId) -> Result<()> {
+        let frames = self.frames.borrow();
+        // Deepest use from each function, callees first (call chains are at most 64 deep and acyclic).
+        fn deepest(
+            f: FunctionId,
+            frames: &std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>,
+            memo: &mut std::collections::HashMap<FunctionId, u64>,
+        ) -> u64 {
+            if let Some(d) = memo.get(&f) {
+                return *d;
+            }
+            let (own, callees) = frames.get(&f).cloned().unwrap_or_default();
+            let below = callees
+                .iter()
+                .map(|c| deepest(*c, frames, memo))
+                .max()
+                .unwrap_or(0);
+            let d = u64::from(own) + u64::from(FRAME_ALLOWANCE) + below;
+            memo.insert(f, d);
+            d
+        }
+        let used = deepest(entry, &frames, &mut std::collections::HashMap::new());
+        if used > u64::from(MAX_STACK_BYTES) {
+            return Err(unsupported(&format!(
+                "a chain of calls using {} KiB of stack (more than {} KiB)",
+                used / 1024,
+                MAX_STACK_BYTES / 1024
+            )));
+        }
+        Ok(())
     }
 
     /// Whether calls to `f` are calls, not inlined copies.
@@ -429,6 +471,7 @@ pub fn lower_entry<M: Module>(
         consts: std::collections::HashMap::new(),
         dead: None,
         continued: Vec::new(),
+        callees: Vec::new(),
     };
     // Parameters come from the argument block.
     let layout = arg_layout(env.ir, f);
@@ -476,6 +519,12 @@ pub fn lower_entry<M: Module>(
                 .iadd_imm_s(args, i64::from(layout.offsets[f.params.len()]));
         lw.store_value(addr, &f.ret, &ret)?;
     }
+    let mut callees = std::mem::take(&mut lw.callees);
+    callees.sort();
+    callees.dedup();
+    env.frames
+        .borrow_mut()
+        .insert(func, (lw.stack_bytes, callees));
     let ok = lw.b.ins().iconst(types::I32, i64::from(STATUS_OK));
     lw.b.ins().return_(&[ok]);
     lw.enter(abort);
@@ -584,6 +633,8 @@ struct Lower<'a, 'b, 'c, M: Module> {
     consts: std::collections::HashMap<(Block, ClifType, u64), Value>,
     /// The last block made for unreachable code ([`Self::continue_unreachable`]).
     dead: Option<Block>,
+    /// The functions this entry calls out of line.
+    callees: Vec<FunctionId>,
     /// The continue targets some `continue` has jumped to (a loop whose body never continues runs its
     /// `continuing` part in the block where the body ends).
     continued: Vec<Block>,
@@ -1079,6 +1130,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .declare_function(&entry_symbol(func), cranelift_module::Linkage::Local, &sig)
             .map_err(|e| unsupported(&format!("declaring `{}`: {e}", f.name)))?;
         self.env.called.borrow_mut().push(func);
+        self.callees.push(func);
         let callee = self.module.declare_func_in_func(id, self.b.func);
         let call = self.b.ins().call(callee, &[child]);
         let status = self.b.inst_results(call)[0];

@@ -334,6 +334,10 @@ fn build_entries_with(
             }
         }
     }
+    for f in funcs {
+        env.check_stack(*f)
+            .map_err(|e| name_function(e, &module.function(*f).name))?;
+    }
     let finalized = jit.finalize()?;
     let addrs = funcs
         .iter()

@@ -228,3 +228,41 @@ fn a_call_tree_too_large_to_inline_compiles_with_calls() {
         .0;
     assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
 }
+
+/// `levels` functions with a local array of `kib` KiB each, each calling the one below from two places.
+fn stack_chain(levels: usize, kib: usize) -> String {
+    let n = kib * 256;
+    let mut s = format!(
+        "float s0(float x) {{\n    float a[{n}];\n    a[{}] = x;\n    return a[{}] + x;\n}}\n",
+        n - 1,
+        n - 1
+    );
+    for level in 1..levels {
+        s.push_str(&format!(
+            "float s{level}(float x) {{\n    float a[{n}];\n    a[0] = s{p}(x) + s{p}(x + 1.0);\n    return a[0];\n}}\n",
+            p = level - 1
+        ));
+    }
+    s
+}
+
+/// The stack bound of one entry (1 MiB of explicit allocations) holds for a chain of calls as a whole:
+/// eight frames of 100 KiB run, twelve are refused when compiled (with a message, not a crash).
+#[test]
+fn a_chain_of_calls_is_held_to_the_stack_bound_of_one_entry() {
+    let calls = engine(0, None);
+    let ok = calls.compile(&stack_chain(8, 100), "stack.msl").unwrap();
+    let got = ok.call("s7", &[Value::Float(1.0)]).unwrap().0;
+    let m = ok.module().clone();
+    let want = Interpreter::new(&m)
+        .unwrap()
+        .call_function(m.find_function("s7").unwrap(), &[Value::Float(1.0)])
+        .unwrap()
+        .0;
+    assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
+    let deep = calls.compile(&stack_chain(12, 100), "stack.msl").unwrap();
+    match deep.call("s11", &[Value::Float(1.0)]) {
+        Err(CallError::Codegen(msg)) => assert!(msg.contains("KiB of stack"), "{msg}"),
+        other => panic!("expected the stack bound, got {other:?}"),
+    }
+}

@@ -18,8 +18,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         specialize: shader.is_some(),
         ..Default::default()
     })?;
-    const ROUNDS: usize = 6;
-    const PER_ROUND: usize = 150;
+    const ROUNDS: usize = 40;
+    const PER_ROUND: usize = 25;
     let mut best = f64::MAX;
     for _ in 0..ROUNDS {
         let start = Instant::now();

@@ -68,14 +68,18 @@ pub fn is_flat(m: &Module, ty: &Type) -> bool {
     }
 }
 
+/// The lanes of a type, in order; up to 16 (a matrix) without a heap allocation: the lowering asks for
+/// them at nearly every expression, and allocating them was a tenth of its time.
+pub type Lanes = smallvec::SmallVec<[LaneKind; 16]>;
+
 /// The lanes of a flat type, in order.
-pub fn flat_lanes(m: &Module, ty: &Type) -> Vec<LaneKind> {
-    let mut out = Vec::new();
+pub fn flat_lanes(m: &Module, ty: &Type) -> Lanes {
+    let mut out = Lanes::new();
     push_lanes(m, ty, &mut out);
     out
 }
 
-fn push_lanes(m: &Module, ty: &Type, out: &mut Vec<LaneKind>) {
+fn push_lanes(m: &Module, ty: &Type, out: &mut Lanes) {
     match ty {
         Type::Void => {}
         Type::Scalar(s) | Type::Vector(s, _) | Type::Matrix(s, _, _) => {

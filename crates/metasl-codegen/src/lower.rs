@@ -27,6 +27,7 @@
 //! | sin cos tan asin acos atan atan2 exp exp2 log log2 log10 float pow, sincos, rotate_basis, modf | precise: libm through registered imports (`sinf` ...); fast: the f32x4 polynomials of [`crate::fastmath`], four lanes of a vector argument at a time, and libm for a scalar argument | libm is within 2 ulp; the f32x4 polynomials beat glibc by 1.5-2x, the scalar ones are slower than glibc (crates/metasl-codegen/README.md) |
 //! | fmod, `%` on floats | libm `fmodf`; inline `x - trunc(x * 2^-k) * 2^k` (sign of `x`) when the divisor is a constant `±2^k`, `k >= 0` | exact either way (every step of the inline sequence is exact); the call costs about 5 ns |
 //! | `/` on floats | `fdiv`; by a constant power of two with a normal reciprocal, `fmul` by the reciprocal | the same correctly rounded quotient; `divss` has 3-4x the latency of `mulss` |
+//! | conversions | `int` literal to float: a float constant; float to `int` of `x ± 0.0`: of `x` | the same values (`x + 0.0` differs from `x` only at `-0.0`, and both convert to 0); lattice code then converts each coordinate once (marble: 24 conversions to 6) |
 //! | luminance(Color3/Color), bsdf_check_type, bsdf_invalid_sample | inline, the runtime's formula | measured 1.3-1.8 ns inline against 2.7-3.0 ns through the table (runtime/README.md) |
 //! | bsdf_component_sum, bsdf_choose_component on sized arrays of up to 16 elements | inline, unrolled and branch-free, step for step the runtime's algorithm | the arrays are small and often constant; the calls and the array copies they need dominated `bsdf_select` (140 ns against 25 ns native); `tests/inline_lowerings.rs` checks them against the runtime |
 //! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum and bsdf_choose_component on unsized arrays | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
@@ -48,7 +49,7 @@ use crate::error::{CodegenError, Result};
 use crate::fastmath;
 use crate::isa::Features;
 use crate::layout::{
-    BlockLayout, LaneKind, array_stride, field_offset, flat_lanes, is_flat, lane_offsets,
+    BlockLayout, LaneKind, Lanes, array_stride, field_offset, flat_lanes, is_flat, lane_offsets,
     size_align,
 };
 use crate::precise::{PreciseCalls, PreciseFn, PreciseImports};
@@ -468,7 +469,7 @@ pub fn lower_entry<M: Module>(
         sigs: Vec::new(),
         abort,
         spec_inputs,
-        consts: std::collections::HashMap::new(),
+        consts: rustc_hash::FxHashMap::default(),
         dead: None,
         continued: Vec::new(),
         callees: Vec::new(),
@@ -589,9 +590,9 @@ struct Loc {
 
 enum LocBase {
     /// Lanes of a flat local.
-    Vars(Vec<Variable>, Vec<LaneKind>),
+    Vars(Vec<Variable>, Lanes),
     /// Lanes of a folded (specialised) input: constants defined in the entry block, read-only.
-    Consts(Vec<Value>, Vec<LaneKind>),
+    Consts(Vec<Value>, Lanes),
     /// A flat value in memory (loaded whole, written back whole), valid when `valid` holds.
     FlatMem {
         addr: Value,
@@ -630,7 +631,7 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// Constants already made in a block, by type and bits: reused instead of made again (most of
     /// the instructions of an inlined program were repeated zeros and literals, and every one costs
     /// compile time before Cranelift's value numbering removes it).
-    consts: std::collections::HashMap<(Block, ClifType, u64), Value>,
+    consts: rustc_hash::FxHashMap<(Block, ClifType, u64), Value>,
     /// The last block made for unreachable code ([`Self::continue_unreachable`]).
     dead: Option<Block>,
     /// The functions this entry calls out of line.
@@ -1563,6 +1564,37 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.ins().bitcast(float_ty, flags, r)
     }
 
+    /// `x` with additions and subtractions of a constant zero (of either sign) peeled off, for a
+    /// conversion to `int`: `x + 0.0` differs from `x` only for `x = -0.0` (it gives `+0.0`), and both
+    /// convert to 0. Lattice code such as `int(floor(p) + float3(1, 0, 0))` then converts each
+    /// `floor(p.y)` once instead of once per corner (marble: 24 conversions and multiplications become 6).
+    fn without_zero_addend(&self, mut x: Value) -> Value {
+        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
+        let is_zero = |v: Value| self.f32_constant(v) == Some(0.0);
+        for _ in 0..8 {
+            let dfg = &self.b.func.dfg;
+            let ValueDef::Result(inst, 0) = dfg.value_def(x) else {
+                break;
+            };
+            x = match dfg.insts[inst] {
+                InstructionData::Binary {
+                    opcode: Opcode::Fadd,
+                    args: [a, b],
+                } if is_zero(b) => a,
+                InstructionData::Binary {
+                    opcode: Opcode::Fadd,
+                    args: [a, b],
+                } if is_zero(a) => b,
+                InstructionData::Binary {
+                    opcode: Opcode::Fsub,
+                    args: [a, b],
+                } if is_zero(b) => a,
+                _ => break,
+            };
+        }
+        x
+    }
+
     /// Evaluates a `return`'s value into the frame's return slot.
     fn set_return_value(&mut self, value: Option<ExprId>) -> Result<()> {
         if let Some(e) = value {
@@ -2096,7 +2128,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// The flat lanes of a place's base (read whole), or `None` for aggregates.
-    fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(Vec<Value>, Vec<LaneKind>)>> {
+    fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(Vec<Value>, Lanes)>> {
         let m = self.ir();
         Ok(match base {
             LocBase::Vars(vars, kinds) => Some((
@@ -2143,7 +2175,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     _ => None,
                 };
                 let n = flat_lanes(m, &loc.ty).len();
-                let out_kinds: Vec<LaneKind> = match loc.alts.first() {
+                let out_kinds: Lanes = match loc.alts.first() {
                     Some((_, idx)) => idx.iter().map(|&i| kinds[i]).collect(),
                     None => flat_lanes(m, &loc.ty),
                 };
@@ -2426,8 +2458,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.b.ins().fcvt_from_sint(types::F32, i)
             }
             (Int, Bool) => self.b.ins().icmp_imm_s(IntCC::NotEqual, x, 0),
-            (Int, Double) => self.b.ins().fcvt_from_sint(types::F64, x),
-            (Int, _) => self.b.ins().fcvt_from_sint(types::F32, x),
+            // A literal converts now (`float3(1, 0, 0)`), so later rewrites see a float constant; `as`
+            // rounds to nearest like `cvtsi2ss`.
+            (Int, Double) => match self.i32_constant(x) {
+                Some(k) => self.konst(types::F64, f64::from(k).to_bits()),
+                None => self.b.ins().fcvt_from_sint(types::F64, x),
+            },
+            (Int, _) => match self.i32_constant(x) {
+                Some(k) => self.fconst(k as f32),
+                None => self.b.ins().fcvt_from_sint(types::F32, x),
+            },
             (Double, Bool) => {
                 let z = self.b.ins().f64const(0.0);
                 self.b.ins().fcmp(FloatCC::NotEqual, x, z)
@@ -2436,7 +2476,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let z = self.b.ins().f32const(0.0);
                 self.b.ins().fcmp(FloatCC::NotEqual, x, z)
             }
-            (_, Int) => self.b.ins().fcvt_to_sint_sat(types::I32, x),
+            (_, Int) => {
+                let x = self.without_zero_addend(x);
+                self.b.ins().fcvt_to_sint_sat(types::I32, x)
+            }
             (Double, _) => self.b.ins().fdemote(types::F32, x),
             (_, Double) => self.b.ins().fpromote(types::F64, x),
             // float <-> half share the representation.
@@ -3515,6 +3558,21 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression).
+    fn i32_constant(&self, v: Value) -> Option<i32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
+        let dfg = &self.b.func.dfg;
+        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
+            return None;
+        };
+        match dfg.insts[inst] {
+            InstructionData::UnaryImm {
+                opcode: Opcode::Iconst,
+                imm,
+            } if dfg.value_type(v) == types::I32 => Some(imm.bits() as i32),
+            _ => None,
+        }
+    }
+
     fn f32_constant(&self, v: Value) -> Option<f32> {
         use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
         let dfg = &self.b.func.dfg;

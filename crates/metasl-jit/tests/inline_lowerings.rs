@@ -3,7 +3,9 @@
 //! - `fmod(x, ±2^k)` (k >= 0) inline against C `fmodf`;
 //! - `x / 2^k` as a multiplication by the reciprocal against IEEE division;
 //! - `bsdf_component_sum` and `bsdf_choose_component` on sized arrays, unrolled inline, against the
-//!   runtime's implementation (what the engines call for unsized arrays) and the interpreter.
+//!   runtime's implementation (what the engines call for unsized arrays) and the interpreter;
+//! - `int(x ± 0.0)` converted as `int(x)`, against Rust's saturating `as` on the sum;
+//! - `int` literals converted to float at compile time (`float3(1, 0, 0)`), against `as f32`.
 
 use metasl_interp::{Interpreter, State, Value};
 use metasl_jit::{Engine, EngineConfig, Unit};
@@ -24,6 +26,23 @@ float div_eighth(float x) { return x / 0.125; }
 float div_m2(float x) { return x / -2.0; }
 float div_tiny(float x) { return x / 5.877471754111438e-39; }
 float div_three(float x) { return x / 3.0; }
+int int_plus_zero(float x) { return int(x + 0.0); }
+int int_zero_plus(float x) { return int(0.0 + x); }
+int int_plus_negative_zero(float x) { return int(x + -0.0); }
+int int_minus_zero(float x) { return int(x - 0.0); }
+int int_minus_negative_zero(float x) { return int(x - -0.0); }
+int int_plus_one(float x) { return int(x + 1.0); }
+float3 ints_to_float(float x) { return float3(16777217, -2147483647, 0) * x; }
+/* Lattice corners: `int(i.y)` is converted once for all four corners that share it. */
+int corners(float3 p) {
+    float3 i = floor(p);
+    int3 a = int3(i);
+    int3 b = int3(i + float3(1, 0, 0));
+    int3 c = int3(i + float3(0, 1, 0));
+    int3 d = int3(i + float3(1, 1, 0));
+    return a.x + a.y * 3 + b.y * 5 + c.x * 7 + d.z * 11 + a.z * 13 + b.z * 17 + c.z * 19
+        + b.x * 23 + d.y * 29;
+}
 
 Bsdf_components flags(int bits) {
     Bsdf_components c = bsdf::no_components;
@@ -161,6 +180,25 @@ proptest! {
     }
 
     #[test]
+    fn conversion_to_int_ignores_a_zero_addend(x in any_f32()) {
+        for (name, want) in [
+            ("int_plus_zero", (x + 0.0) as i32),
+            ("int_zero_plus", (0.0 + x) as i32),
+            ("int_plus_negative_zero", (x + -0.0) as i32),
+            ("int_minus_zero", (x - 0.0) as i32),
+            ("int_minus_negative_zero", (x - -0.0) as i32),
+            ("int_plus_one", (x + 1.0) as i32),
+        ] {
+            let got = call(name, &[Value::Float(x)]);
+            prop_assert_eq!(&got, &Value::Int(want), "{}({:e})", name, x);
+        }
+        let got = call("ints_to_float", &[Value::Float(x)]);
+        let want: Vec<f32> = [16_777_217i32 as f32, -2_147_483_647i32 as f32, 0.0].iter().map(|k| k * x).collect();
+        let Value::Floats(got) = got else { panic!("float3") };
+        prop_assert!(got.iter().zip(&want).all(|(a, b)| same_f32(*a, *b)), "{:?} {:?}", got, want);
+    }
+
+    #[test]
     fn division_by_a_power_of_two_is_exact(x in any_f32()) {
         for (name, y) in [
             ("div_8", 8.0f32),
@@ -222,5 +260,29 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn lattice_corners_convert_each_coordinate_once() {
+    let listing = unit().disassemble("corners").unwrap();
+    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    let conversions = clif.matches("fcvt_to_sint_sat").count();
+    // floor(p).x, .y, .z and floor(p).x + 1, .y + 1: five distinct values.
+    assert_eq!(conversions, 5, "{clif}");
+    let m = unit().module();
+    let interp = Interpreter::new(m).unwrap();
+    for p in [
+        [0.5f32, -1.5, 2.25],
+        [-0.0, 0.0, -0.0],
+        [1e10, -1e10, f32::NAN],
+        [-0.75, 3.0, 7.9],
+    ] {
+        let args = [Value::Floats(p.to_vec())];
+        let want = interp
+            .call_function(m.find_function("corners").unwrap(), &args)
+            .unwrap()
+            .0;
+        assert_eq!(call("corners", &args), want, "corners({p:?})");
     }
 }

@@ -648,12 +648,20 @@ impl Unit {
     }
 
     /// The entry address of `func`, compiling it now if it was not compiled eagerly and not called before.
+    #[inline]
     fn entry(&self, func: FunctionId) -> Result<usize, CallError> {
-        let inner = &self.inner;
-        let addr = inner.entries[func.index()].load(Ordering::Acquire);
+        let addr = self.inner.entries[func.index()].load(Ordering::Acquire);
         if addr != 0 {
             return Ok(addr);
         }
+        self.compile_entry(func)
+    }
+
+    /// [`Unit::entry`] for a function not compiled yet.
+    #[cold]
+    #[inline(never)]
+    fn compile_entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let inner = &self.inner;
         let f = inner.module.function(func);
         if f.kind == FunctionKind::Init {
             return Err(CallError::NotFound {
@@ -735,6 +743,7 @@ impl Unit {
     }
 
     /// Runs the entry of `func` with the given blocks.
+    #[inline]
     fn run(
         &self,
         func: FunctionId,
@@ -1004,6 +1013,7 @@ impl Unit {
             main,
             scratch,
             specialized: None,
+            shade_entry: 0,
         };
         if self.inner.engine.config.specialize && main.is_some() {
             instance.specialize()?;
@@ -1163,6 +1173,9 @@ pub struct Instance {
     from_state: Vec<(usize, usize, usize)>,
     /// `main()` compiled with this instance's input values as constants ([`Instance::specialize`]).
     specialized: Option<Arc<SpecializedMain>>,
+    /// The address `shade` calls (the specialised or the generic `main`), 0 until first resolved: the
+    /// per-point path then reads no `Arc` and no entry table.
+    shade_entry: usize,
 }
 
 /// Code of one instance's specialised `main()`: its entry address and the module holding it.
@@ -1310,6 +1323,7 @@ impl Instance {
             entry,
             code: Mutex::new(Some(code)),
         }));
+        self.shade_entry = entry;
         Ok(())
     }
 
@@ -1379,17 +1393,14 @@ impl Instance {
             });
         };
         self.follow_state(state);
-        if let Some(spec) = &self.specialized {
-            return self.unit.run_entry(
-                spec.entry,
-                &mut self.scratch,
-                Some(&mut self.block),
-                state,
-                &self.table.0,
-            );
+        if self.shade_entry == 0 {
+            self.shade_entry = match &self.specialized {
+                Some(spec) => spec.entry,
+                None => self.unit.entry(main)?,
+            };
         }
-        self.unit.run(
-            main,
+        self.unit.run_entry(
+            self.shade_entry,
             &mut self.scratch,
             Some(&mut self.block),
             state,

@@ -5,17 +5,28 @@
 //! ```text
 //! cargo run --release --example compile_time -- benches/shaders/marble.msl            # generic
 //! cargo run --release --example compile_time -- benches/shaders/marble.msl Bench_marble  # specialised
+//! cargo run --release --example compile_time -- --fast benches/shaders/marble.msl     # fast math
 //! ```
 
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
-    let path = args.next().ok_or("usage: compile_time FILE [SHADER]")?;
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let fast = args.first().is_some_and(|a| a == "--fast");
+    if fast {
+        args.remove(0);
+    }
+    let mut args = args.into_iter();
+    let path = args.next().ok_or("usage: compile_time [--fast] FILE [SHADER]")?;
     let shader = args.next();
     let source = std::fs::read_to_string(&path)?;
     let engine = metasl::Engine::new(metasl::EngineConfig {
         specialize: shader.is_some(),
+        math: if fast {
+            metasl::MathMode::Fast
+        } else {
+            metasl::MathMode::Precise
+        },
         ..Default::default()
     })?;
     const ROUNDS: usize = 40;
@@ -38,8 +49,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         "to a unit"
     };
+    let mode = if fast { "fast" } else { "precise" };
     println!(
-        "{path}: {:.0} us {what} (minimum of {ROUNDS} rounds of {PER_ROUND})",
+        "{path} ({mode}): {:.0} us {what} (minimum of {ROUNDS} rounds of {PER_ROUND})",
         best * 1e6
     );
     Ok(())

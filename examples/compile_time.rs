@@ -17,7 +17,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.remove(0);
     }
     let mut args = args.into_iter();
-    let path = args.next().ok_or("usage: compile_time [--fast] FILE [SHADER]")?;
+    let path = args
+        .next()
+        .ok_or("usage: compile_time [--fast] FILE [SHADER]")?;
     let shader = args.next();
     let source = std::fs::read_to_string(&path)?;
     let engine = metasl::Engine::new(metasl::EngineConfig {

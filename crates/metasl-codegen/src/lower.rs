@@ -29,7 +29,7 @@
 //! | `/` on floats | `fdiv`; by a constant power of two with a normal reciprocal, `fmul` by the reciprocal | the same correctly rounded quotient; `divss` has 3-4x the latency of `mulss` |
 //! | conversions | `int` literal to float: a float constant; float to `int` of `x ± 0.0`: of `x` | the same values (`x + 0.0` differs from `x` only at `-0.0`, and both convert to 0); lattice code then converts each coordinate once (marble: 24 conversions to 6) |
 //! | luminance(Color3/Color), bsdf_check_type, bsdf_invalid_sample | inline, the runtime's formula | measured 1.3-1.8 ns inline against 2.7-3.0 ns through the table (runtime/README.md) |
-//! | bsdf_component_sum, bsdf_choose_component on sized arrays of up to 16 elements | inline, unrolled and branch-free, step for step the runtime's algorithm | the arrays are small and often constant; the calls and the array copies they need dominated `bsdf_select` (140 ns against 25 ns native); `tests/inline_lowerings.rs` checks them against the runtime |
+//! | bsdf_component_sum, bsdf_choose_component on sized arrays of up to 16 elements | inline, unrolled, step for step the runtime's algorithm with its branches | the arrays are small and often constant; the calls and the array copies they need dominated `bsdf_select` (140 ns against 25 ns native); branches beat chained selects (36 against 51 ns: component masks are usually uniform across neighbouring points); `tests/inline_lowerings.rs` checks them against the runtime |
 //! | luminance(Spectrum), eval_at_wavelength, max/min_value(_wavelength), Spectrum<->Color, bsdf_component_sum and bsdf_choose_component on unsized arrays | call through [`MslRuntimeTable`] | 7-72 ns of work per call, call overhead under 5 %; one implementation keeps the engines identical |
 //! | tex1D tex2D tex3D texCUBE | call through [`MslRuntimeTable`] | the host may replace the texture system |
 //! | ddx ddy | `Expr::Derivative`: forward-mode from the state differentials | single-point kernels |
@@ -3666,19 +3666,30 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .unzip()
     }
 
-    /// `bsdf_component_sum` unrolled: the runtime's running sum, in index order.
+    /// `bsdf_component_sum` unrolled: the runtime's running sum, in index order, one branch per
+    /// element (masks are usually uniform across neighbouring points, and a predicted branch costs less
+    /// than a chain of selects).
     fn component_sum(&mut self, pmf: &[Value], tps: &[Value], allowed: Value) -> Value {
-        let mut sum = self.fconst(0.0);
+        let sum = self.b.declare_var(types::F32);
+        let zero = self.fconst(0.0);
+        self.b.def_var(sum, zero);
         for (p, t) in pmf.iter().zip(tps) {
             let on = self.b.ins().band(*t, allowed);
-            let added = self.b.ins().fadd(sum, *p);
-            sum = self.b.ins().select(on, added, sum);
+            let (add, next) = (self.b.create_block(), self.b.create_block());
+            self.b.ins().brif(on, add, &[], next, &[]);
+            self.enter(add);
+            let s = self.b.use_var(sum);
+            let added = self.b.ins().fadd(s, *p);
+            self.b.def_var(sum, added);
+            self.b.ins().jump(next, &[]);
+            self.enter(next);
         }
-        sum
+        self.b.use_var(sum)
     }
 
-    /// `bsdf_choose_component` unrolled and branch-free, step for step the runtime's algorithm
-    /// (`metasl_runtime::bsdf::bsdf_choose_component`): returns the index, the new `select` and `norm`.
+    /// `bsdf_choose_component` unrolled, step for step the runtime's algorithm
+    /// (`metasl_runtime::bsdf::bsdf_choose_component`), with one branch per test as the runtime has:
+    /// returns the index, the new `select` and `norm`.
     fn choose_component(
         &mut self,
         pmf: &[Value],
@@ -3689,29 +3700,44 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let total = self.component_sum(pmf, tps, allowed);
         let zero = self.fconst(0.0);
         let target = self.b.ins().fmul(select, total);
-        let mut running = zero;
-        let mut found = self.b.ins().iconst(types::I8, 0);
-        let mut chosen = self.b.ins().iconst(types::I32, -1);
-        let mut before_chosen = zero;
-        let mut pmf_chosen = zero;
+        let [running, chosen, before_chosen, pmf_chosen] =
+            [types::F32, types::I32, types::F32, types::F32].map(|t| self.b.declare_var(t));
+        let minus_one = self.b.ins().iconst(types::I32, -1);
+        self.b.def_var(running, zero);
+        self.b.def_var(chosen, minus_one);
+        self.b.def_var(before_chosen, zero);
+        self.b.def_var(pmf_chosen, zero);
+        let done = self.b.create_block();
         for (i, (p, t)) in pmf.iter().zip(tps).enumerate() {
             let bits = self.b.ins().band(*t, allowed);
-            let on = self.b.ins().icmp_imm_s(IntCC::NotEqual, bits, 0);
-            let searching = self.b.ins().icmp_imm_s(IntCC::Equal, found, 0);
-            let active = self.b.ins().band(on, searching);
-            let before = running;
-            let added = self.b.ins().fadd(running, *p);
-            running = self.b.ins().select(active, added, running);
+            let (active, pick, next) = (
+                self.b.create_block(),
+                self.b.create_block(),
+                self.b.create_block(),
+            );
+            self.b.ins().brif(bits, active, &[], next, &[]);
+            self.enter(active);
+            let before = self.b.use_var(running);
+            let added = self.b.ins().fadd(before, *p);
+            self.b.def_var(running, added);
             let positive = self.b.ins().fcmp(FloatCC::GreaterThan, *p, zero);
-            let pick = self.b.ins().band(active, positive);
+            self.b.ins().brif(positive, pick, &[], next, &[]);
+            self.enter(pick);
             let index = self.b.ins().iconst(types::I32, i as i64);
-            chosen = self.b.ins().select(pick, index, chosen);
-            before_chosen = self.b.ins().select(pick, before, before_chosen);
-            pmf_chosen = self.b.ins().select(pick, *p, pmf_chosen);
+            self.b.def_var(chosen, index);
+            self.b.def_var(before_chosen, before);
+            self.b.def_var(pmf_chosen, *p);
             let past = self.b.ins().fcmp(FloatCC::GreaterThan, added, target);
-            let stop = self.b.ins().band(pick, past);
-            found = self.b.ins().bor(found, stop);
+            self.b.ins().brif(past, done, &[], next, &[]);
+            self.enter(next);
         }
+        self.b.ins().jump(done, &[]);
+        self.enter(done);
+        let (chosen, before_chosen, pmf_chosen) = (
+            self.b.use_var(chosen),
+            self.b.use_var(before_chosen),
+            self.b.use_var(pmf_chosen),
+        );
         // `!(total > 0)` (also NaN) or no positive component: -1, `select` unchanged.
         let total_ok = self.b.ins().fcmp(FloatCC::GreaterThan, total, zero);
         let has = self
@@ -3719,7 +3745,6 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .ins()
             .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, chosen, 0);
         let ok = self.b.ins().band(total_ok, has);
-        let minus_one = self.b.ins().iconst(types::I32, -1);
         let k = self.b.ins().select(ok, chosen, minus_one);
         let offset = self.b.ins().fsub(target, before_chosen);
         let rescaled = self.b.ins().fdiv(offset, pmf_chosen);

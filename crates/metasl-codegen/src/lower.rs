@@ -469,7 +469,8 @@ pub fn lower_entry<M: Module>(
         sigs: Vec::new(),
         abort,
         spec_inputs,
-        consts: rustc_hash::FxHashMap::default(),
+        consts: std::collections::HashMap::new(),
+        recent_consts: [None; 64],
         dead: None,
         continued: Vec::new(),
         callees: Vec::new(),
@@ -631,7 +632,12 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// Constants already made in a block, by type and bits: reused instead of made again (most of
     /// the instructions of an inlined program were repeated zeros and literals, and every one costs
     /// compile time before Cranelift's value numbering removes it).
-    consts: rustc_hash::FxHashMap<(Block, ClifType, u64), Value>,
+    ///
+    /// Keyed with the standard (SipHash) hasher on purpose: the bits are the shader's literals, and a
+    /// fixed, unkeyed hash such as FxHash lets a crafted source make every constant collide.
+    consts: std::collections::HashMap<ConstKey, Value>,
+    /// The most recent entries of `consts`, direct-mapped ([`Lower::konst`]).
+    recent_consts: [Option<(ConstKey, Value)>; 64],
     /// The last block made for unreachable code ([`Self::continue_unreachable`]).
     dead: Option<Block>,
     /// The functions this entry calls out of line.
@@ -640,6 +646,9 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// `continuing` part in the block where the body ends).
     continued: Vec<Block>,
 }
+
+/// A constant of one block: the block, its type and its bits.
+type ConstKey = (Block, ClifType, u64);
 
 fn reg_ty(k: LaneKind) -> ClifType {
     match k {
@@ -2691,18 +2700,32 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// A constant of type `ty` with these bits (ints sign-extended), made once per block.
     fn konst(&mut self, ty: ClifType, bits: u64) -> Value {
         let block = self.b.current_block();
-        if let Some(block) = block
-            && let Some(v) = self.consts.get(&(block, ty, bits))
-        {
-            return *v;
+        let key = block.map(|b| (b, ty, bits));
+        // A small direct-mapped cache in front of the map: most constants are the same few zeros and
+        // literals, and the map's SipHash showed in compile time. A crafted set of constants can only
+        // make it miss.
+        let slot = (bits ^ (bits >> 23) ^ (bits >> 47) ^ u64::from(ty.bytes())) as usize
+            % self.recent_consts.len();
+        if let Some(key) = key {
+            if let Some((k, v)) = self.recent_consts[slot]
+                && k == key
+            {
+                return v;
+            }
+            if let Some(v) = self.consts.get(&key) {
+                let v = *v;
+                self.recent_consts[slot] = Some((key, v));
+                return v;
+            }
         }
         let v = match ty {
             types::F32 => self.b.ins().f32const(f32::from_bits(bits as u32)),
             types::F64 => self.b.ins().f64const(f64::from_bits(bits)),
             t => self.b.ins().iconst(t, bits as i64),
         };
-        if let Some(block) = block {
-            self.consts.insert((block, ty, bits), v);
+        if let Some(key) = key {
+            self.consts.insert(key, v);
+            self.recent_consts[slot] = Some((key, v));
         }
         v
     }

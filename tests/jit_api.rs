@@ -1064,6 +1064,9 @@ float loops(float a, int n) {
 }
 "#;
 
+/// Fast mode changes transcendentals and, with `fuse_multiply_add` where the host has FMA, multiply-adds
+/// (`fast_multiply_adds_are_fused_and_correctly_rounded`); without fusion (the default), code without
+/// transcendentals gives precise mode's bits.
 #[test]
 fn fast_math_is_bit_identical_to_precise_mode_without_transcendentals() {
     let _g = serial();
@@ -1290,4 +1293,97 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
             (s("count_it"), vec![(s("xs"), s("int[]"), "in")], s("int")),
         ]
     );
+}
+
+const MULTIPLY_ADDS: &str = r#"
+float mad(float a, float b, float c) { return a * b + c; }
+float msub(float a, float b, float c) { return a * b - c; }
+float nmadd(float a, float b, float c) { return c - a * b; }
+float dot2(float a, float b, float c) { return dot(float2(a, b), float2(c, a)); }
+float lerp1(float a, float b, float c) { return lerp(a, b, c); }
+"#;
+
+/// Fast mode with `fuse_multiply_add` on a host with FMA: each multiply-add is one `fma`, so its result is
+/// the correctly rounded `a * b + c` (Rust's `mul_add`), the bound the docs state; precise mode (and fast
+/// mode without the option, or on a host without FMA) rounds the product and the sum apart.
+#[test]
+fn fast_multiply_adds_are_fused_and_correctly_rounded() {
+    let _g = serial();
+    let host_fma =
+        std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx");
+    let fast = compile_with(
+        EngineConfig {
+            math: MathMode::Fast,
+            fuse_multiply_add: true,
+            ..EngineConfig::default()
+        },
+        MULTIPLY_ADDS,
+    );
+    let precise = compile(MULTIPLY_ADDS);
+    let fast_unfused = compile_with(
+        EngineConfig {
+            math: MathMode::Fast,
+            ..EngineConfig::default()
+        },
+        MULTIPLY_ADDS,
+    );
+    for (unit, fused) in [(&fast, host_fma), (&precise, false), (&fast_unfused, false)] {
+        let clif = unit.disassemble("mad").unwrap();
+        assert_eq!(clif.contains("= fma "), fused, "{clif}");
+    }
+    let values = [
+        0.1f32,
+        -0.3,
+        1.0 + f32::EPSILON,
+        3.0e-20,
+        1.0e20,
+        -7.5,
+        16_777_215.0,
+        0.0,
+        -0.0,
+        f32::MIN_POSITIVE,
+        f32::NAN,
+        f32::INFINITY,
+    ];
+    let mut fused_differs = 0;
+    for &a in &values {
+        for &b in &values {
+            for &c in &values {
+                let args = [Value::Float(a), Value::Float(b), Value::Float(c)];
+                let one = |f: f32, u: f32| {
+                    if host_fma { f } else { u }
+                };
+                let expect = [
+                    ("mad", one(a.mul_add(b, c), a * b + c)),
+                    ("msub", one(a.mul_add(b, -c), a * b - c)),
+                    ("nmadd", one((-a).mul_add(b, c), c - a * b)),
+                    ("dot2", one(b.mul_add(a, a * c), a * c + b * a)),
+                    (
+                        "lerp1",
+                        one(b.mul_add(c, a * (1.0 - c)), a * (1.0 - c) + b * c),
+                    ),
+                ];
+                for (name, want) in expect {
+                    let Value::Float(got) = call(&fast, name, &args) else {
+                        panic!("float")
+                    };
+                    let same = got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan());
+                    assert!(
+                        same,
+                        "fast {name}({a:e}, {b:e}, {c:e}) = {got:e}, want {want:e}"
+                    );
+                    if name == "mad" {
+                        let Value::Float(p) = call(&precise, name, &args) else {
+                            panic!("float")
+                        };
+                        let unfused = a * b + c;
+                        assert!(p.to_bits() == unfused.to_bits() || p.is_nan());
+                        fused_differs += usize::from(p.to_bits() != got.to_bits() && !p.is_nan());
+                    }
+                }
+            }
+        }
+    }
+    // The inputs include products that round (0.1 * -0.3, (1 + eps)^2 - 1): fusion is visible.
+    assert_eq!(fused_differs > 0, host_fma);
 }

@@ -38,8 +38,9 @@
 //! instance's inputs compiled in, `x / brick_width` with `brick_width = 0.125` becomes `x * 8`. Array
 //! arguments of builtins that are plain variables are passed by address, not copied.
 //!
-//! Fused multiply-add is not emitted: the dialect pins formulas such as `lerp` operation by operation,
-//! and the interpreter rounds each step.
+//! Fused multiply-add is emitted only in fast mode with [`LowerOptions::fuse_multiply_add`] (off by
+//! default, measured slower on phong) and only where the target has FMA: the dialect pins formulas such
+//! as `lerp` operation by operation, and precise mode rounds each step as the interpreter does.
 //!
 //! The lowering mirrors the reference interpreter's evaluation order and formulas operation by
 //! operation (no fused multiply-add, sums left to right), so results agree bit for bit except where a
@@ -91,6 +92,11 @@ pub struct LowerOptions {
     /// that can be called, also from a single place (the smallest code; and what tests use to run every
     /// call through the call path).
     pub inline_limit: usize,
+    /// In fast mode, fuse `a * b + c` (written out, and inside `dot`, `lerp`) into one `fma` where the
+    /// target has it: one rounding instead of two, so each fused result is the correctly rounded
+    /// `a * b + c`. Ignored in precise mode, which rounds every step as the interpreter does. Off by
+    /// default: measured, fused phong ran slower (66 against 59 ns per point, `docs/benchmarks.md`).
+    pub fuse_multiply_add: bool,
 }
 
 impl Default for LowerOptions {
@@ -99,6 +105,7 @@ impl Default for LowerOptions {
             math: MathMode::default(),
             loop_bound: false,
             inline_limit: DEFAULT_INLINE_LIMIT,
+            fuse_multiply_add: false,
         }
     }
 }
@@ -2585,8 +2592,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 (Rem, Some(Scalar::Int)) => self.int_div(p, q, true),
                 (Shl, _) => self.b.ins().ishl(p, q),
                 (Shr, _) => self.b.ins().sshr(p, q),
-                (Add, _) => self.b.ins().fadd(p, q),
-                (Sub, _) => self.b.ins().fsub(p, q),
+                (Add, _) => self.add_or_fuse(p, q, false),
+                (Sub, _) => self.add_or_fuse(p, q, true),
                 (Mul, _) => self.b.ins().fmul(p, q),
                 (Div, Some(Scalar::Float)) => self.fdiv(p, q),
                 (Div, _) => self.b.ins().fdiv(p, q),
@@ -2749,10 +2756,63 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     fn dot(&mut self, a: &[Value], b: &[Value]) -> Value {
         let mut s = self.b.ins().fmul(a[0], b[0]);
         for i in 1..a.len() {
-            let p = self.b.ins().fmul(a[i], b[i]);
-            s = self.b.ins().fadd(s, p);
+            s = self.mul_add(a[i], b[i], s);
         }
         s
+    }
+
+    /// Whether multiply-adds are fused: fast mode on a host with FMA (and AVX, see
+    /// [`Features::native_fma`]). Precise mode rounds every step,
+    /// as the interpreter and the dialect's formulas do.
+    fn fuses(&self) -> bool {
+        self.env.options.math == MathMode::Fast
+            && self.env.options.fuse_multiply_add
+            && self.env.features.native_fma()
+    }
+
+    /// `a * b + c` on `f32`: one `fma` (one rounding) when [`Lower::fuses`], else a multiply and an add.
+    fn mul_add(&mut self, a: Value, b: Value, c: Value) -> Value {
+        if self.fuses() && self.b.func.dfg.value_type(a) == types::F32 {
+            return self.b.ins().fma(a, b, c);
+        }
+        let m = self.b.ins().fmul(a, b);
+        self.b.ins().fadd(m, c)
+    }
+
+    /// The factors of `v` when it is an `f32` product (`fmul`).
+    fn product(&self, v: Value) -> Option<(Value, Value)> {
+        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
+        let dfg = &self.b.func.dfg;
+        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
+            return None;
+        };
+        match dfg.insts[inst] {
+            InstructionData::Binary {
+                opcode: Opcode::Fmul,
+                args: [a, b],
+            } if dfg.value_type(v) == types::F32 => Some((a, b)),
+            _ => None,
+        }
+    }
+
+    /// `p + q` (`subtract`: `p - q`) on floats; with [`Lower::fuses`], a product operand is fused into an
+    /// `fma` (`x*y + z`, `x*y - z`, `z - x*y`).
+    fn add_or_fuse(&mut self, p: Value, q: Value, subtract: bool) -> Value {
+        if self.fuses() {
+            if let Some((a, b)) = self.product(p) {
+                let c = if subtract { self.b.ins().fneg(q) } else { q };
+                return self.b.ins().fma(a, b, c);
+            }
+            if let Some((a, b)) = self.product(q) {
+                let a = if subtract { self.b.ins().fneg(a) } else { a };
+                return self.b.ins().fma(a, b, p);
+            }
+        }
+        if subtract {
+            self.b.ins().fsub(p, q)
+        } else {
+            self.b.ins().fadd(p, q)
+        }
     }
 
     fn sqrt(&mut self, x: Value) -> Value {
@@ -3139,8 +3199,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .map(|i| {
                         let om = self.b.ins().fsub(o, x[i]);
                         let l = self.b.ins().fmul(p[i], om);
-                        let r = self.b.ins().fmul(q[i], x[i]);
-                        self.b.ins().fadd(l, r)
+                        self.mul_add(q[i], x[i], l)
                     })
                     .collect())
             }

@@ -76,6 +76,11 @@ pub struct EngineConfig {
     /// every global function that can be called (not those with unsized array parameters), also from a
     /// single place.
     pub inline_limit: usize,
+    /// In fast mode, fuse multiply-adds (`a * b + c` as written, and in `dot` and `lerp`) into one `fma`
+    /// where the host has FMA: each is then the correctly rounded `a * b + c` (within 0.5 ulp of the exact
+    /// value; two roundings without it). Ignored in precise mode, which rounds every step. Off by
+    /// default: on this project's benchmark machine fused phong ran slower (66 against 59 ns per point).
+    pub fuse_multiply_add: bool,
 }
 
 impl Default for EngineConfig {
@@ -89,6 +94,7 @@ impl Default for EngineConfig {
             verifier: cfg!(debug_assertions),
             specialize: false,
             inline_limit: metasl_codegen::lower::DEFAULT_INLINE_LIMIT,
+            fuse_multiply_add: false,
         }
     }
 }
@@ -307,6 +313,7 @@ fn build_entries_with(
         math: config.math,
         loop_bound: config.loop_bound.is_some(),
         inline_limit: config.inline_limit,
+        fuse_multiply_add: config.fuse_multiply_add,
     };
     let mut env = LowerEnv::new(module, options, jit.features(), &precise);
     if let Some(spec) = spec {

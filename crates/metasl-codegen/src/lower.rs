@@ -476,8 +476,7 @@ pub fn lower_entry<M: Module>(
         sigs: Vec::new(),
         abort,
         spec_inputs,
-        consts: std::collections::HashMap::new(),
-        recent_consts: [None; 64],
+        consts: vec![None; 256],
         dead: None,
         continued: Vec::new(),
         callees: Vec::new(),
@@ -636,15 +635,10 @@ struct Lower<'a, 'b, 'c, M: Module> {
     abort: Block,
     /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
     spec_inputs: Vec<Option<Vec<Value>>>,
-    /// Constants already made in a block, by type and bits: reused instead of made again (most of
-    /// the instructions of an inlined program were repeated zeros and literals, and every one costs
-    /// compile time before Cranelift's value numbering removes it).
-    ///
-    /// Keyed with the standard (SipHash) hasher on purpose: the bits are the shader's literals, and a
-    /// fixed, unkeyed hash such as FxHash lets a crafted source make every constant collide.
-    consts: std::collections::HashMap<ConstKey, Value>,
-    /// The most recent entries of `consts`, direct-mapped ([`Lower::konst`]).
-    recent_consts: [Option<(ConstKey, Value)>; 64],
+    /// Constants recently made in a block, by type and bits, direct-mapped ([`Lower::konst`]): reused
+    /// instead of made again (most of the instructions of an inlined program were repeated zeros and
+    /// literals, and every one costs compile time before Cranelift's value numbering removes it).
+    consts: Vec<Option<(ConstKey, Value)>>,
     /// The last block made for unreachable code ([`Self::continue_unreachable`]).
     dead: Option<Block>,
     /// The functions this entry calls out of line.
@@ -2708,22 +2702,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     fn konst(&mut self, ty: ClifType, bits: u64) -> Value {
         let block = self.b.current_block();
         let key = block.map(|b| (b, ty, bits));
-        // A small direct-mapped cache in front of the map: most constants are the same few zeros and
-        // literals, and the map's SipHash showed in compile time. A crafted set of constants can only
-        // make it miss.
+        // Direct-mapped: most constants are the same few zeros and literals. A constant that misses is
+        // made again and Cranelift's value numbering merges the copies; a crafted set of constants can
+        // only make it miss (a hash map keyed by the shader's literals with a fixed hash could be made to
+        // collide, and a keyed hash showed in compile time).
         let slot = (bits ^ (bits >> 23) ^ (bits >> 47) ^ u64::from(ty.bytes())) as usize
-            % self.recent_consts.len();
-        if let Some(key) = key {
-            if let Some((k, v)) = self.recent_consts[slot]
-                && k == key
-            {
-                return v;
-            }
-            if let Some(v) = self.consts.get(&key) {
-                let v = *v;
-                self.recent_consts[slot] = Some((key, v));
-                return v;
-            }
+            % self.consts.len();
+        if let Some(key) = key
+            && let Some((k, v)) = self.consts[slot]
+            && k == key
+        {
+            return v;
         }
         let v = match ty {
             types::F32 => self.b.ins().f32const(f32::from_bits(bits as u32)),
@@ -2731,8 +2720,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             t => self.b.ins().iconst(t, bits as i64),
         };
         if let Some(key) = key {
-            self.consts.insert(key, v);
-            self.recent_consts[slot] = Some((key, v));
+            self.consts[slot] = Some((key, v));
         }
         v
     }

@@ -1803,7 +1803,8 @@ fn specializing_engine() -> &'static Engine {
 }
 
 /// Instantiates `shader` in both engines, calls `main` `calls` times and compares every variable
-/// after each call; then the same with the JIT instance specialised to its inputs.
+/// after each call; then the same with the JIT instance specialised to its inputs, and with every
+/// call of a global function made out of line.
 fn compare_shader(
     m: &Module,
     unit: &metasl::Unit,

@@ -1579,14 +1579,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// convert to 0. Lattice code such as `int(floor(p) + float3(1, 0, 0))` then converts each
     /// `floor(p.y)` once instead of once per corner (marble: 24 conversions and multiplications become 6).
     fn without_zero_addend(&self, mut x: Value) -> Value {
-        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
+        use cranelift_codegen::ir::{InstructionData, Opcode};
         let is_zero = |v: Value| self.f32_constant(v) == Some(0.0);
         for _ in 0..8 {
-            let dfg = &self.b.func.dfg;
-            let ValueDef::Result(inst, 0) = dfg.value_def(x) else {
+            let Some(def) = self.defining(x) else {
                 break;
             };
-            x = match dfg.insts[inst] {
+            x = match def {
                 InstructionData::Binary {
                     opcode: Opcode::Fadd,
                     args: [a, b],
@@ -2769,16 +2768,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// The factors of `v` when it is an `f32` product (`fmul`).
     fn product(&self, v: Value) -> Option<(Value, Value)> {
-        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
-        let dfg = &self.b.func.dfg;
-        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
-            return None;
-        };
-        match dfg.insts[inst] {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        match self.defining(v)? {
             InstructionData::Binary {
                 opcode: Opcode::Fmul,
                 args: [a, b],
-            } if dfg.value_type(v) == types::F32 => Some((a, b)),
+            } if self.b.func.dfg.value_type(v) == types::F32 => Some((a, b)),
             _ => None,
         }
     }
@@ -3627,29 +3622,30 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
-    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression).
-    fn i32_constant(&self, v: Value) -> Option<i32> {
-        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
-        let dfg = &self.b.func.dfg;
-        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
-            return None;
-        };
-        match dfg.insts[inst] {
-            InstructionData::UnaryImm {
-                opcode: Opcode::Iconst,
-                imm,
-            } if dfg.value_type(v) == types::I32 => Some(imm.bits() as i32),
+    /// The instruction that defines `v` (its first result), for the rewrites that look at operands.
+    fn defining(&self, v: Value) -> Option<cranelift_codegen::ir::InstructionData> {
+        match self.b.func.dfg.value_def(v) {
+            cranelift_codegen::ir::ValueDef::Result(inst, 0) => Some(self.b.func.dfg.insts[inst]),
             _ => None,
         }
     }
 
+    /// The value of `v` when it is an `iconst.i32` (an `int` literal).
+    fn i32_constant(&self, v: Value) -> Option<i32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        match self.defining(v)? {
+            InstructionData::UnaryImm {
+                opcode: Opcode::Iconst,
+                imm,
+            } if self.b.func.dfg.value_type(v) == types::I32 => Some(imm.bits() as i32),
+            _ => None,
+        }
+    }
+
+    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression).
     fn f32_constant(&self, v: Value) -> Option<f32> {
-        use cranelift_codegen::ir::{InstructionData, Opcode, ValueDef};
-        let dfg = &self.b.func.dfg;
-        let ValueDef::Result(inst, 0) = dfg.value_def(v) else {
-            return None;
-        };
-        match dfg.insts[inst] {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        match self.defining(v)? {
             InstructionData::UnaryIeee32 {
                 opcode: Opcode::F32const,
                 imm,

@@ -32,7 +32,7 @@ pub mod texture;
 pub mod types;
 
 pub use abi::{METASL_RUNTIME_ABI_VERSION, MslRuntimeTable};
-pub use math::{MathSymbol, math_symbol, math_symbols};
+pub use math::{MathSymbol, call_math, math_symbol, math_symbols};
 pub use texture::{
     ColorEncoding, FilterMode, LoadOptions, Sampler, Texture, TextureError, TextureHandle,
     TextureKind, TextureStore, WrapMode,

@@ -113,3 +113,50 @@ pub fn math_symbol(name: &str) -> Option<*const c_void> {
         .find(|s| s.name == name)
         .map(|s| s.address.cast())
 }
+
+/// `name(args)` computed now, by the same C function compiled code calls: what a compiler folds a call
+/// with constant arguments to, with the bits the call would give at run time in this process. `None` for
+/// a name that is not one of [`math_symbols`] or the wrong number of arguments.
+pub fn call_math(name: &str, args: &[f32]) -> Option<f32> {
+    let symbol = math_symbols().iter().find(|s| s.name == name)?;
+    if args.len() != usize::from(symbol.arity) {
+        return None;
+    }
+    // SAFETY: `symbol.address` is the C library function named `name`, declared above as taking
+    // `symbol.arity` floats and returning a float; it is pure apart from `errno`, and is called with
+    // exactly that many arguments.
+    Some(unsafe {
+        match args {
+            [x] => std::mem::transmute::<*const u8, F1>(symbol.address)(*x),
+            [x, y] => std::mem::transmute::<*const u8, F2>(symbol.address)(*x, *y),
+            [x, y, z] => std::mem::transmute::<*const u8, F3>(symbol.address)(*x, *y, *z),
+            _ => return None,
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::call_math;
+
+    #[test]
+    fn call_math_is_the_c_function() {
+        for x in [0.5f32, -3.25, 100.0, 1e-30, f32::INFINITY] {
+            assert_eq!(
+                call_math("sinf", &[x]).map(f32::to_bits),
+                Some(x.sin().to_bits())
+            );
+            assert_eq!(
+                call_math("logf", &[x]).map(f32::to_bits),
+                Some(x.ln().to_bits())
+            );
+            assert_eq!(
+                call_math("powf", &[x, 1.5]).map(f32::to_bits),
+                Some(x.powf(1.5).to_bits())
+            );
+        }
+        assert!(call_math("logf", &[f32::NAN]).is_some_and(f32::is_nan));
+        assert_eq!(call_math("sinf", &[1.0, 2.0]), None);
+        assert_eq!(call_math("no_such_function", &[1.0]), None);
+    }
+}

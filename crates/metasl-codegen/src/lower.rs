@@ -2682,6 +2682,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     // ---- math helpers ------------------------------------------------------------------------
 
     fn precise_call(&mut self, f: PreciseFn, args: &[Value]) -> Result<Value> {
+        // Constant arguments (a literal such as `log(5.0)`, or an input compiled in by specialisation):
+        // the value now, from the same C function the call would reach.
+        let constants: Option<Vec<f32>> = args.iter().map(|a| self.f32_constant(*a)).collect();
+        if let Some(value) = constants.and_then(|c| metasl_runtime::call_math(f.symbol().name, &c))
+        {
+            return Ok(self.fconst(value));
+        }
         let mut e = Emit::new(self.b, Width::Scalar, self.env.features);
         self.precise
             .emit(self.module, &mut e, f, args)
@@ -3642,7 +3649,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
-    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression).
+    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression) or the
+    /// negation of one (a literal such as `-3.0`).
     fn f32_constant(&self, v: Value) -> Option<f32> {
         use cranelift_codegen::ir::{InstructionData, Opcode};
         match self.defining(v)? {
@@ -3650,6 +3658,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 opcode: Opcode::F32const,
                 imm,
             } => Some(f32::from_bits(imm.bits())),
+            InstructionData::Unary {
+                opcode: Opcode::Fneg,
+                arg,
+            } => match self.defining(arg)? {
+                InstructionData::UnaryIeee32 {
+                    opcode: Opcode::F32const,
+                    imm,
+                } => Some(-f32::from_bits(imm.bits())),
+                _ => None,
+            },
             _ => None,
         }
     }

@@ -5,7 +5,8 @@
 //! - `bsdf_component_sum` and `bsdf_choose_component` on sized arrays, unrolled inline, against the
 //!   runtime's implementation (what the engines call for unsized arrays) and the interpreter;
 //! - `int(x ± 0.0)` converted as `int(x)`, against Rust's saturating `as` on the sum;
-//! - `int` literals converted to float at compile time (`float3(1, 0, 0)`), against `as f32`.
+//! - `int` literals converted to float at compile time (`float3(1, 0, 0)`), against `as f32`;
+//! - libm calls with constant arguments folded at compile time, against the C function.
 
 use metasl_interp::{Interpreter, State, Value};
 use metasl_jit::{Engine, EngineConfig, Unit};
@@ -33,6 +34,7 @@ int int_minus_zero(float x) { return int(x - 0.0); }
 int int_minus_negative_zero(float x) { return int(x - -0.0); }
 int int_plus_one(float x) { return int(x + 1.0); }
 float3 ints_to_float(float x) { return float3(16777217, -2147483647, 0) * x; }
+float folded_calls(float x) { return x * pow(2.0, 0.5) + sin(1.0) - log(5.0) * atan2(1.0, -3.0); }
 /* Lattice corners: `int(i.y)` is converted once for all four corners that share it. */
 int corners(float3 p) {
     float3 i = floor(p);
@@ -284,5 +286,22 @@ fn lattice_corners_convert_each_coordinate_once() {
             .unwrap()
             .0;
         assert_eq!(call("corners", &args), want, "corners({p:?})");
+    }
+}
+
+#[test]
+fn libm_calls_of_constants_are_folded_to_the_c_functions_values() {
+    let listing = unit().disassemble("folded_calls").unwrap();
+    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    assert!(!clif.contains("call "), "a call is left:\n{clif}");
+    for x in [0.0f32, -1.5, 3.0, 1e30, f32::NAN] {
+        // Rust's `powf`, `sin`, `ln` and `atan2` on f32 are the C library's `powf`, `sinf`, `logf` and
+        // `atan2f`, the functions precise mode calls.
+        let want = x * 2.0f32.powf(0.5) + 1.0f32.sin() - 5.0f32.ln() * 1.0f32.atan2(-3.0);
+        let got = float(call("folded_calls", &[Value::Float(x)]));
+        assert!(
+            same_f32(got, want),
+            "folded_calls({x:e}) = {got:e}, want {want:e}"
+        );
     }
 }

@@ -366,6 +366,19 @@ fn name_function(e: CodegenError, name: &str) -> CodegenError {
     }
 }
 
+/// The error for an entry's non-zero status (out of line: the per-point path only tests for zero).
+#[cold]
+#[inline(never)]
+fn status_error(status: u32, budget: u64) -> CallError {
+    match status {
+        STATUS_LOOP_LIMIT => CallError::LoopLimit(budget),
+        other => CallError::BadArguments {
+            name: String::new(),
+            why: format!("unexpected status {other}"),
+        },
+    }
+}
+
 struct UnitInner {
     module: Module,
     /// Argument-block layout of each function, and instance-block layout of each shader (computed once).
@@ -794,13 +807,10 @@ impl Unit {
             let f: extern "C" fn(*mut CallContext) -> u32 = std::mem::transmute(entry);
             f(&mut ctx)
         };
-        match status {
-            STATUS_OK => Ok(()),
-            STATUS_LOOP_LIMIT => Err(CallError::LoopLimit(budget)),
-            other => Err(CallError::BadArguments {
-                name: String::new(),
-                why: format!("unexpected status {other}"),
-            }),
+        if status == STATUS_OK {
+            Ok(())
+        } else {
+            Err(status_error(status, budget))
         }
     }
 
@@ -1393,6 +1403,23 @@ impl Instance {
     /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
     #[inline]
     pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        if self.shade_entry == 0 || !self.from_state.is_empty() {
+            return self.shade_prepare(state);
+        }
+        self.unit.run_entry(
+            self.shade_entry,
+            &mut self.scratch,
+            Some(&mut self.block),
+            state,
+            &self.table.0,
+        )
+    }
+
+    /// [`Instance::shade`] when there is more to do than the call: resolving `main` (the first call), or
+    /// copying state into inputs that follow it. Kept out of line so the common path stays small enough
+    /// to inline into the host's loop.
+    #[inline(never)]
+    fn shade_prepare(&mut self, state: &StateBlock) -> Result<(), CallError> {
         let Some(main) = self.main else {
             return Err(CallError::NotFound {
                 what: "method",

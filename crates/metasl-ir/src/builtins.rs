@@ -174,11 +174,18 @@ fn to(set: Vec<Type>, arity: usize, ret: impl Fn(&Type) -> Type) -> Vec<Signatur
 impl Builtin {
     /// Looks up a name, including the MetaSL 1.0 aliases `is_nan` and `is_finite`.
     pub fn from_name(name: &str) -> Option<Builtin> {
-        match name {
-            "is_nan" => Some(Builtin::Isnan),
-            "is_finite" => Some(Builtin::Isfinite),
-            _ => Builtin::ALL.iter().copied().find(|b| b.name() == name),
-        }
+        // Built once per process: the front end looks up every call's name, and a scan compared it with
+        // each of the library's names.
+        static BY_NAME: std::sync::OnceLock<std::collections::HashMap<&'static str, Builtin>> =
+            std::sync::OnceLock::new();
+        let table = BY_NAME.get_or_init(|| {
+            let mut t: std::collections::HashMap<&'static str, Builtin> =
+                Builtin::ALL.iter().map(|b| (b.name(), *b)).collect();
+            t.insert("is_nan", Builtin::Isnan);
+            t.insert("is_finite", Builtin::Isfinite);
+            t
+        });
+        table.get(name).copied()
     }
 
     /// Every overload the seed lists, expanded over its type sets (built once per process: overload
@@ -454,5 +461,17 @@ mod tests {
         assert_eq!(Builtin::from_name("is_nan"), Some(Builtin::Isnan));
         assert_eq!(Builtin::from_name("is_finite"), Some(Builtin::Isfinite));
         assert_eq!(Builtin::from_name("noise"), None);
+    }
+
+    /// The name table gives what a scan of `ALL` gives: every name is one builtin's.
+    #[test]
+    fn from_name_is_the_first_builtin_of_that_name() {
+        for b in Builtin::ALL {
+            let first = Builtin::ALL.iter().copied().find(|c| c.name() == b.name());
+            assert_eq!(Builtin::from_name(b.name()), first, "{}", b.name());
+            assert_eq!(first, Some(*b), "two builtins named `{}`", b.name());
+        }
+        assert_eq!(Builtin::from_name(""), None);
+        assert_eq!(Builtin::from_name("Sin"), None);
     }
 }

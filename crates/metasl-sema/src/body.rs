@@ -1925,10 +1925,10 @@ impl<'c> FnLower<'c> {
         }
         let typed: Vec<Typed> = typed.into_iter().collect::<Option<Vec<_>>>()?;
         let types: Vec<Type> = typed.iter().map(|t| t.1.clone()).collect();
-        let shown: Vec<String> = types.iter().map(|t| self.tn(t)).collect();
         let chosen = match resolve(sigs, &types) {
             Resolution::Chosen(i) => i,
             Resolution::NoMatch => {
+                let shown: Vec<String> = types.iter().map(|t| self.tn(t)).collect();
                 let arity_ok = sigs.iter().any(|s| s.params.len() == args.len());
                 let msg = if arity_ok {
                     format!(
@@ -1962,6 +1962,7 @@ impl<'c> FnLower<'c> {
                 return None;
             }
             Resolution::Ambiguous(idx) => {
+                let shown: Vec<String> = types.iter().map(|t| self.tn(t)).collect();
                 let note =
                     candidate_note(&self.cx.module, &name.name, sigs, Some(&idx), args.len());
                 self.error(

@@ -118,6 +118,17 @@ fn functions_called_from_two_places_are_compiled_once_and_called() {
     );
 }
 
+/// What the reference interpreter returns for `name(args)` on `unit`'s IR.
+fn interpreted(unit: &Unit, name: &str, args: &[Value]) -> Value {
+    let m = unit.module();
+    let f = m.find_function(name).unwrap();
+    Interpreter::new(m)
+        .unwrap()
+        .call_function(f, args)
+        .unwrap()
+        .0
+}
+
 fn same(a: &Value, b: &Value) -> bool {
     match (a, b) {
         (Value::Float(x), Value::Float(y)) => {
@@ -220,12 +231,7 @@ fn a_call_tree_too_large_to_inline_compiles_with_calls() {
     compiled.sort();
     assert_eq!(compiled, ["t2", "t5", "t6"]);
     let got = called.call("t6", &[Value::Float(0.5)]).unwrap().0;
-    let m = called.module().clone();
-    let want = Interpreter::new(&m)
-        .unwrap()
-        .call_function(m.find_function("t6").unwrap(), &[Value::Float(0.5)])
-        .unwrap()
-        .0;
+    let want = interpreted(&called, "t6", &[Value::Float(0.5)]);
     assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
 }
 
@@ -247,18 +253,14 @@ fn stack_chain(levels: usize, kib: usize) -> String {
 }
 
 /// The stack bound of one entry (1 MiB of explicit allocations) holds for a chain of calls as a whole:
-/// eight frames of 100 KiB run, twelve are refused when compiled (with a message, not a crash).
+/// eight frames of 100 KiB run, twelve are refused when `s11` is compiled on its first call (with a
+/// message, not a crash).
 #[test]
 fn a_chain_of_calls_is_held_to_the_stack_bound_of_one_entry() {
     let calls = engine(0, None);
     let ok = calls.compile(&stack_chain(8, 100), "stack.msl").unwrap();
     let got = ok.call("s7", &[Value::Float(1.0)]).unwrap().0;
-    let m = ok.module().clone();
-    let want = Interpreter::new(&m)
-        .unwrap()
-        .call_function(m.find_function("s7").unwrap(), &[Value::Float(1.0)])
-        .unwrap()
-        .0;
+    let want = interpreted(&ok, "s7", &[Value::Float(1.0)]);
     assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
     let deep = calls.compile(&stack_chain(12, 100), "stack.msl").unwrap();
     match deep.call("s11", &[Value::Float(1.0)]) {

@@ -19,6 +19,7 @@
 
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
 
 use cranelift_codegen::Context;
 use cranelift_codegen::control::ControlPlane;
@@ -44,7 +45,8 @@ thread_local! {
 pub struct Jit {
     module: JITModule,
     features: Features,
-    registered: HashSet<String>,
+    /// The symbols imports may resolve to (name, address), shared with the module's lookup function.
+    registered: Arc<[(&'static str, usize)]>,
     /// Functions declared for definition and not yet defined.
     pending: HashMap<FuncId, String>,
     names: HashMap<FuncId, String>,
@@ -57,7 +59,7 @@ pub struct Jit {
 impl Jit {
     /// A JIT for `target` (which must be a [`Purpose::Jit`] target), with the host symbols
     /// that imports may resolve to.
-    pub fn new(target: &Target, symbols: &[(&str, *const u8)]) -> Result<Self> {
+    pub fn new(target: &Target, symbols: &[(&'static str, *const u8)]) -> Result<Self> {
         if target.purpose() != Purpose::Jit || target.is_pic() {
             return Err(CodegenError::TargetMismatch(
                 "cranelift-jit needs a non-PIC target built for Purpose::Jit".into(),
@@ -67,11 +69,19 @@ impl Jit {
             target.owned_isa(),
             cranelift_module::default_libcall_names(),
         );
-        let mut registered = HashSet::new();
-        for &(name, ptr) in symbols {
-            jb.symbol(name, ptr);
-            registered.insert(name.to_owned());
-        }
+        // One lookup function over the table instead of a `symbol` call per entry: the module then
+        // copies (and hashes) only the names that code imports, not the whole table on every compile.
+        let registered: Arc<[(&'static str, usize)]> = symbols
+            .iter()
+            .map(|&(name, ptr)| (name, ptr as usize))
+            .collect();
+        let table = Arc::clone(&registered);
+        jb.symbol_lookup_fn(Box::new(move |name| {
+            table
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|&(_, addr)| addr as *const u8)
+        }));
         let module = JITModule::new(jb);
         let (ctx, fbc) = SPARE_CONTEXTS
             .with(|spare| spare.borrow_mut().take())
@@ -118,7 +128,7 @@ impl Jit {
 
     /// Declares an imported function; `name` must have been registered with [`Jit::new`].
     pub fn declare_import(&mut self, name: &str, sig: &Signature) -> Result<FuncId> {
-        if !self.registered.contains(name) {
+        if !self.is_registered(name) {
             return Err(CodegenError::UnresolvedSymbol {
                 function: "<declaration>".into(),
                 symbol: name.into(),
@@ -128,6 +138,10 @@ impl Jit {
         let id = self.module.declare_function(name, Linkage::Import, sig)?;
         self.names.insert(id, name.to_owned());
         Ok(id)
+    }
+
+    fn is_registered(&self, name: &str) -> bool {
+        self.registered.iter().any(|(n, _)| *n == name)
     }
 
     /// Declares the precise-mode libm imports in `funcs`; each symbol must be registered.
@@ -251,7 +265,7 @@ impl Jit {
                 let decl = self.module.declarations().get_function_decl(fid);
                 let sym = decl.name.clone().unwrap_or_default();
                 match decl.linkage {
-                    Linkage::Import if !self.registered.contains(&sym) => {
+                    Linkage::Import if !self.is_registered(&sym) => {
                         err(sym, "import of a symbol that was not registered")
                     }
                     // Locally defined functions are checked in `finalize`.

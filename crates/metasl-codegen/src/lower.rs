@@ -68,6 +68,7 @@ use metasl_ir::{
     Type, UnaryOp, VarRole,
 };
 use metasl_runtime::MslRuntimeTable;
+use smallvec::{SmallVec, smallvec};
 use std::mem::offset_of;
 
 /// How transcendentals are computed.
@@ -545,7 +546,7 @@ pub fn lower_entry<M: Module>(
 #[derive(Clone, Debug)]
 enum Val {
     /// A flat value: one Cranelift value per lane (bools as `i8`).
-    Lanes(Vec<Value>),
+    Lanes(LaneValues),
     /// A non-flat value (an array, or a struct holding one) in memory.
     Mem { addr: Value, ty: Type },
     /// An unsized array: data pointer, element count, element type.
@@ -561,11 +562,21 @@ impl Val {
     }
 }
 
+/// The lanes of a flat value: inline up to a `float4`/`Color`, the common case, so lowering an
+/// expression does not allocate.
+type LaneValues = SmallVec<[Value; 4]>;
+
+/// The variables of a flat local's lanes (inline like [`LaneValues`]).
+type LaneVars = SmallVec<[Variable; 4]>;
+
+/// Lane indices into a flat value.
+type LaneIndices = SmallVec<[usize; 4]>;
+
 /// Where a local lives.
 #[derive(Clone, Debug)]
 enum Slot {
     /// A flat local: one variable per lane.
-    Vars(Vec<Variable>),
+    Vars(LaneVars),
     /// A non-flat local in a stack slot.
     Mem(Value),
     /// An unsized array parameter bound to the caller's array.
@@ -591,15 +602,15 @@ type ArgValues = (Vec<Val>, Vec<Type>, Vec<Option<Loc>>);
 /// conditions when an index is dynamic; no alternative matching means out of bounds).
 struct Loc {
     base: LocBase,
-    alts: Vec<(Option<Value>, Vec<usize>)>,
+    alts: SmallVec<[(Option<Value>, LaneIndices); 1]>,
     ty: Type,
 }
 
 enum LocBase {
     /// Lanes of a flat local.
-    Vars(Vec<Variable>, Lanes),
+    Vars(LaneVars, Lanes),
     /// Lanes of a folded (specialised) input: constants defined in the entry block, read-only.
-    Consts(Vec<Value>, Lanes),
+    Consts(LaneValues, Lanes),
     /// A flat value in memory (loaded whole, written back whole), valid when `valid` holds.
     FlatMem {
         addr: Value,
@@ -634,7 +645,7 @@ struct Lower<'a, 'b, 'c, M: Module> {
     sigs: Vec<(&'static str, SigRef)>,
     abort: Block,
     /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
-    spec_inputs: Vec<Option<Vec<Value>>>,
+    spec_inputs: Vec<Option<LaneValues>>,
     /// Constants recently made in a block, by type and bits, direct-mapped ([`Lower::konst`]): reused
     /// instead of made again (most of the instructions of an inlined program were repeated zeros and
     /// literals, and every one costs compile time before Cranelift's value numbering removes it).
@@ -1003,7 +1014,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 .any(|(p, a)| a.is_some() && p.local.index() == i);
             if aliased {
                 // Replaced by the caller's memory below.
-                locals.push(Slot::Vars(Vec::new()));
+                locals.push(Slot::Vars(LaneVars::new()));
                 continue;
             }
             let is_param = f.params.iter().any(|p| p.local.index() == i);
@@ -1187,7 +1198,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let m = self.ir();
         if is_flat(m, ty) {
             let kinds = flat_lanes(m, ty);
-            let mut vars = Vec::with_capacity(kinds.len());
+            let mut vars = LaneVars::with_capacity(kinds.len());
             for k in kinds {
                 let var = self.b.declare_var(reg_ty(k));
                 let z = self.zero_lane(k);
@@ -1646,7 +1657,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
-    fn lanes_of(&mut self, e: ExprId) -> Result<Vec<Value>> {
+    fn lanes_of(&mut self, e: ExprId) -> Result<LaneValues> {
         match self.expr(e)? {
             Val::Lanes(l) => Ok(l),
             _ => Err(unsupported("array value where lanes are expected")),
@@ -1665,7 +1676,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let node = &f.exprs[id.index()];
         let ty = &node.ty;
         match &node.kind {
-            Expr::Literal(lit) => Ok(Val::Lanes(vec![match lit {
+            Expr::Literal(lit) => Ok(Val::Lanes(smallvec![match lit {
                 Literal::Bool(v) => self.konst(types::I8, u64::from(*v)),
                 Literal::Int(v) => self.konst(types::I32, i64::from(*v) as u64),
                 Literal::Float(v) => self.fconst(*v),
@@ -1777,7 +1788,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         }
                     })
                     .collect();
-                let new = Val::Lanes(new);
+                let new = Val::Lanes(new.into());
                 self.write_loc(&loc, &new)?;
                 Ok(if *prefix { new } else { old })
             }
@@ -1818,7 +1829,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.enter(merge);
         let params = self.b.block_params(merge).to_vec();
         Ok(match a {
-            Val::Lanes(_) => Val::Lanes(params),
+            Val::Lanes(_) => Val::Lanes(params.into()),
             Val::Mem { ty, .. } => Val::Mem {
                 addr: params[0],
                 ty,
@@ -1960,7 +1971,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         for (loc, v) in places.iter().zip(outs) {
             self.write_loc(loc, &v)?;
         }
-        Ok(ret.unwrap_or(Val::Lanes(Vec::new())))
+        Ok(ret.unwrap_or(Val::Lanes(LaneValues::new())))
     }
 
     // ---- places ------------------------------------------------------------------------------
@@ -2013,8 +2024,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
             }
         };
-        let mut alts: Vec<(Option<Value>, Vec<usize>)> =
-            vec![(None, (0..flat_lanes(m, &ty).len()).collect())];
+        let mut alts: SmallVec<[(Option<Value>, LaneIndices); 1]> =
+            smallvec![(None, (0..flat_lanes(m, &ty).len()).collect())];
         for proj in &p.path {
             match (&mut base, proj) {
                 // Inside memory: address arithmetic until the value is flat.
@@ -2032,7 +2043,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let v = *valid;
                     base = mem_base(m, a, &fty, v);
                     ty = fty.clone();
-                    alts = vec![(None, (0..flat_lanes(m, &fty).len()).collect())];
+                    alts = smallvec![(None, (0..flat_lanes(m, &fty).len()).collect())];
                 }
                 (
                     LocBase::AggMem {
@@ -2061,7 +2072,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         }
                     };
                     base = mem_base(m, a, &elem, valid);
-                    alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    alts = smallvec![(None, (0..flat_lanes(m, &elem).len()).collect())];
                     ty = elem;
                 }
                 (LocBase::Unsized { addr, len, elem }, Projection::Index(e)) => {
@@ -2069,7 +2080,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let i = self.scalar(*e)?;
                     let (a, ok) = self.element_addr(addr, i, len, &elem);
                     base = mem_base(m, a, &elem, Some(ok));
-                    alts = vec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    alts = smallvec![(None, (0..flat_lanes(m, &elem).len()).collect())];
                     ty = elem;
                 }
                 // Inside a flat value: lane selection.
@@ -2077,7 +2088,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let (start, fty) = field_lane_range(m, &ty, *k);
                     let n = flat_lanes(m, &fty).len();
                     for alt in &mut alts {
-                        alt.1 = alt.1[start..start + n].to_vec();
+                        alt.1 = LaneIndices::from_slice(&alt.1[start..start + n]);
                     }
                     ty = fty;
                 }
@@ -2096,12 +2107,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let per = flat_lanes(m, &ety).len();
                     let literal = literal_index(self.func(), *e);
                     let i = self.scalar(*e)?;
-                    let mut next = Vec::new();
+                    let mut next = SmallVec::new();
                     for (cond, lanes) in &alts {
                         match literal {
                             Some(k) if (0..count as i64).contains(&k) => {
                                 let k = k as usize;
-                                next.push((*cond, lanes[k * per..(k + 1) * per].to_vec()));
+                                next.push((
+                                    *cond,
+                                    LaneIndices::from_slice(&lanes[k * per..(k + 1) * per]),
+                                ));
                             }
                             Some(_) => {}
                             None => {
@@ -2111,7 +2125,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                                         Some(c) => self.b.ins().band(*c, is_k),
                                         None => is_k,
                                     };
-                                    next.push((Some(c), lanes[k * per..(k + 1) * per].to_vec()));
+                                    next.push((
+                                        Some(c),
+                                        LaneIndices::from_slice(&lanes[k * per..(k + 1) * per]),
+                                    ));
                                 }
                             }
                         }
@@ -2137,7 +2154,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// The flat lanes of a place's base (read whole), or `None` for aggregates.
-    fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(Vec<Value>, Lanes)>> {
+    fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(LaneValues, Lanes)>> {
         let m = self.ir();
         Ok(match base {
             LocBase::Vars(vars, kinds) => Some((
@@ -2188,7 +2205,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Some((_, idx)) => idx.iter().map(|&i| kinds[i]).collect(),
                     None => flat_lanes(m, &loc.ty),
                 };
-                let mut out: Vec<Value> = out_kinds.iter().map(|k| self.zero_lane(*k)).collect();
+                let mut out: LaneValues = out_kinds.iter().map(|k| self.zero_lane(*k)).collect();
                 // Alternatives in reverse so the first matching one wins (they are disjoint anyway).
                 for (cond, idx) in loc.alts.iter().rev() {
                     for j in 0..n {
@@ -2253,7 +2270,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     }
                     LocBase::FlatMem { addr, ty, valid } => {
                         let (addr, ty, valid) = (*addr, ty.clone(), *valid);
-                        let val = Val::Lanes(lanes);
+                        let val = Val::Lanes(lanes.into());
                         self.guarded(valid, |lw| lw.store_value(addr, &ty, &val))
                     }
                     LocBase::Consts(..) => Err(unsupported("a write to a shader input")),
@@ -2287,7 +2304,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Val::Lanes(l) => {
                 let (start, fty) = field_lane_range(m, bty, k);
                 let n = flat_lanes(m, &fty).len();
-                Ok(Val::Lanes(l[start..start + n].to_vec()))
+                Ok(Val::Lanes(LaneValues::from_slice(&l[start..start + n])))
             }
             Val::Mem { addr, ty } => {
                 let fty = struct_field(m, &ty, k);
@@ -2315,7 +2332,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         out[j] = self.select_branchless(is_k, l[k * per + j], out[j]);
                     }
                 }
-                Ok(Val::Lanes(out))
+                Ok(Val::Lanes(out.into()))
             }
             Val::Mem {
                 addr,
@@ -2333,7 +2350,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let m = self.ir();
         let (a, ok) = self.element_addr(addr, i, len, elem);
         let base = mem_base(m, a, elem, Some(ok));
-        let alts = vec![(None, (0..flat_lanes(m, elem).len()).collect())];
+        let alts = smallvec![(None, (0..flat_lanes(m, elem).len()).collect())];
         self.read_loc(&Loc {
             base,
             alts,
@@ -2372,7 +2389,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if lanes.len() == 1 && n > 1 {
                     lanes = vec![lanes[0]; n];
                 }
-                Ok(Val::Lanes(lanes))
+                Ok(Val::Lanes(lanes.into()))
             }
         }
     }
@@ -2410,7 +2427,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     None,
                     &[l[0], l[1], l[2], out],
                 );
-                return Ok(Val::Lanes(self.load_f32s(out, metasl_ir::SPECTRUM_SAMPLES)));
+                return Ok(Val::Lanes(
+                    (self.load_f32s(out, metasl_ir::SPECTRUM_SAMPLES)).into(),
+                ));
             }
             (Type::Spectrum, c) if c.is_color() => {
                 let s = self.spill_f32(v.lanes())?;
@@ -2427,7 +2446,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if *to == Type::Color {
                     lanes.push(self.b.ins().f32const(1.0));
                 }
-                return Ok(Val::Lanes(lanes));
+                return Ok(Val::Lanes(lanes.into()));
             }
             _ => {}
         }
@@ -2449,7 +2468,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         } else {
             lanes
         };
-        Ok(Val::Lanes(lanes))
+        Ok(Val::Lanes(lanes.into()))
     }
 
     fn convert_lane(&mut self, x: Value, from: Scalar, to: Scalar) -> Value {
@@ -2513,7 +2532,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             } else {
                 self.b.ins().bor(a, r)
             };
-            return Ok(Val::Lanes(vec![v]));
+            return Ok(Val::Lanes(smallvec![v]));
         }
         if matches!(op, BinaryOp::And | BinaryOp::Or) && ty.is_scalar() {
             // Short-circuit: the right operand runs only when it decides the result.
@@ -2529,7 +2548,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let r = self.scalar(rhs)?;
             self.b.ins().jump(merge, &[r.into()]);
             self.enter(merge);
-            return Ok(Val::Lanes(vec![self.b.block_params(merge)[0]]));
+            return Ok(Val::Lanes(smallvec![self.b.block_params(merge)[0]]));
         }
         let a = self.expr(lhs)?;
         let b = self.expr(rhs)?;
@@ -2546,15 +2565,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         ty: &Type,
     ) -> Result<Val> {
         use BinaryOp::*;
-        let (x, y) = (a.lanes().to_vec(), b.lanes().to_vec());
+        let (x, y) = (
+            LaneValues::from_slice(a.lanes()),
+            LaneValues::from_slice(b.lanes()),
+        );
         if op == MatMul {
-            return Ok(Val::Lanes(self.matmul(&x, at, &y, bt)));
+            return Ok(Val::Lanes((self.matmul(&x, at, &y, bt)).into()));
         }
         let n = x.len().max(y.len());
         let pick = |v: &[Value], i: usize| if v.len() == 1 { v[0] } else { v[i] };
         let s = at.scalar();
         if op.is_comparison() {
-            let cmp: Vec<Value> = (0..n)
+            let cmp: LaneValues = (0..n)
                 .map(|i| self.compare(op, pick(&x, i), pick(&y, i), s))
                 .collect();
             if ty.is_scalar() && cmp.len() > 1 {
@@ -2567,11 +2589,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         self.b.ins().band(acc, *c)
                     };
                 }
-                return Ok(Val::Lanes(vec![acc]));
+                return Ok(Val::Lanes(smallvec![acc]));
             }
             return Ok(Val::Lanes(cmp));
         }
-        let mut out = Vec::with_capacity(n);
+        let mut out = LaneValues::with_capacity(n);
         for i in 0..n {
             let (p, q) = (pick(&x, i), pick(&y, i));
             out.push(match (op, s) {
@@ -2813,17 +2835,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// the f32x4 polynomials (which beat libm by 1.5-2x there), while a lone scalar lane calls libm: the
     /// scalar polynomials are slower than libm (crates/metasl-codegen/README.md), and libm's accuracy is
     /// within every fast-mode bound.
-    fn transcendental_lanes(&mut self, f: Builtin, args: &[Vec<Value>]) -> Result<Vec<Value>> {
+    fn transcendental_lanes(&mut self, f: Builtin, args: &[LaneValues]) -> Result<LaneValues> {
         let n = args[0].len();
         if self.env.options.math != MathMode::Fast || n < 2 || f == Builtin::Rsqrt {
-            let mut out = Vec::with_capacity(n);
+            let mut out = LaneValues::with_capacity(n);
             for i in 0..n {
-                let lane: Vec<Value> = args.iter().map(|a| a[i]).collect();
+                let lane: SmallVec<[Value; 2]> = args.iter().map(|a| a[i]).collect();
                 out.push(self.libm_lane(f, &lane)?);
             }
             return Ok(out);
         }
-        let mut out = Vec::with_capacity(n);
+        let mut out = LaneValues::with_capacity(n);
         for chunk in (0..n).collect::<Vec<_>>().chunks(4) {
             let packed: Vec<Value> = args
                 .iter()
@@ -2860,8 +2882,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     fn transcendental(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
-        self.transcendental_lanes(f, &args.iter().map(|a| vec![*a]).collect::<Vec<_>>())
-            .map(|v| v[0])
+        self.transcendental_lanes(
+            f,
+            &args
+                .iter()
+                .map(|a| smallvec![*a])
+                .collect::<SmallVec<[_; 2]>>(),
+        )
+        .map(|v| v[0])
     }
 
     /// One lane through libm (both modes; see [`Self::transcendental_lanes`]).
@@ -3024,20 +3052,22 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         use Builtin::*;
         let (vals, tys, locs) = self.arg_values(args)?;
         let n = ty.component_count().unwrap_or(1) as usize;
-        let lanes = |i: usize| -> Vec<Value> {
-            let l = vals[i].lanes().to_vec();
+        let lanes = |i: usize| -> LaneValues {
+            let l = LaneValues::from_slice(vals[i].lanes());
             if l.len() == 1 && n > 1 {
-                vec![l[0]; n]
+                smallvec![l[0]; n]
             } else {
                 l
             }
         };
         let all_int = tys.iter().all(|t| t.is_int_based());
-        let one = |v: Vec<Value>| Ok(Val::Lanes(v));
+        fn one(v: impl Into<LaneValues>) -> Result<Val> {
+            Ok(Val::Lanes(v.into()))
+        }
         match func {
             Abs | Sign | Min | Max | Clamp | Pow if all_int => {
-                let ls: Vec<Vec<Value>> = (0..vals.len()).map(lanes).collect();
-                let mut out = Vec::with_capacity(n);
+                let ls: Vec<LaneValues> = (0..vals.len()).map(lanes).collect();
+                let mut out = LaneValues::with_capacity(n);
                 for i in 0..n {
                     let x = |k: usize| ls[k][i];
                     out.push(match func {
@@ -3072,7 +3102,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Abs | Sign | Min | Max | Clamp | Pow => {
                 // Float computation; int results (a mixed int/float call) convert back saturating.
-                let ls: Vec<Vec<Value>> = (0..vals.len())
+                let ls: Vec<LaneValues> = (0..vals.len())
                     .map(|k| {
                         let s = tys[k].scalar().unwrap_or(Scalar::Float);
                         lanes(k)
@@ -3093,9 +3123,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                                 v
                             }
                         })
-                        .collect());
+                        .collect::<LaneValues>());
                 }
-                let mut out = Vec::with_capacity(n);
+                let mut out = LaneValues::with_capacity(n);
                 for i in 0..n {
                     let x = |k: usize| ls[k][i];
                     let r = match func {
@@ -3131,7 +3161,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let (y, x) = (lanes(0), lanes(1));
                 one(self.transcendental_lanes(Atan2, &[y, x])?)
             }
-            Sqrt => one(lanes(0).into_iter().map(|v| self.sqrt(v)).collect()),
+            Sqrt => one(lanes(0)
+                .into_iter()
+                .map(|v| self.sqrt(v))
+                .collect::<LaneValues>()),
             Ceil | Floor | Frac | Round => {
                 let mut out = Vec::new();
                 for v in lanes(0) {
@@ -3151,7 +3184,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
                 one(out)
             }
-            Saturate => one(lanes(0).into_iter().map(|v| self.saturate(v)).collect()),
+            Saturate => one(lanes(0)
+                .into_iter()
+                .map(|v| self.saturate(v))
+                .collect::<LaneValues>()),
             Degrees | Radians => {
                 let k = if func == Degrees {
                     180.0 / std::f32::consts::PI
@@ -3162,7 +3198,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 one(lanes(0)
                     .into_iter()
                     .map(|v| self.b.ins().fmul(v, c))
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Step => {
                 let (e, x) = (lanes(0), lanes(1));
@@ -3172,7 +3208,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let lt = self.b.ins().fcmp(FloatCC::LessThan, x[i], e[i]);
                         self.b.ins().select(lt, z, o)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Fmod => {
                 let (a, b) = (lanes(0), lanes(1));
@@ -3191,7 +3227,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let l = self.b.ins().fmul(p[i], om);
                         self.mul_add(q[i], x[i], l)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Smoothstep => {
                 let (lo, hi, x) = (lanes(0), lanes(1), lanes(2));
@@ -3207,12 +3243,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let k = self.b.ins().fsub(three, t2);
                         self.b.ins().fmul(tt, k)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Isnan => one(lanes(0)
                 .into_iter()
                 .map(|v| self.b.ins().fcmp(FloatCC::Unordered, v, v))
-                .collect()),
+                .collect::<LaneValues>()),
             Isfinite => {
                 let inf = self.fconst(f32::INFINITY);
                 one(lanes(0)
@@ -3221,7 +3257,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let a = self.b.ins().fabs(v);
                         self.b.ins().fcmp(FloatCC::LessThan, a, inf)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             All | Any => {
                 let s = tys[0].scalar().unwrap_or(Scalar::Bool);
@@ -3257,7 +3293,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     int.push(t);
                 }
                 if let Some(Some(loc)) = locs.get(1) {
-                    self.write_loc(loc, &Val::Lanes(int))?;
+                    self.write_loc(loc, &Val::Lanes(int.into()))?;
                 }
                 one(frac)
             }
@@ -3270,10 +3306,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     c.push(self.transcendental(Cos, &[v])?);
                 }
                 if let Some(Some(loc)) = locs.get(1) {
-                    self.write_loc(loc, &Val::Lanes(s))?;
+                    self.write_loc(loc, &Val::Lanes(s.into()))?;
                 }
                 if let Some(Some(loc)) = locs.get(2) {
-                    self.write_loc(loc, &Val::Lanes(c))?;
+                    self.write_loc(loc, &Val::Lanes(c.into()))?;
                 }
                 one(Vec::new())
             }
@@ -3286,7 +3322,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 one((0..c)
                     .flat_map(|j| (0..r).map(move |i| i * c + j))
                     .map(|k| x[k])
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Cross => {
                 let (p, q) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
@@ -3337,7 +3373,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let q = self.b.ins().fdiv(*x, len);
                         self.b.ins().select(is_zero, *x, q)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Faceforward => {
                 let (nn, i, ng) = (
@@ -3354,7 +3390,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let neg = self.b.ins().fneg(*x);
                         self.b.ins().select(lt, *x, neg)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Reflect => {
                 let (i, nn) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
@@ -3366,7 +3402,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let m = self.b.ins().fmul(d, nn[k]);
                         self.b.ins().fsub(i[k], m)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             Refract => {
                 let (i, nn, eta) = (
@@ -3393,7 +3429,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let r = self.b.ins().fsub(a, bb);
                         self.b.ins().select(tir, z, r)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             TransformToLocal => {
                 let d = vals[0].lanes().to_vec();
@@ -3419,7 +3455,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let s = self.b.ins().fadd(a, b);
                         self.b.ins().fadd(s, c)
                     })
-                    .collect())
+                    .collect::<LaneValues>())
             }
             RotateBasis => {
                 let (u, v, a) = (
@@ -3444,10 +3480,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     })
                     .collect();
                 if let Some(Some(loc)) = locs.first() {
-                    self.write_loc(loc, &Val::Lanes(nu))?;
+                    self.write_loc(loc, &Val::Lanes(nu.into()))?;
                 }
                 if let Some(Some(loc)) = locs.get(1) {
-                    self.write_loc(loc, &Val::Lanes(nv))?;
+                    self.write_loc(loc, &Val::Lanes(nv.into()))?;
                 }
                 one(Vec::new())
             }
@@ -3484,7 +3520,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Some(types::F32),
                     &[s, w],
                 );
-                one(r.into_iter().collect())
+                one(r.into_iter().collect::<LaneValues>())
             }
             MaxValue => self.spectrum_float(
                 "spectrum_max_value",
@@ -3510,10 +3546,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 // Inline: zero both arguments, return `bsdf::no_components`.
                 let z = self.fconst(0.0);
                 if let Some(Some(loc)) = locs.first() {
-                    self.write_loc(loc, &Val::Lanes(vec![z; 3]))?;
+                    self.write_loc(loc, &Val::Lanes(smallvec![z; 3]))?;
                 }
                 if let Some(Some(loc)) = locs.get(1) {
-                    self.write_loc(loc, &Val::Lanes(vec![z; metasl_ir::SPECTRUM_SAMPLES]))?;
+                    self.write_loc(loc, &Val::Lanes(smallvec![z; metasl_ir::SPECTRUM_SAMPLES]))?;
                 }
                 one(vec![self.b.ins().iconst(
                     types::I32,
@@ -3554,10 +3590,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let (k, select, norm) =
                     self.choose_component(&pmf, &tps, vals[2].lanes()[0], vals[3].lanes()[0]);
                 if let Some(Some(loc)) = locs.get(2) {
-                    self.write_loc(loc, &Val::Lanes(vec![select]))?;
+                    self.write_loc(loc, &Val::Lanes(smallvec![select]))?;
                 }
                 if let Some(Some(loc)) = locs.get(4) {
-                    self.write_loc(loc, &Val::Lanes(vec![norm]))?;
+                    self.write_loc(loc, &Val::Lanes(smallvec![norm]))?;
                 }
                 one(vec![k])
             }
@@ -3574,7 +3610,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Some(types::F32),
                     &[pmf, tps, len, allowed],
                 );
-                one(r.into_iter().collect())
+                one(r.into_iter().collect::<LaneValues>())
             }
             BsdfChooseComponent => {
                 let (pmf, plen) = self.array_arg(&vals[0])?;
@@ -3594,12 +3630,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let s = self.load_f32s(select, 1);
                 let nv = self.load_f32s(norm, 1);
                 if let Some(Some(loc)) = locs.get(2) {
-                    self.write_loc(loc, &Val::Lanes(s))?;
+                    self.write_loc(loc, &Val::Lanes(s.into()))?;
                 }
                 if let Some(Some(loc)) = locs.get(4) {
-                    self.write_loc(loc, &Val::Lanes(nv))?;
+                    self.write_loc(loc, &Val::Lanes(nv.into()))?;
                 }
-                one(r.into_iter().collect())
+                one(r.into_iter().collect::<LaneValues>())
             }
             Tex1D | Tex2D | Tex3D | TexCube => {
                 let handle = vals[0].lanes()[0];
@@ -3954,7 +3990,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if lanes.len() == 1 && n > 1 {
                     lanes = vec![lanes[0]; n];
                 }
-                Ok(Val::Lanes(lanes))
+                Ok(Val::Lanes(lanes.into()))
             }
             Expr::Select { cond, then, else_ } => {
                 let c = self.scalar(*cond)?;
@@ -3974,7 +4010,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     b.lanes().iter().map(|v| (*v).into()).collect();
                 self.b.ins().jump(merge, &bargs);
                 self.enter(merge);
-                Ok(Val::Lanes(self.b.block_params(merge).to_vec()))
+                Ok(Val::Lanes(LaneValues::from_slice(
+                    self.b.block_params(merge),
+                )))
             }
             _ => Err(unsupported(
                 "derivative of a non-linear expression (needs a quad kernel)",

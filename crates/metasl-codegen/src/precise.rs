@@ -13,6 +13,8 @@
 //! registered. `sqrt` and `rsqrt` are native instructions in both modes; `fmod` is only needed
 //! here because fast mode has no approximation for it.
 
+use std::cell::RefCell;
+
 use cranelift_codegen::ir::{AbiParam, FuncRef, InstBuilder, Signature, Value, types};
 use cranelift_codegen::isa::CallConv;
 use cranelift_module::{FuncId, Linkage, Module};
@@ -125,10 +127,12 @@ impl PreciseFn {
     }
 }
 
-/// The libm functions declared as imports of one module.
+/// The libm functions declared as imports of one module, or declarable there on first use.
 #[derive(Clone, Debug)]
 pub struct PreciseImports {
-    ids: Vec<(PreciseFn, FuncId)>,
+    ids: RefCell<Vec<(PreciseFn, FuncId)>>,
+    /// Bit `f as usize` set: `f` may be declared when a function first calls it.
+    on_demand: u32,
 }
 
 impl PreciseImports {
@@ -143,16 +147,51 @@ impl PreciseImports {
             let id = module.declare_function(s.name, Linkage::Import, &s.signature(cc))?;
             ids.push((f, id));
         }
-        Ok(PreciseImports { ids })
+        Ok(Self::from_ids(ids))
     }
 
     pub(crate) fn from_ids(ids: Vec<(PreciseFn, FuncId)>) -> Self {
-        PreciseImports { ids }
+        PreciseImports {
+            ids: RefCell::new(ids),
+            on_demand: 0,
+        }
+    }
+
+    /// None declared yet: each of `funcs` is declared in the module the first time code calls it, so
+    /// a module declares (and the JIT resolves) only the functions its code uses. The symbols must be
+    /// registered with the JIT; [`crate::jit::Jit::define_function`] checks every import a function
+    /// references.
+    pub fn on_first_use(funcs: &[PreciseFn]) -> Self {
+        PreciseImports {
+            ids: RefCell::new(Vec::new()),
+            on_demand: funcs.iter().fold(0, |bits, &f| bits | 1 << f as u32),
+        }
     }
 
     /// The import of `f`, if it was declared.
     pub fn id(&self, f: PreciseFn) -> Option<FuncId> {
-        self.ids.iter().find(|(g, _)| *g == f).map(|(_, id)| *id)
+        self.ids
+            .borrow()
+            .iter()
+            .find(|(g, _)| *g == f)
+            .map(|(_, id)| *id)
+    }
+
+    /// The import of `f`, declared in `module` now if it is one of [`PreciseImports::on_first_use`]'s.
+    fn id_or_declare<M: Module>(&self, module: &mut M, f: PreciseFn) -> Option<FuncId> {
+        if let Some(id) = self.id(f) {
+            return Some(id);
+        }
+        if self.on_demand & (1 << f as u32) == 0 {
+            return None;
+        }
+        let s = f.symbol();
+        let sig = s.signature(module.isa().default_call_conv());
+        let id = module
+            .declare_function(s.name, Linkage::Import, &sig)
+            .ok()?;
+        self.ids.borrow_mut().push((f, id));
+        Some(id)
     }
 }
 
@@ -181,7 +220,7 @@ impl<'i> PreciseCalls<'i> {
         if let Some((_, r)) = self.refs.iter().find(|(g, _)| *g == f) {
             return Some(*r);
         }
-        let id = self.imports.id(f)?;
+        let id = self.imports.id_or_declare(module, f)?;
         let r = module.declare_func_in_func(id, e.b.func);
         self.refs.push((f, r));
         Some(r)

@@ -22,7 +22,8 @@
 //! root and stays in the default region, whose stores remain barriers.
 
 use cranelift_codegen::ir::{
-    AliasRegion, AliasRegionData, Function, InstructionData, Opcode, StackSlot, Value, ValueDef,
+    AliasRegion, AliasRegionData, Function, InstructionData, Opcode, StackSlot, Type, Value,
+    ValueDef, types,
 };
 use std::collections::{HashMap, HashSet};
 
@@ -46,16 +47,20 @@ struct Roots {
     context: Option<Value>,
     /// Per value index: `None` not computed yet, `Some(root)` computed.
     memo: Vec<Option<Option<Root>>>,
+    /// The type of addresses (that of the call context).
+    pointer: Type,
 }
 
 impl Roots {
     fn new(func: &Function) -> Roots {
+        let context = func
+            .layout
+            .entry_block()
+            .and_then(|b| func.dfg.block_params(b).first().copied());
         Roots {
-            context: func
-                .layout
-                .entry_block()
-                .and_then(|b| func.dfg.block_params(b).first().copied()),
+            context,
             memo: vec![None; func.dfg.num_values()],
+            pointer: context.map_or(types::I64, |c| func.dfg.value_type(c)),
         }
     }
 
@@ -66,6 +71,10 @@ impl Roots {
     }
 
     fn of_within(&mut self, func: &Function, v: Value, steps: usize) -> Option<Root> {
+        // Only pointer-sized integers can be addresses; most values of a shader are floats.
+        if func.dfg.value_type(v) != self.pointer {
+            return None;
+        }
         let v = func.dfg.resolve_aliases(v);
         if let Some(Some(known)) = self.memo.get(v.as_u32() as usize) {
             return *known;

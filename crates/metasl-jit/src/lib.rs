@@ -39,7 +39,7 @@ use metasl_codegen::lower::{
     CallContext, LowerEnv, LowerOptions, STATUS_LOOP_LIMIT, STATUS_OK, Specialization, arg_layout,
     entry_signature, entry_symbol, instance_layout, lower_entry,
 };
-use metasl_codegen::precise::PreciseFn;
+use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenError, CodegenOptions, Target, jit::Jit};
 use metasl_diagnostics::{Diagnostic, SourceMap, has_errors, render};
 use metasl_ir::{ConstValue, FunctionId, FunctionKind, Module, ParamMode, ShaderId, VarRole};
@@ -303,7 +303,7 @@ fn build_entries_with(
         .map(|s| (s.name, s.address))
         .collect();
     let mut jit = Jit::new(target, &symbols)?;
-    let precise = jit.declare_precise_imports(&PreciseFn::ALL)?;
+    let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
     let sig = entry_signature(jit.module());
     let mut ids = Vec::with_capacity(funcs.len());
     for f in funcs {

@@ -139,6 +139,18 @@ impl<'a> Parser<'a> {
         matches!(self.kind(), TokenKind::Eof)
     }
 
+    /// Advances past the current token and gives its text: an identifier's name, a float's digits, a
+    /// string's contents or an import's path (empty for other tokens).
+    fn bump_text(&mut self) -> String {
+        match self.bump().kind {
+            TokenKind::Ident(text)
+            | TokenKind::Str(text)
+            | TokenKind::Float { text, .. }
+            | TokenKind::Import { path: text, .. } => text,
+            _ => String::new(),
+        }
+    }
+
     fn bump(&mut self) -> Token {
         let i = self.pos.min(self.tokens.len() - 1);
         if matches!(self.tokens[i].kind, TokenKind::Eof) {
@@ -265,10 +277,13 @@ impl<'a> Parser<'a> {
     }
 
     fn expect_ident(&mut self, what: &str) -> Ident {
-        match self.kind().clone() {
-            TokenKind::Ident(name) => {
-                let span = self.bump().span;
-                Ident { name, span }
+        match self.kind() {
+            TokenKind::Ident(_) => {
+                let span = self.span();
+                Ident {
+                    name: self.bump_text(),
+                    span,
+                }
             }
             _ => {
                 self.error_here(what);
@@ -393,15 +408,12 @@ impl<'a> Parser<'a> {
 
     fn parse_item(&mut self) -> Option<Item> {
         let start = self.span();
-        match self.kind().clone() {
-            TokenKind::Import { path, angle } => {
-                self.bump();
-                Some(Item::Import(Import {
-                    path,
-                    angle,
-                    span: start,
-                }))
-            }
+        match self.kind() {
+            &TokenKind::Import { angle, .. } => Some(Item::Import(Import {
+                path: self.bump_text(),
+                angle,
+                span: start,
+            })),
             TokenKind::Keyword(Keyword::Struct) => self.parse_struct().map(Item::Struct),
             TokenKind::Keyword(Keyword::Enum) => self.parse_enum().map(Item::Enum),
             TokenKind::Keyword(Keyword::Typedef) => self.parse_typedef().map(Item::Typedef),
@@ -565,7 +577,7 @@ impl<'a> Parser<'a> {
         while !self.is(Punct::RBrace) && !self.at_eof() {
             let before = self.pos;
             // Section labels: `input:`, `output:`, `member:`.
-            if let TokenKind::Ident(word) = self.kind().clone()
+            if let TokenKind::Ident(word) = self.kind()
                 && matches!(self.nth(1), TokenKind::Punct(Punct::Colon))
             {
                 if let Some(next) = match word.as_str() {
@@ -840,7 +852,7 @@ impl<'a> Parser<'a> {
     }
 
     fn parse_stmt_kind(&mut self) -> StmtKind {
-        match self.kind().clone() {
+        match self.kind() {
             TokenKind::Punct(Punct::Semi) => {
                 self.bump();
                 StmtKind::Empty
@@ -1239,15 +1251,15 @@ impl<'a> Parser<'a> {
 
     fn parse_primary(&mut self) -> Expr {
         let start = self.span();
-        let kind = match self.kind().clone() {
-            TokenKind::Int { value, decimal } => {
+        let kind = match self.kind() {
+            &TokenKind::Int { value, decimal } => {
                 self.bump();
                 ExprKind::Int { value, decimal }
             }
-            TokenKind::Float { text, suffix } => {
-                self.bump();
-                ExprKind::Float { text, suffix }
-            }
+            &TokenKind::Float { suffix, .. } => ExprKind::Float {
+                text: self.bump_text(),
+                suffix,
+            },
             TokenKind::Keyword(Keyword::True) => {
                 self.bump();
                 ExprKind::Bool(true)
@@ -1256,12 +1268,11 @@ impl<'a> Parser<'a> {
                 self.bump();
                 ExprKind::Bool(false)
             }
-            TokenKind::Str(s) => {
-                self.bump();
-                let mut s = s;
+            TokenKind::Str(_) => {
+                let mut s = self.bump_text();
                 // Adjacent string literals concatenate, as in C.
-                while let TokenKind::Str(more) = self.kind().clone() {
-                    self.bump();
+                while let TokenKind::Str(_) = self.kind() {
+                    let more = self.bump_text();
                     s.push_str(&more);
                 }
                 ExprKind::Str(s)
@@ -1281,9 +1292,12 @@ impl<'a> Parser<'a> {
                 self.bump();
                 ExprKind::BsdfFlag(self.expect_ident("a component name after `bsdf::`"))
             }
-            TokenKind::Ident(name) => {
-                let span = self.bump().span;
-                ExprKind::Name(Ident { name, span })
+            TokenKind::Ident(_) => {
+                let span = self.span();
+                ExprKind::Name(Ident {
+                    name: self.bump_text(),
+                    span,
+                })
             }
             TokenKind::Punct(Punct::LParen) => {
                 if !self.enter() {

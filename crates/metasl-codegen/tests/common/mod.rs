@@ -19,7 +19,7 @@ pub struct Kernels {
 
 impl Kernels {
     /// Compiles `ops` at every width in one JIT module of `target`.
-    pub fn compile(target: &Target, symbols: &[(&str, *const u8)], ops: &[MapOp]) -> Self {
+    pub fn compile(target: &Target, symbols: &[(&'static str, *const u8)], ops: &[MapOp]) -> Self {
         let mut jit = Jit::new(target, symbols).expect("jit");
         let mut ids = Vec::new();
         for (k, &op) in ops.iter().enumerate() {

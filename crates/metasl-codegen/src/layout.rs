@@ -79,6 +79,26 @@ pub fn flat_lanes(m: &Module, ty: &Type) -> Lanes {
     out
 }
 
+/// How many lanes a flat type has: `flat_lanes(m, ty).len()` without building the list.
+pub fn lane_count(m: &Module, ty: &Type) -> usize {
+    match ty {
+        Type::Void | Type::Array(_, None) => 0,
+        Type::Scalar(_)
+        | Type::Vector(..)
+        | Type::Matrix(..)
+        | Type::Color
+        | Type::Color3
+        | Type::Spectrum => ty.component_count().unwrap_or(1) as usize,
+        Type::Texture(_) | Type::BsdfComponents | Type::Enum(_) | Type::String => 1,
+        Type::Struct(id) => m.structs[id.index()]
+            .fields
+            .iter()
+            .map(|f| lane_count(m, &f.ty))
+            .sum(),
+        Type::Array(e, Some(n)) => lane_count(m, e) * *n as usize,
+    }
+}
+
 fn push_lanes(m: &Module, ty: &Type, out: &mut Lanes) {
     match ty {
         Type::Void => {}
@@ -242,5 +262,45 @@ mod tests {
         assert_eq!(b.offsets, vec![0, 8, 16]);
         assert_eq!(b.size, 32);
         assert!(!is_flat(&m, &Type::array(Type::FLOAT, Some(2))));
+    }
+
+    #[test]
+    fn lane_count_is_the_length_of_the_lane_list() {
+        let mut m = Module::default();
+        m.structs.push(metasl_ir::StructDef {
+            name: "S".into(),
+            fields: vec![
+                metasl_ir::Field {
+                    name: "a".into(),
+                    ty: Type::FLOAT3,
+                },
+                metasl_ir::Field {
+                    name: "b".into(),
+                    ty: Type::array(Type::Color, Some(3)),
+                },
+            ],
+            span: Default::default(),
+        });
+        let s = Type::Struct(metasl_ir::StructId(0));
+        let types = [
+            Type::Void,
+            Type::FLOAT,
+            Type::DOUBLE,
+            Type::INT,
+            Type::Vector(Scalar::Bool, 3),
+            Type::Matrix(Scalar::Float, 4, 4),
+            Type::Color,
+            Type::Color3,
+            Type::Spectrum,
+            Type::String,
+            Type::BsdfComponents,
+            Type::array(Type::FLOAT3, Some(4)),
+            Type::array(Type::FLOAT, None),
+            Type::array(s.clone(), Some(2)),
+            s,
+        ];
+        for ty in &types {
+            assert_eq!(lane_count(&m, ty), flat_lanes(&m, ty).len(), "{ty:?}");
+        }
     }
 }

@@ -50,8 +50,8 @@ use crate::error::{CodegenError, Result};
 use crate::fastmath;
 use crate::isa::Features;
 use crate::layout::{
-    BlockLayout, LaneKind, Lanes, array_stride, field_offset, flat_lanes, is_flat, lane_offsets,
-    size_align,
+    BlockLayout, LaneKind, Lanes, array_stride, field_offset, flat_lanes, is_flat, lane_count,
+    lane_offsets, size_align,
 };
 use crate::precise::{PreciseCalls, PreciseFn, PreciseImports};
 use crate::width::{Emit, Width};
@@ -608,7 +608,7 @@ struct Loc {
 
 enum LocBase {
     /// Lanes of a flat local.
-    Vars(LaneVars, Lanes),
+    Vars(LaneVars),
     /// Lanes of a folded (specialised) input: constants defined in the entry block, read-only.
     Consts(LaneValues, Lanes),
     /// A flat value in memory (loaded whole, written back whole), valid when `valid` holds.
@@ -669,6 +669,17 @@ fn reg_ty(k: LaneKind) -> ClifType {
         LaneKind::I32 => types::I32,
         LaneKind::Bool => types::I8,
         LaneKind::Ptr => types::I64,
+    }
+}
+
+/// The lane kind a register of type `ty` holds (the inverse of [`reg_ty`]).
+fn lane_kind_of(ty: ClifType) -> LaneKind {
+    match ty {
+        types::F64 => LaneKind::F64,
+        types::I32 => LaneKind::I32,
+        types::I8 => LaneKind::Bool,
+        types::I64 => LaneKind::Ptr,
+        _ => LaneKind::F32,
     }
 }
 
@@ -789,7 +800,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let Type::Array(elem, Some(n)) = ty else {
             return false;
         };
-        if flat_lanes(m, ty).len() <= 64 {
+        if lane_count(m, ty) <= 64 {
             return false;
         }
         let stride = array_stride(m, elem);
@@ -1982,7 +1993,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             PlaceRoot::Local(l) => {
                 let ty = self.func().locals[l.index()].ty.clone();
                 match self.frame().locals[l.index()].clone() {
-                    Slot::Vars(vars) => (LocBase::Vars(vars, flat_lanes(m, &ty)), ty),
+                    Slot::Vars(vars) => (LocBase::Vars(vars), ty),
                     Slot::Mem(addr) => (
                         LocBase::AggMem {
                             addr,
@@ -2025,7 +2036,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
         };
         let mut alts: SmallVec<[(Option<Value>, LaneIndices); 1]> =
-            smallvec![(None, (0..flat_lanes(m, &ty).len()).collect())];
+            smallvec![(None, (0..lane_count(m, &ty)).collect())];
         for proj in &p.path {
             match (&mut base, proj) {
                 // Inside memory: address arithmetic until the value is flat.
@@ -2043,7 +2054,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let v = *valid;
                     base = mem_base(m, a, &fty, v);
                     ty = fty.clone();
-                    alts = smallvec![(None, (0..flat_lanes(m, &fty).len()).collect())];
+                    alts = smallvec![(None, (0..lane_count(m, &fty)).collect())];
                 }
                 (
                     LocBase::AggMem {
@@ -2072,7 +2083,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         }
                     };
                     base = mem_base(m, a, &elem, valid);
-                    alts = smallvec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
                     ty = elem;
                 }
                 (LocBase::Unsized { addr, len, elem }, Projection::Index(e)) => {
@@ -2080,13 +2091,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let i = self.scalar(*e)?;
                     let (a, ok) = self.element_addr(addr, i, len, &elem);
                     base = mem_base(m, a, &elem, Some(ok));
-                    alts = smallvec![(None, (0..flat_lanes(m, &elem).len()).collect())];
+                    alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
                     ty = elem;
                 }
                 // Inside a flat value: lane selection.
                 (_, Projection::Field(k)) => {
                     let (start, fty) = field_lane_range(m, &ty, *k);
-                    let n = flat_lanes(m, &fty).len();
+                    let n = lane_count(m, &fty);
                     for alt in &mut alts {
                         alt.1 = LaneIndices::from_slice(&alt.1[start..start + n]);
                     }
@@ -2104,7 +2115,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 }
                 (_, Projection::Index(e)) => {
                     let (count, ety) = index_parts(&ty);
-                    let per = flat_lanes(m, &ety).len();
+                    let per = lane_count(m, &ety);
                     let literal = literal_index(self.func(), *e);
                     let i = self.scalar(*e)?;
                     let mut next = SmallVec::new();
@@ -2157,10 +2168,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     fn base_lanes(&mut self, base: &LocBase) -> Result<Option<(LaneValues, Lanes)>> {
         let m = self.ir();
         Ok(match base {
-            LocBase::Vars(vars, kinds) => Some((
-                vars.iter().map(|v| self.b.use_var(*v)).collect(),
-                kinds.clone(),
-            )),
+            LocBase::Vars(vars) => {
+                let lanes: LaneValues = vars.iter().map(|v| self.b.use_var(*v)).collect();
+                let kinds = lanes
+                    .iter()
+                    .map(|&v| lane_kind_of(self.b.func.dfg.value_type(v)))
+                    .collect();
+                Some((lanes, kinds))
+            }
             LocBase::Consts(values, kinds) => Some((values.clone(), kinds.clone())),
             LocBase::FlatMem { addr, ty, .. } => {
                 let Val::Lanes(l) = self.load_value(*addr, ty)? else {
@@ -2195,12 +2210,26 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 elem: elem.clone(),
             }),
             base => {
-                let (lanes, kinds) = self.base_lanes(base)?.expect("flat base");
                 let valid = match base {
                     LocBase::FlatMem { valid, .. } => *valid,
                     _ => None,
                 };
-                let n = flat_lanes(m, &loc.ty).len();
+                // The common case, a variable or some of its lanes with no dynamic index: just those
+                // lanes (no zero defaults to merge with).
+                if let ([(None, idx)], None) = (loc.alts.as_slice(), valid) {
+                    return Ok(Val::Lanes(match base {
+                        LocBase::Vars(vars) => {
+                            idx.iter().map(|&i| self.b.use_var(vars[i])).collect()
+                        }
+                        LocBase::Consts(values, _) => idx.iter().map(|&i| values[i]).collect(),
+                        _ => {
+                            let (lanes, _) = self.base_lanes(base)?.expect("flat base");
+                            idx.iter().map(|&i| lanes[i]).collect()
+                        }
+                    }));
+                }
+                let (lanes, kinds) = self.base_lanes(base)?.expect("flat base");
+                let n = lane_count(m, &loc.ty);
                 let out_kinds: Lanes = match loc.alts.first() {
                     Some((_, idx)) => idx.iter().map(|&i| kinds[i]).collect(),
                     None => flat_lanes(m, &loc.ty),
@@ -2262,7 +2291,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     }
                 }
                 match base {
-                    LocBase::Vars(vars, _) => {
+                    LocBase::Vars(vars) => {
                         for (var, l) in vars.iter().zip(&lanes) {
                             self.b.def_var(*var, *l);
                         }
@@ -2303,7 +2332,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         match v {
             Val::Lanes(l) => {
                 let (start, fty) = field_lane_range(m, bty, k);
-                let n = flat_lanes(m, &fty).len();
+                let n = lane_count(m, &fty);
                 Ok(Val::Lanes(LaneValues::from_slice(&l[start..start + n])))
             }
             Val::Mem { addr, ty } => {
@@ -2323,7 +2352,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         match v {
             Val::Lanes(l) => {
                 let (count, ety) = index_parts(bty);
-                let per = flat_lanes(m, &ety).len();
+                let per = lane_count(m, &ety);
                 let kinds = flat_lanes(m, &ety);
                 let mut out: Vec<Value> = kinds.iter().map(|k| self.zero_lane(*k)).collect();
                 for k in (0..count).rev() {
@@ -2350,7 +2379,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let m = self.ir();
         let (a, ok) = self.element_addr(addr, i, len, elem);
         let base = mem_base(m, a, elem, Some(ok));
-        let alts = smallvec![(None, (0..flat_lanes(m, elem).len()).collect())];
+        let alts = smallvec![(None, (0..lane_count(m, elem)).collect())];
         self.read_loc(&Loc {
             base,
             alts,
@@ -2385,7 +2414,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 for a in args {
                     lanes.extend(self.lanes_of(*a)?);
                 }
-                let n = flat_lanes(m, ty).len();
+                let n = lane_count(m, ty);
                 if lanes.len() == 1 && n > 1 {
                     lanes = vec![lanes[0]; n];
                 }
@@ -4036,7 +4065,7 @@ fn field_lane_range(m: &IrModule, ty: &Type, k: u32) -> (usize, Type) {
     let fields = &m.structs[id.index()].fields;
     let start = fields[..k as usize]
         .iter()
-        .map(|f| flat_lanes(m, &f.ty).len())
+        .map(|f| lane_count(m, &f.ty))
         .sum();
     (start, fields[k as usize].ty.clone())
 }
@@ -4057,5 +4086,23 @@ fn literal_index(f: &Function, e: ExprId) -> Option<i64> {
     match &f.exprs[e.index()].kind {
         Expr::Literal(Literal::Int(v)) => Some(i64::from(*v)),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_kind_of_inverts_reg_ty() {
+        for k in [
+            LaneKind::F32,
+            LaneKind::F64,
+            LaneKind::I32,
+            LaneKind::Bool,
+            LaneKind::Ptr,
+        ] {
+            assert_eq!(lane_kind_of(reg_ty(k)), k);
+        }
     }
 }

@@ -239,18 +239,21 @@ pub enum Expr {
     },
 }
 
+/// The operands of one expression ([`Expr::operands`]).
+pub type Operands = smallvec::SmallVec<[ExprId; 4]>;
+
 impl Expr {
     /// Every operand node this expression reads, in evaluation order (place index expressions
-    /// included).
-    pub fn operands(&self) -> Vec<ExprId> {
-        fn place(p: &Place, out: &mut Vec<ExprId>) {
+    /// included). Inline up to four: the validator and the lowering ask for every node's.
+    pub fn operands(&self) -> Operands {
+        fn place(p: &Place, out: &mut Operands) {
             for proj in &p.path {
                 if let Projection::Index(e) = proj {
                     out.push(*e);
                 }
             }
         }
-        fn args(a: &[Arg], out: &mut Vec<ExprId>) {
+        fn args(a: &[Arg], out: &mut Operands) {
             for arg in a {
                 match arg {
                     Arg::Value(e) => out.push(*e),
@@ -258,7 +261,7 @@ impl Expr {
                 }
             }
         }
-        let mut out = Vec::new();
+        let mut out = Operands::new();
         match self {
             Expr::Literal(_) | Expr::State(_) => {}
             Expr::Load(p) | Expr::IncDec { place: p, .. } => place(p, &mut out),

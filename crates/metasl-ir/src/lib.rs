@@ -18,8 +18,8 @@ pub mod validate;
 pub use builtins::{Builtin, Signature};
 pub use dump::dump;
 pub use expr::{
-    Arg, Axis, BinaryOp, Block, Expr, ExprNode, Literal, Place, PlaceRoot, Projection, Stmt,
-    SwitchCase, UnaryOp,
+    Arg, Axis, BinaryOp, Block, Expr, ExprNode, Literal, Operands, Place, PlaceRoot, Projection,
+    Stmt, SwitchCase, UnaryOp,
 };
 pub use ids::{EnumId, ExprId, FunctionId, GlobalId, LocalId, ShaderId, ShaderVarId, StructId};
 pub use module::{

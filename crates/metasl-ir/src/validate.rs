@@ -439,7 +439,7 @@ impl<'a> FnCheck<'a> {
             if state[start] != 0 {
                 continue;
             }
-            let mut stack: Vec<(usize, Vec<ExprId>, usize)> =
+            let mut stack: Vec<(usize, crate::expr::Operands, usize)> =
                 vec![(start, self.f.exprs[start].kind.operands(), 0)];
             state[start] = 1;
             while let Some((node, ops, next)) = stack.last_mut() {
@@ -739,18 +739,20 @@ impl<'a> FnCheck<'a> {
     }
 
     fn check_construct(&self, ty: &Type, args: &[ExprId]) -> Res {
-        let name = self.m.type_name(ty);
+        // Named only in a message: most constructs are valid.
+        let name = || self.m.type_name(ty);
         match ty {
             Type::Struct(id) => {
                 let fields = &self.m.structs[id.index()].fields;
                 if fields.len() != args.len() {
-                    return Err(format!("{name} constructed from {} values", args.len()));
+                    return Err(format!("{} constructed from {} values", name(), args.len()));
                 }
                 for (f, a) in fields.iter().zip(args) {
                     if *self.ty(*a)? != f.ty {
                         return Err(format!(
-                            "field `{}` of {name} constructed from a different type",
-                            f.name
+                            "field `{}` of {} constructed from a different type",
+                            f.name,
+                            name()
                         ));
                     }
                 }
@@ -758,18 +760,18 @@ impl<'a> FnCheck<'a> {
             }
             Type::Array(e, Some(n)) => {
                 if args.len() != *n as usize {
-                    return Err(format!("{name} constructed from {} values", args.len()));
+                    return Err(format!("{} constructed from {} values", name(), args.len()));
                 }
                 for a in args {
                     if self.ty(*a)? != &**e {
-                        return Err(format!("element of {name} has a different type"));
+                        return Err(format!("element of {} has a different type", name()));
                     }
                 }
                 Ok(())
             }
             _ => {
                 let (Some(s), Some(count)) = (ty.scalar(), ty.component_count()) else {
-                    return Err(format!("cannot construct {name}"));
+                    return Err(format!("cannot construct {}", name()));
                 };
                 let mut total = 0u32;
                 for a in args {
@@ -780,7 +782,8 @@ impl<'a> FnCheck<'a> {
                     );
                     if !piece || at.scalar() != Some(s) {
                         return Err(format!(
-                            "{name} constructed from a {} piece",
+                            "{} constructed from a {} piece",
+                            name(),
                             self.m.type_name(at)
                         ));
                     }
@@ -789,7 +792,8 @@ impl<'a> FnCheck<'a> {
                 let broadcast = args.len() == 1 && total == 1;
                 if total != count && !broadcast {
                     return Err(format!(
-                        "{name} constructed from {total} lanes, needs {count}"
+                        "{} constructed from {total} lanes, needs {count}",
+                        name()
                     ));
                 }
                 Ok(())

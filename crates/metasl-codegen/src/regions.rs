@@ -22,16 +22,16 @@
 //! root and stays in the default region, whose stores remain barriers.
 
 use cranelift_codegen::ir::{
-    AliasRegion, AliasRegionData, Function, InstructionData, Opcode, StackSlot, Type, Value,
+    AliasRegion, AliasRegionData, Function, Inst, InstructionData, Opcode, StackSlot, Type, Value,
     ValueDef, types,
 };
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Address arithmetic is followed this many steps back (the lowering's chains are two or three long).
 const MAX_CHAIN: usize = 8;
 
 /// A piece of memory no other piece overlaps.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 enum Root {
     /// A stack slot.
     Slot(StackSlot),
@@ -221,7 +221,7 @@ pub fn assign_alias_regions(func: &mut Function) {
     // Accesses to tag, and roots whose address escapes.
     let mut roots = Roots::new(func);
     let mut accesses = Vec::new();
-    let mut escaped = HashSet::new();
+    let mut escaped = BTreeSet::new();
     for block in func.layout.blocks() {
         for inst in func.layout.block_insts(block) {
             let data = &func.dfg.insts[inst];
@@ -292,18 +292,22 @@ pub fn assign_alias_regions(func: &mut Function) {
         let at = i64::from(base_offset) + i64::from(i32::from(offset));
         (ty.bytes() == 4 && at % 4 == 0).then_some(at)
     };
-    let mut lanes_only: HashMap<Root, bool> = HashMap::new();
-    for &(inst, slot) in &accesses {
-        let direct = lane_of(func, inst).is_some();
-        *lanes_only.entry(slot).or_insert(true) &= direct;
+    // Few roots and lanes per function: ordered maps, no hashing.
+    let accesses: Vec<(Inst, Root, Option<i64>)> = accesses
+        .into_iter()
+        .map(|(inst, slot)| (inst, slot, lane_of(func, inst)))
+        .collect();
+    let mut lanes_only: BTreeMap<Root, bool> = BTreeMap::new();
+    for &(_, slot, lane) in &accesses {
+        *lanes_only.entry(slot).or_insert(true) &= lane.is_some();
     }
-    let mut regions: HashMap<(Root, Option<i64>), AliasRegion> = HashMap::new();
-    for (inst, slot) in accesses {
+    let mut regions: BTreeMap<(Root, Option<i64>), AliasRegion> = BTreeMap::new();
+    for (inst, slot, lane) in accesses {
         if escaped.contains(&slot) {
             continue;
         }
         let lane = if lanes_only.get(&slot).copied().unwrap_or(false) {
-            lane_of(func, inst)
+            lane
         } else {
             None
         };

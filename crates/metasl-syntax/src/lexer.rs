@@ -143,7 +143,9 @@ pub fn lex(file: FileId, text: &str, diags: &mut Vec<Diagnostic>) -> Vec<Token> 
         bytes: text.as_bytes(),
         pos: 0,
         diags,
-        tokens: Vec::new(),
+        // Shader source averages a token per four to five bytes; reserving that up front saves the
+        // copies of growing the vector (capped: an oversized estimate only costs address space).
+        tokens: Vec::with_capacity((text.len() / 4).min(1 << 16)),
     };
     lx.run();
     lx.tokens

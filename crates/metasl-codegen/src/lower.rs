@@ -1747,6 +1747,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Expr::Index { base, index } => {
                 let bty = self.node_ty(*base).clone();
                 let v = self.expr(*base)?;
+                if let Some(k) = literal_index(self.func(), *index)
+                    && let Some(element) = self.index_literal(&v, &bty, k)?
+                {
+                    return Ok(element);
+                }
                 let i = self.scalar(*index)?;
                 self.index_of(v, &bty, i)
             }
@@ -2372,6 +2377,40 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Val::Unsized { addr, len, elem } => self.read_element(addr, len, &elem, i),
             Val::Mem { .. } => Err(unsupported("index of a struct")),
+        }
+    }
+
+    /// `v[k]` for a literal index `k` in bounds (`state::texture_coordinate[0]`, `c[2]`): the element's
+    /// lanes, or a read at its fixed offset, with no bounds test or lane selection to emit. `None` for an
+    /// index out of bounds (which reads zeros) or an unsized array: [`Self::index_of`] does those.
+    fn index_literal(&mut self, v: &Val, bty: &Type, k: i64) -> Result<Option<Val>> {
+        let m = self.ir();
+        match v {
+            Val::Lanes(l) => {
+                let (count, ety) = index_parts(bty);
+                let per = lane_count(m, &ety);
+                if !(0..count as i64).contains(&k) || l.len() < count * per {
+                    return Ok(None);
+                }
+                let k = k as usize;
+                Ok(Some(Val::Lanes(LaneValues::from_slice(
+                    &l[k * per..(k + 1) * per],
+                ))))
+            }
+            Val::Mem {
+                addr,
+                ty: Type::Array(elem, Some(n)),
+            } if (0..i64::from(*n)).contains(&k) => {
+                let stride = i64::from(array_stride(m, elem));
+                let a = self.b.ins().iadd_imm_s(*addr, k * stride);
+                let loc = Loc {
+                    base: mem_base(m, a, elem, None),
+                    alts: smallvec![(None, (0..lane_count(m, elem)).collect())],
+                    ty: (**elem).clone(),
+                };
+                self.read_loc(&loc).map(Some)
+            }
+            _ => Ok(None),
         }
     }
 

@@ -301,6 +301,9 @@ pub fn assign_alias_regions(func: &mut Function) {
     for &(_, slot, lane) in &accesses {
         *lanes_only.entry(slot).or_insert(true) &= lane.is_some();
     }
+    for inst in overwritten_stores(func, &mut roots, &accesses, &escaped, &lanes_only) {
+        func.layout.remove_inst(inst);
+    }
     let mut regions: BTreeMap<(Root, Option<i64>), AliasRegion> = BTreeMap::new();
     for (inst, slot, lane) in accesses {
         if escaped.contains(&slot) {
@@ -334,6 +337,63 @@ pub fn assign_alias_regions(func: &mut Function) {
             *f = tagged;
         }
     }
+}
+
+/// Stores to a lane of a stack slot that a later store to the same lane in the same block overwrites
+/// before anything can read it: the zeroing of a declared array that is then filled, for one, across a
+/// call of a math function. (Cranelift removes such a store itself, but not across a call, which it
+/// must assume reads memory.) Only slots whose address does not escape and that are accessed in whole
+/// lanes qualify: then the loads of the slot's lanes are all that can read it, besides a call that
+/// receives its address, which ends the search for that slot. The last store to a lane stays, read or
+/// not: it keeps its value computed where it is, once, in place of a copy in every branch that reads it.
+fn overwritten_stores(
+    func: &Function,
+    roots: &mut Roots,
+    accesses: &[(Inst, Root, Option<i64>)],
+    escaped: &BTreeSet<Root>,
+    lanes_only: &BTreeMap<Root, bool>,
+) -> Vec<Inst> {
+    let lane_access: BTreeMap<Inst, (Root, i64)> = accesses
+        .iter()
+        .filter(|(_, root, _)| {
+            matches!(root, Root::Slot(_))
+                && !escaped.contains(root)
+                && lanes_only.get(root).copied().unwrap_or(false)
+        })
+        .filter_map(|&(inst, root, lane)| Some((inst, (root, lane?))))
+        .collect();
+    let mut dead = Vec::new();
+    if lane_access.is_empty() {
+        return dead;
+    }
+    for block in func.layout.blocks() {
+        let mut unread: BTreeMap<(Root, i64), Inst> = BTreeMap::new();
+        for inst in func.layout.block_insts(block) {
+            if func.dfg.insts[inst].opcode().is_call() {
+                for v in func.dfg.inst_values(inst) {
+                    if let Some(passed) = roots.of(func, v) {
+                        unread.retain(|(root, _), _| *root != passed);
+                    }
+                }
+                continue;
+            }
+            let Some(&at) = lane_access.get(&inst) else {
+                continue;
+            };
+            match func.dfg.insts[inst] {
+                InstructionData::Load { .. } => {
+                    unread.remove(&at);
+                }
+                InstructionData::Store { .. } => {
+                    if let Some(before) = unread.insert(at, inst) {
+                        dead.push(before);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    dead
 }
 
 /// Takes the region off every access to `slot` again (a root's accesses are tagged all or none).

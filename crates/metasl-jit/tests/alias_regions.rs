@@ -40,6 +40,37 @@ float through_out_parameter(float x) {
     return p[0] + p[1] + p[2] + q[2] * 0.5;
 }
 
+/* Declared (zeroed), then filled: the zeroing of a[0..2] is overwritten before anything reads it, but
+   after calls of libm (precise mode), which Cranelift must assume read memory. */
+float filled(float x) {
+    float a[4];
+    a[0] = sin(x);
+    a[1] = x * 2.0;
+    a[2] = cos(a[1]) + 1.0;
+    float r = 0.0;
+    if (x > 1.0)
+        r = a[0] + a[3];
+    else
+        r = a[1] * a[2];
+    return r;
+}
+
+/* Read between two stores to the same element, and passed to a call between two others: those stores
+   stay. */
+float sum2(float a[2]) { return a[0] + a[1]; }
+
+float read_between(float x, int i) {
+    float a[2];
+    a[0] = sin(x);
+    float first = a[i & 1] * 3.0;
+    a[0] = first + x;
+    float b[2];
+    b[1] = x;
+    float s = sum2(b);
+    b[1] = s;
+    return a[0] + first + a[1] + b[1];
+}
+
 struct Pair { float v[2]; int n; };
 
 float in_struct(float x, int i) {
@@ -118,6 +149,36 @@ fn stores_to_array_elements_are_forwarded_to_later_loads() {
     );
 }
 
+/// The stores of `name`'s optimised CLIF to its (one) stack slot, as their offset operands.
+fn slot_stores(unit: &Unit, name: &str) -> Vec<String> {
+    let listing = unit.disassemble(name).unwrap();
+    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    let slot: Vec<&str> = clif
+        .lines()
+        .filter(|l| l.contains("= stack_addr"))
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert_eq!(slot.len(), 1, "{name}: one array, one slot:\n{clif}");
+    clif.lines()
+        .filter(|l| l.trim_start().starts_with("store"))
+        .filter_map(|l| l.split(';').next()?.split_whitespace().last())
+        .filter(|a| a.split('+').next() == Some(slot[0]))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn stores_overwritten_before_a_read_are_removed() {
+    let unit = unit();
+    let mut stores = slot_stores(&unit, "filled");
+    stores.sort();
+    // One store per element: the three values and the zero of the element never written. The zeroing
+    // stores of the other three are gone.
+    assert_eq!(stores.len(), 4, "filled: {stores:?}");
+    stores.dedup();
+    assert_eq!(stores.len(), 4, "filled: one store per element: {stores:?}");
+}
+
 #[test]
 fn results_match_the_interpreter() {
     let unit = unit();
@@ -128,7 +189,25 @@ fn results_match_the_interpreter() {
         ("forwarded", vec![Value::Float(-0.0)]),
         ("through_out_parameter", vec![Value::Float(0.75)]),
     ];
+    let mut all_floats = Vec::new();
+    for x in [
+        -2.0f32,
+        -0.0,
+        0.0,
+        0.5,
+        1.0,
+        1.5,
+        1e30,
+        f32::NAN,
+        f32::INFINITY,
+    ] {
+        all_floats.push(("filled", vec![Value::Float(x)]));
+        for i in [0, 1, 7] {
+            all_floats.push(("read_between", vec![Value::Float(x), Value::Int(i)]));
+        }
+    }
     let mut all: Vec<(&str, Vec<Value>)> = cases.to_vec();
+    all.extend(all_floats);
     for i in [-1, 0, 1, 2, 3, 4, 99, 100, i32::MIN] {
         for name in ["dynamic_write", "copies", "in_struct", "large"] {
             all.push((name, vec![Value::Float(2.5), Value::Int(i)]));

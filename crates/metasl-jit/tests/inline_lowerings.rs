@@ -6,7 +6,9 @@
 //!   runtime's implementation (what the engines call for unsized arrays) and the interpreter;
 //! - `int(x ± 0.0)` converted as `int(x)`, against Rust's saturating `as` on the sum;
 //! - `int` literals converted to float at compile time (`float3(1, 0, 0)`), against `as f32`;
-//! - libm calls with constant arguments folded at compile time, against the C function.
+//! - libm calls with constant arguments folded at compile time, against the C function;
+//! - literal indices (`v[2]`, `a[1]`, `m[2]`, `state::texture_coordinate[3]`) read at a fixed place
+//!   (no bounds test for Cranelift to fold away), against the interpreter.
 
 use metasl_interp::{Interpreter, State, Value};
 use metasl_jit::{Engine, EngineConfig, Unit};
@@ -100,6 +102,65 @@ float3 choose_runtime(float4 p, int4 t, int allowed, float select) {
     return float3(float(k), s, norm);
 }
 "#;
+
+const LITERAL_INDICES: &str = r#"
+float4 literal_indices(float4 v, float3x4 m, int i) {
+    float a[3] = { v[3], v[1] * 2.0, v[0] - 1.0 };
+    int n[2] = { i, i * 3 };
+    float4 row = m[2];
+    return float4(a[1] + v[2], float(n[1]) + a[0], row.w + m[1][3], a[2] + v[i & 3]);
+}
+
+shader Tex {
+  output:
+    float4 uv0;
+    float2 uv3;
+  void main() {
+      uv0 = state::texture_coordinate[0];
+      uv3 = state::texture_coordinate[3].yw;
+  }
+};
+"#;
+
+#[test]
+fn literal_indices_read_a_fixed_place() {
+    let unit = Engine::new(EngineConfig::default())
+        .unwrap()
+        .compile(LITERAL_INDICES, "indices.msl")
+        .unwrap_or_else(|e| panic!("{e}"));
+    // `state::texture_coordinate[k]` for a literal `k`: the right space's lanes.
+    let mut tex = unit.instantiate("Tex", &[]).unwrap();
+    let mut st = metasl_jit::StateBlock::new();
+    for space in 0..4 {
+        let k = space as f32;
+        st.set_texture_coordinate(space, [k + 0.5, k - 0.25, -k, k * 10.0]);
+    }
+    tex.shade(&st).unwrap();
+    assert_eq!(
+        tex.get("uv0"),
+        Some(Value::Floats(vec![0.5, -0.25, -0.0, 0.0]))
+    );
+    assert_eq!(tex.get("uv3"), Some(Value::Floats(vec![2.75, 30.0])));
+    let m = unit.module().clone();
+    let interp = Interpreter::new(&m).unwrap();
+    let f = m.find_function("literal_indices").unwrap();
+    for (v, i) in [
+        ([1.0f32, -2.5, 3.25, 4.0], 0),
+        ([-0.0, f32::NAN, 1e30, -7.0], 3),
+        ([0.5, 0.25, 0.125, 0.0625], -1),
+        ([9.0, 8.0, 7.0, 6.0], i32::MAX),
+    ] {
+        let mat: Vec<f32> = (0..12).map(|k| k as f32 * 0.5 - v[k % 4]).collect();
+        let args = [Value::Floats(v.to_vec()), Value::Floats(mat), Value::Int(i)];
+        let want = interp.call_function(f, &args).unwrap().0;
+        let got = unit.call("literal_indices", &args).unwrap().0;
+        assert_eq!(
+            format!("{got:?}"),
+            format!("{want:?}"),
+            "literal_indices({args:?})"
+        );
+    }
+}
 
 fn unit() -> &'static Unit {
     static UNIT: OnceLock<Unit> = OnceLock::new();

@@ -2304,7 +2304,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     }
                     LocBase::FlatMem { addr, ty, valid } => {
                         let (addr, ty, valid) = (*addr, ty.clone(), *valid);
-                        let val = Val::Lanes(lanes.into());
+                        let val = Val::Lanes(lanes);
                         self.guarded(valid, |lw| lw.store_value(addr, &ty, &val))
                     }
                     LocBase::Consts(..) => Err(unsupported("a write to a shader input")),

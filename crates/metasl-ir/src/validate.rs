@@ -50,24 +50,25 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
         let loc = || format!("struct `{}` (#{i})", s.name);
         let mut names = HashSet::new();
         for field in &s.fields {
-            check_type(m, &field.ty, false, false).map_err(at(loc()))?;
+            check_type(m, &field.ty, false, false).map_err(|e| at(loc())(e))?;
             if !names.insert(&field.name) {
                 return Err(at(loc())(format!("duplicate field `{}`", field.name)));
             }
         }
     }
     for (i, g) in m.globals.iter().enumerate() {
-        let loc = format!("global `{}` (#{i})", g.name);
-        check_type(m, &g.ty, false, false).map_err(at(loc.clone()))?;
-        check_init(m, g.init, &g.ty).map_err(at(loc))?;
+        // Locations are named only in an error's message: most modules are valid.
+        let loc = || format!("global `{}` (#{i})", g.name);
+        check_type(m, &g.ty, false, false).map_err(|e| at(loc())(e))?;
+        check_init(m, g.init, &g.ty).map_err(|e| at(loc())(e))?;
     }
     for (si, sh) in m.shaders.iter().enumerate() {
         let loc = || format!("shader `{}` (#{si})", sh.name);
         for var in &sh.vars {
             let vloc = || format!("{}, variable `{}`", loc(), var.name);
-            check_type(m, &var.ty, false, false).map_err(at(vloc()))?;
+            check_type(m, &var.ty, false, false).map_err(|e| at(vloc())(e))?;
             if let Some(init) = var.default {
-                check_init(m, init, &var.ty).map_err(at(vloc()))?;
+                check_init(m, init, &var.ty).map_err(|e| at(vloc())(e))?;
             }
             if let Some(cv) = &var.default_value
                 && !const_matches(m, &var.ty, cv)
@@ -92,7 +93,7 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
         }
     }
     for (fi, f) in m.functions.iter().enumerate() {
-        let loc = format!("function `{}` (#{fi})", f.name);
+        let loc = || format!("function `{}` (#{fi})", f.name);
         FnCheck {
             m,
             f,
@@ -101,8 +102,8 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
         .run()
         .map_err(|(node, message)| ValidationError {
             location: match node {
-                Some(e) => format!("{loc}, expr {}", e.0),
-                None => loc.clone(),
+                Some(e) => format!("{}, expr {}", loc(), e.0),
+                None => loc(),
             },
             message,
         })?;
@@ -821,7 +822,7 @@ impl<'a> FnCheck<'a> {
                 let l = f
                     .locals
                     .get(local.index())
-                    .ok_or((None, format!("declared local {} out of range", local.0)))?;
+                    .ok_or_else(|| (None, format!("declared local {} out of range", local.0)))?;
                 if l.ty.is_unsized_array() {
                     return err(None, "declaration of an unsized array");
                 }

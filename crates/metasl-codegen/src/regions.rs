@@ -306,6 +306,10 @@ pub fn assign_alias_regions(func: &mut Function) {
     }
     let mut regions: BTreeMap<(Root, Option<i64>), AliasRegion> = BTreeMap::new();
     for (inst, slot, lane) in accesses {
+        if read_only_block(slot) && func.dfg.insts[inst].opcode() == Opcode::Load {
+            mark_read_only(func, inst);
+            continue;
+        }
         if escaped.contains(&slot) {
             continue;
         }
@@ -394,6 +398,38 @@ fn overwritten_stores(
         }
     }
     dead
+}
+
+/// Whether `root` is a host block that no code writes while a call runs: the state blocks (state
+/// variables are never places, so nothing in a shader assigns them, and the host passes them shared) and
+/// the runtime table.
+fn read_only_block(root: Root) -> bool {
+    use crate::lower::CallContext;
+    use std::mem::offset_of;
+    const READ_ONLY: [usize; 4] = [
+        offset_of!(CallContext, runtime),
+        offset_of!(CallContext, state),
+        offset_of!(CallContext, state_dx),
+        offset_of!(CallContext, state_dy),
+    ];
+    matches!(root, Root::Block(at) if READ_ONLY.iter().any(|&o| o as i64 == i64::from(at)))
+}
+
+/// Marks a load `readonly` and `can_move`: no store can change what it reads, and its address is valid
+/// for the whole call (state reads are in bounds by construction, a dynamic index clamped), so Cranelift
+/// may compute it where it is first needed. A state variable read at the top of a shader is then no
+/// longer held across the calls in between (SysV preserves no float register: each such value was
+/// spilled and reloaded around every call).
+fn mark_read_only(func: &mut Function, inst: Inst) {
+    let Some(flags) = func.dfg.insts[inst].memflags() else {
+        return;
+    };
+    let data = func.dfg.mem_flags[flags].with_readonly().with_can_move();
+    if let Ok(flags) = func.dfg.mem_flags.insert(data)
+        && let Some(f) = func.dfg.insts[inst].memflags_mut()
+    {
+        *f = flags;
+    }
 }
 
 /// Takes the region off every access to `slot` again (a root's accesses are tagged all or none).

@@ -1,7 +1,7 @@
 //! Alias regions (`metasl_codegen::regions`): arrays and host blocks each get their own region, so
-//! Cranelift forwards stores to loads. The results must not change where an address escapes, an index
-//! is dynamic, an array is copied (also a large one, copied in a loop), or a method writes outputs
-//! between reads of an array.
+//! Cranelift forwards stores to loads; stores overwritten unread are removed, and state reads may move.
+//! The results must not change where an address escapes, an index is dynamic, an array is copied (also
+//! a large one, copied in a loop), or a method writes outputs between reads of an array.
 
 use metasl_interp::{Interpreter, Value};
 use metasl_ir::StateVar;
@@ -165,6 +165,26 @@ fn slot_stores(unit: &Unit, name: &str) -> Vec<String> {
         .filter(|a| a.split('+').next() == Some(slot[0]))
         .map(str::to_string)
         .collect()
+}
+
+/// State reads are `readonly` and `can_move` (nothing writes the state during a call), so Cranelift
+/// computes them where they are used instead of holding them across calls; reads of the instance block
+/// stay in place.
+#[test]
+fn state_reads_may_move() {
+    let listing = unit().disassemble("Outputs::main").unwrap();
+    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    let float_loads: Vec<&str> = clif.lines().filter(|l| l.contains("= load.f32")).collect();
+    assert!(
+        float_loads
+            .iter()
+            .any(|l| l.contains("readonly") && l.contains("can_move")),
+        "no movable state read:\n{clif}"
+    );
+    assert!(
+        float_loads.iter().any(|l| !l.contains("readonly")),
+        "the instance block's reads (gain, table) are not read-only:\n{clif}"
+    );
 }
 
 #[test]

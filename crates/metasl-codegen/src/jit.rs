@@ -5,8 +5,10 @@
 //! `finalize_definitions`, and `get_finalized_function` before finalizing. [`Jit`] rules them
 //! out by construction:
 //! - [`Jit::new`] rejects PIC targets.
-//! - Imports can only be declared for symbols registered with [`Jit::new`]; `dlsym` is never
-//!   relied on.
+//! - Imports resolve only to symbols registered with [`Jit::new`] (one lookup function over that
+//!   table; `dlsym` is never relied on): [`Jit::declare_import`] refuses any other name, and
+//!   [`Jit::define_function`] checks every import a function references, including the libm imports
+//!   that precise mode declares in the module on their first use.
 //! - Each function is compiled by [`Jit::define_function`] itself (`Context::compile`), and its
 //!   relocations are checked before the code is handed to the module: a libcall (`floorf`,
 //!   `fmaf`, ...), an unregistered import or a data reference is an error there, long before

@@ -1,4 +1,5 @@
-//! Alias regions, so Cranelift's alias analysis can keep arrays, structs and outputs in registers.
+//! Alias regions and read-only facts, so Cranelift's alias analysis can keep arrays, structs and outputs
+//! in registers.
 //!
 //! The lowering keeps arrays (and structs holding them) in stack slots, and shader variables, state and
 //! arguments in host blocks. Untagged, every load and store is in one "other" memory region, and a store
@@ -20,6 +21,15 @@
 //! compared or selected. A call that receives the address is fine: calls are barriers for every region.
 //! Memory reached through a pointer loaded from memory (the data of an unsized array argument) is never a
 //! root and stays in the default region, whose stores remain barriers.
+//!
+//! Two more facts the lowering knows and Cranelift cannot see are applied in the same walk:
+//! - Reads of the state blocks and the runtime table are `readonly` and `can_move`: nothing writes them
+//!   during a call, so Cranelift computes a state read where it is used rather than holding it across
+//!   the math calls in between (SysV preserves no float register).
+//! - A store to a lane of a non-escaping slot that a later store to the same lane overwrites, in the same
+//!   block and with no read in between, is removed. Cranelift does this itself, but stops at every call;
+//!   here only a call that receives a pointer into the slot stops it (the zeroing of a declared array
+//!   that is then filled around a `pow`).
 
 use cranelift_codegen::ir::{
     AliasRegion, AliasRegionData, Function, Inst, InstructionData, Opcode, StackSlot, Type, Value,

@@ -123,16 +123,29 @@ fn unit() -> Unit {
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
-#[test]
-fn stores_to_array_elements_are_forwarded_to_later_loads() {
-    let listing = unit().disassemble("forwarded").unwrap();
-    let clif = listing.split("\n\n  ").next().unwrap_or_default();
-    // The values holding the array's address, and the address operand of every load.
-    let slots: Vec<&str> = clif
-        .lines()
+/// The optimised CLIF of `name` (the listing before the machine code).
+fn clif(unit: &Unit, name: &str) -> String {
+    let listing = unit.disassemble(name).unwrap();
+    listing
+        .split("\n\n  ")
+        .next()
+        .unwrap_or_default()
+        .to_string()
+}
+
+/// The values holding a stack slot's address in `clif`.
+fn slot_addresses(clif: &str) -> Vec<&str> {
+    clif.lines()
         .filter(|l| l.contains("= stack_addr"))
         .filter_map(|l| l.split_whitespace().next())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn stores_to_array_elements_are_forwarded_to_later_loads() {
+    let clif = clif(&unit(), "forwarded");
+    // The values holding the array's address, and the address operand of every load.
+    let slots = slot_addresses(&clif);
     assert!(
         !slots.is_empty(),
         "the array lives in a stack slot:\n{clif}"
@@ -151,13 +164,8 @@ fn stores_to_array_elements_are_forwarded_to_later_loads() {
 
 /// The stores of `name`'s optimised CLIF to its (one) stack slot, as their offset operands.
 fn slot_stores(unit: &Unit, name: &str) -> Vec<String> {
-    let listing = unit.disassemble(name).unwrap();
-    let clif = listing.split("\n\n  ").next().unwrap_or_default();
-    let slot: Vec<&str> = clif
-        .lines()
-        .filter(|l| l.contains("= stack_addr"))
-        .filter_map(|l| l.split_whitespace().next())
-        .collect();
+    let clif = clif(unit, name);
+    let slot = slot_addresses(&clif);
     assert_eq!(slot.len(), 1, "{name}: one array, one slot:\n{clif}");
     clif.lines()
         .filter(|l| l.trim_start().starts_with("store"))
@@ -172,8 +180,7 @@ fn slot_stores(unit: &Unit, name: &str) -> Vec<String> {
 /// stay in place.
 #[test]
 fn state_reads_may_move() {
-    let listing = unit().disassemble("Outputs::main").unwrap();
-    let clif = listing.split("\n\n  ").next().unwrap_or_default();
+    let clif = clif(&unit(), "Outputs::main");
     let float_loads: Vec<&str> = clif.lines().filter(|l| l.contains("= load.f32")).collect();
     assert!(
         float_loads

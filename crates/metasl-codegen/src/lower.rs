@@ -2784,7 +2784,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .emit(self.module, &mut e, f, args)
             .ok_or_else(|| {
                 unsupported(&format!(
-                    "libm function {} was not registered",
+                    "libm function {} is not among this module's imports",
                     f.symbol().name
                 ))
             })

@@ -471,3 +471,76 @@ fn untag(func: &mut Function, slot: Root) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cranelift_codegen::ir::{
+        AbiParam, ExtFuncData, ExternalName, InstBuilder, MemFlagsData, Signature, StackSlotData,
+        StackSlotKind, UserExternalName, UserFuncName,
+    };
+    use cranelift_codegen::isa::CallConv;
+    use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+
+    /// `f(ctx)`: store 1.0 to lane 0 of a 4-byte stack slot, call a function (given the slot's address
+    /// when `pass_slot`, the context pointer otherwise), store 2.0 to the same lane, load it and return
+    /// it. Returns the number of stores left after [`assign_alias_regions`].
+    fn store_call_store(pass_slot: bool) -> usize {
+        let mut sig = Signature::new(CallConv::SystemV);
+        sig.params.push(AbiParam::new(types::I64));
+        sig.returns.push(AbiParam::new(types::F32));
+        let mut func = Function::with_name_signature(UserFuncName::user(0, 0), sig);
+        let mut fbc = FunctionBuilderContext::new();
+        {
+            let mut b = FunctionBuilder::new(&mut func, &mut fbc);
+            let mut callee = Signature::new(CallConv::SystemV);
+            callee.params.push(AbiParam::new(types::I64));
+            let sig_ref = b.import_signature(callee);
+            let name = b
+                .func
+                .declare_imported_user_function(UserExternalName::new(0, 1));
+            let callee = b.import_function(ExtFuncData {
+                name: ExternalName::user(name),
+                signature: sig_ref,
+                colocated: false,
+                patchable: false,
+            });
+            let slot =
+                b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 4, 2));
+            let block = b.create_block();
+            b.append_block_params_for_function_params(block);
+            b.switch_to_block(block);
+            let ctx = b.block_params(block)[0];
+            let flags = MemFlagsData::trusted();
+            let addr = b.ins().stack_addr(types::I64, slot, 0);
+            let one = b.ins().f32const(1.0);
+            b.ins().store(flags, one, addr, 0);
+            let arg = if pass_slot { addr } else { ctx };
+            b.ins().call(callee, &[arg]);
+            let two = b.ins().f32const(2.0);
+            b.ins().store(flags, two, addr, 0);
+            let v = b.ins().load(types::F32, flags, addr, 0);
+            b.ins().return_(&[v]);
+            b.seal_all_blocks();
+            b.finalize(cranelift_codegen::isa::TargetFrontendConfig {
+                default_call_conv: CallConv::SystemV,
+                pointer_width: target_lexicon::PointerWidth::U64,
+                page_size_align_log2: 12,
+            });
+        }
+        assign_alias_regions(&mut func);
+        let entry = func.layout.entry_block().unwrap();
+        func.layout
+            .block_insts(entry)
+            .filter(|&i| func.dfg.insts[i].opcode() == Opcode::Store)
+            .count()
+    }
+
+    #[test]
+    fn an_overwritten_store_goes_unless_a_call_may_read_it() {
+        // The call is not given the slot: nothing can read the first store before the second.
+        assert_eq!(store_call_store(false), 1);
+        // The call receives the slot's address and may read the first store.
+        assert_eq!(store_call_store(true), 2);
+    }
+}

@@ -8,8 +8,8 @@ use cranelift_object::{ObjectBuilder, ObjectModule};
 use metasl_codegen::fastmath::FastFn;
 use metasl_codegen::jit::Jit;
 use metasl_codegen::kernel::{MapOp, build_map_kernel, define_map_kernel, map_kernel_signature};
-use metasl_codegen::precise::PreciseFn;
-use metasl_codegen::{CodegenError, CodegenOptions, Purpose, Rounding, Target, Width};
+use metasl_codegen::precise::{PreciseCalls, PreciseFn, PreciseImports};
+use metasl_codegen::{CodegenError, CodegenOptions, Emit, Purpose, Rounding, Target, Width};
 
 fn jit_target() -> Target {
     Target::host_jit(&CodegenOptions::default()).unwrap()
@@ -69,6 +69,61 @@ fn unregistered_import_is_an_error_not_a_finalize_panic() {
         matches!(&e, CodegenError::UnresolvedSymbol { symbol, .. } if symbol == "no_such_function_xyz"),
         "{e}"
     );
+}
+
+/// Defines `f(x) = sinf(x)` through precise imports declared on first use.
+fn define_sin_caller(jit: &mut Jit) -> Result<(), CodegenError> {
+    let sig = f32_unary_sig(jit);
+    let id = jit.declare_function("caller", Linkage::Export, &sig)?;
+    let features = jit.features();
+    let imports = PreciseImports::on_first_use(&PreciseFn::ALL);
+    jit.define_function(id, |b, m| {
+        let blk = b.create_block();
+        b.append_block_params_for_function_params(blk);
+        b.switch_to_block(blk);
+        let x = b.block_params(blk)[0];
+        let mut calls = PreciseCalls::new(&imports);
+        let r = calls
+            .emit(
+                m,
+                &mut Emit::new(b, Width::Scalar, features),
+                PreciseFn::Sin,
+                &[x],
+            )
+            .expect("sin is declarable on first use");
+        b.ins().return_(&[r]);
+        Ok(())
+    })
+}
+
+/// Precise imports declared on first use: the module declares just what code calls, and an import the
+/// JIT has no address for is still an error when the caller is defined, not a panic when finalizing.
+#[test]
+fn first_use_imports_declare_only_what_is_called() {
+    let symbols: Vec<(&str, *const u8)> = [("sinf", host_sinf as *const u8)].to_vec();
+    let mut jit = Jit::new(&jit_target(), &symbols).unwrap();
+    define_sin_caller(&mut jit).unwrap();
+    let imported: Vec<String> = jit
+        .module()
+        .declarations()
+        .get_functions()
+        .filter(|(_, d)| d.linkage == Linkage::Import)
+        .filter_map(|(_, d)| d.name.clone())
+        .collect();
+    assert_eq!(imported, ["sinf"]);
+    // Finalizing resolves `sinf` through the registered table.
+    jit.finalize().unwrap();
+
+    let mut jit = Jit::new(&jit_target(), &[]).unwrap();
+    let e = define_sin_caller(&mut jit).unwrap_err();
+    assert!(
+        matches!(&e, CodegenError::UnresolvedSymbol { symbol, .. } if symbol == "sinf"),
+        "{e}"
+    );
+}
+
+extern "C" fn host_sinf(x: f32) -> f32 {
+    x.sin()
 }
 
 #[cfg(target_arch = "x86_64")]

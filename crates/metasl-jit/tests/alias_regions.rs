@@ -71,6 +71,25 @@ float read_between(float x, int i) {
     return a[0] + first + a[1] + b[1];
 }
 
+/* An array handed to the runtime through an unsized parameter, and an element stored again after the
+   first call: the runtime must see the values stored before each call. (The store-removal rule for a
+   slot a call receives is tested on hand-built CLIF in `metasl_codegen::regions`.) */
+float runtime_sum(float p[], Bsdf_components t[]) {
+    return bsdf_component_sum(p, t, bsdf::diffuse_reflection | bsdf::glossy_reflection);
+}
+
+float read_by_call(float x) {
+    float p[2];
+    Bsdf_components t[2];
+    p[0] = x;
+    p[1] = 0.5;
+    t[0] = bsdf::diffuse_reflection;
+    t[1] = bsdf::glossy_reflection;
+    float s = runtime_sum(p, t);
+    p[0] = s * 2.0;
+    return p[0] + runtime_sum(p, t);
+}
+
 struct Pair { float v[2]; int n; };
 
 float in_struct(float x, int i) {
@@ -229,6 +248,7 @@ fn results_match_the_interpreter() {
         f32::INFINITY,
     ] {
         all_floats.push(("filled", vec![Value::Float(x)]));
+        all_floats.push(("read_by_call", vec![Value::Float(x)]));
         for i in [0, 1, 7] {
             all_floats.push(("read_between", vec![Value::Float(x), Value::Int(i)]));
         }

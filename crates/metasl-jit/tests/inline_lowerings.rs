@@ -7,8 +7,9 @@
 //! - `int(x ± 0.0)` converted as `int(x)`, against Rust's saturating `as` on the sum;
 //! - `int` literals converted to float at compile time (`float3(1, 0, 0)`), against `as f32`;
 //! - libm calls with constant arguments folded at compile time, against the C function;
-//! - literal indices (`v[2]`, `a[1]`, `m[2]`, `state::texture_coordinate[3]`) read at a fixed place
-//!   (no bounds test for Cranelift to fold away), against the interpreter.
+//! - literal indices (`v[2]`, `a[1]`, `m[2]`, `state::texture_coordinate[3]`), read at a fixed place
+//!   without a bounds test, against the interpreter (Cranelift folds the general path to the same
+//!   code, so only the results and the compile time tell them apart).
 
 use metasl_interp::{Interpreter, State, Value};
 use metasl_jit::{Engine, EngineConfig, Unit};
@@ -123,7 +124,7 @@ shader Tex {
 "#;
 
 #[test]
-fn literal_indices_read_a_fixed_place() {
+fn literal_indices_match_the_interpreter() {
     let unit = Engine::new(EngineConfig::default())
         .unwrap()
         .compile(LITERAL_INDICES, "indices.msl")

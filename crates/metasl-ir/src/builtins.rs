@@ -15,8 +15,7 @@
 //! where the set member is `float` itself the forms coincide and appear once, so that overload
 //! resolution never sees two identical candidates.
 
-use crate::module::ParamMode;
-use crate::types::{Scalar, TextureKind, Type};
+use crate::types::{ParamMode, Scalar, TextureKind, Type};
 
 /// One overload: parameter types with their passing modes, and the result type.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]

@@ -4,6 +4,10 @@
 //! is documented in `docs/ir-design.md`. A module that passes [`validate`] may be indexed and
 //! unwrapped freely by every consumer: ids are in range, types agree, builtin calls match the
 //! [`builtins`] table, places are well formed and there is no recursion.
+//!
+//! Module dependency order (each module uses only those before it; there are no cycles):
+//! [`ids`] -> [`types`] -> [`state`], [`builtins`] -> [`expr`] -> [`module`] -> [`builder`], [`dump`],
+//! [`validate`]. Everything a consumer needs is re-exported here at the crate root.
 
 pub mod builder;
 pub mod builtins;

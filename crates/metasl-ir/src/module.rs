@@ -2,6 +2,7 @@
 
 use crate::expr::{Block, ExprId, ExprNode};
 use crate::ids::{FunctionId, LocalId, ShaderId, StructId};
+pub use crate::types::ParamMode;
 use crate::types::Type;
 use metasl_diagnostics::Span;
 
@@ -118,28 +119,6 @@ pub enum FunctionKind {
     Method(ShaderId),
     /// The initialiser of a global const or of a shader variable's default.
     Init,
-}
-
-/// How an argument is passed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum ParamMode {
-    /// By value.
-    In,
-    /// Written by the callee (starts at zero), copied back on return.
-    Out,
-    /// Copied in and copied back on return.
-    InOut,
-}
-
-impl ParamMode {
-    /// The MetaSL keyword.
-    pub fn name(self) -> &'static str {
-        match self {
-            ParamMode::In => "in",
-            ParamMode::Out => "out",
-            ParamMode::InOut => "inout",
-        }
-    }
 }
 
 /// A function parameter. The parameter is also the local `local`.

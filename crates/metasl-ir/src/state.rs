@@ -3,15 +3,13 @@
 //! The list is the surface-shader set of the research notes section 6.2; other shader types read
 //! subsets of it. Per-texture-space variables are arrays of [`MAX_TEXTURE_SPACES`] entries.
 
+pub use crate::types::SPECTRUM_SAMPLES;
 use crate::types::{Scalar, Type};
 
 /// Lower end of the visible range in nanometres (dialect section 6).
 pub const WAVELENGTH_MIN: f32 = 380.0;
 /// Upper end of the visible range in nanometres.
 pub const WAVELENGTH_MAX: f32 = 780.0;
-/// Samples of a `Spectrum`, uniformly spaced from `WAVELENGTH_MIN` to `WAVELENGTH_MAX` inclusive
-/// (10 nm apart). An ABI constant: must equal `metasl_runtime::SPECTRUM_SAMPLES`.
-pub const SPECTRUM_SAMPLES: usize = 41;
 /// Number of texture spaces the state carries.
 pub const MAX_TEXTURE_SPACES: u32 = 4;
 

@@ -3,10 +3,17 @@
 //! Vectors, `Color`, `Color3` and `Spectrum` are all "component" types: a fixed number of lanes of one
 //! scalar kind. Most engine code works lane-wise, so [`Type::component_count`] and [`Type::scalar`]
 //! treat them uniformly; the distinct variants exist because MetaSL keeps them distinct types.
+//!
+//! Also home to what the types themselves need and what signatures are made of, so that this module
+//! depends on nothing but [`crate::ids`]: [`SPECTRUM_SAMPLES`] (the lane count of `Spectrum`,
+//! re-exported from [`crate::state`]) and [`ParamMode`] (re-exported from [`crate::module`]).
 
 use crate::ids::{EnumId, StructId};
-use crate::state::SPECTRUM_SAMPLES;
 use std::fmt;
+
+/// Samples of a `Spectrum`, uniformly spaced from `WAVELENGTH_MIN` to `WAVELENGTH_MAX` inclusive
+/// (10 nm apart). An ABI constant: must equal `metasl_runtime::SPECTRUM_SAMPLES`.
+pub const SPECTRUM_SAMPLES: usize = 41;
 
 /// A scalar kind. `Half` is stored and computed as 32-bit float (dialect section 2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -253,6 +260,28 @@ impl fmt::Display for Type {
             Type::Array(e, None) => write!(f, "{e}[]"),
             Type::Struct(id) => write!(f, "struct#{}", id.0),
             Type::Enum(id) => write!(f, "enum#{}", id.0),
+        }
+    }
+}
+
+/// How an argument is passed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ParamMode {
+    /// By value.
+    In,
+    /// Written by the callee (starts at zero), copied back on return.
+    Out,
+    /// Copied in and copied back on return.
+    InOut,
+}
+
+impl ParamMode {
+    /// The MetaSL keyword.
+    pub fn name(self) -> &'static str {
+        match self {
+            ParamMode::In => "in",
+            ParamMode::Out => "out",
+            ParamMode::InOut => "inout",
         }
     }
 }

@@ -192,3 +192,25 @@ pub fn read_value(m: &Module, buf: &[u8], off: usize, ty: &Type) -> Value {
 pub fn byte_size(m: &Module, ty: &Type) -> usize {
     size_align(m, ty).0 as usize
 }
+
+/// 8-byte aligned scratch memory for a block.
+#[derive(Clone, Debug)]
+pub(crate) struct Buffer(pub(crate) Vec<u64>);
+
+impl Buffer {
+    pub(crate) fn new(size: u32) -> Buffer {
+        Buffer(vec![0u64; (size as usize).div_ceil(8).max(2)])
+    }
+    #[inline]
+    pub(crate) fn bytes(&self) -> &[u8] {
+        bytemuck::cast_slice(&self.0)
+    }
+    #[inline]
+    pub(crate) fn bytes_mut(&mut self) -> &mut [u8] {
+        bytemuck::cast_slice_mut(&mut self.0)
+    }
+    #[inline]
+    pub(crate) fn ptr(&mut self) -> *mut u8 {
+        self.0.as_mut_ptr().cast()
+    }
+}

@@ -1,0 +1,282 @@
+//! [`Engine`] and [`EngineConfig`]: the compile path from source (or a validated module) to a [`Unit`],
+//! and the building of JIT modules holding entries.
+
+use crate::error::Error;
+use crate::unit::{Unit, UnitInner};
+use cranelift_jit::JITModule;
+use cranelift_module::Linkage;
+use metasl_codegen::lower::{
+    LowerEnv, LowerOptions, Specialization, arg_layout, entry_signature, entry_symbol,
+    instance_layout, lower_entry,
+};
+use metasl_codegen::precise::{PreciseFn, PreciseImports};
+use metasl_codegen::{CodegenError, CodegenOptions, MathMode, OptLevel, Target, jit::Jit};
+use metasl_diagnostics::{SourceMap, has_errors, render};
+use metasl_ir::{FunctionId, FunctionKind, Module};
+use metasl_syntax::{NoImports, SourceLoader, load_program_from_source};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// How an [`Engine`] compiles.
+#[derive(Clone, Debug)]
+pub struct EngineConfig {
+    /// Precise (libm, within 2 ulp) or fast (inline polynomials) transcendentals.
+    pub math: MathMode,
+    /// Cranelift optimisation level.
+    pub opt_level: OptLevel,
+    /// The fast-compile tier: no mid-end optimisation and the single-pass register allocator.
+    pub fast_compile: bool,
+    /// Bound on loop iterations per call: a call that runs longer ends with [`CallError::LoopLimit`]
+    /// instead of hanging the host (for untrusted shaders). `None`: no bound and no check emitted.
+    pub loop_bound: Option<u64>,
+    /// Folders where texture file names of input defaults are looked up.
+    pub texture_search_paths: Vec<PathBuf>,
+    /// Run Cranelift's IR verifier (default: in debug builds only).
+    pub verifier: bool,
+    /// Compile each instance's `main()` with its input values as constants when it is created
+    /// ([`Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster (arithmetic
+    /// on inputs folds, branches on them go away) at the price of one compile per instance; `compile`
+    /// then leaves the generic `main()` to be compiled on first use.
+    pub specialize: bool,
+    /// A global function called from more than one place whose body (with what it inlines) exceeds
+    /// this many IR expressions is compiled once and called, instead of inlined at every call
+    /// (default [`metasl_codegen::lower::DEFAULT_INLINE_LIMIT`]). `usize::MAX` inlines every call; 0 calls
+    /// every global function that can be called (not those with unsized array parameters), also from a
+    /// single place.
+    pub inline_limit: usize,
+    /// In fast mode, fuse multiply-adds (`a * b + c` as written, and in `dot` and `lerp`) into one `fma`
+    /// where the host has FMA: each is then the correctly rounded `a * b + c` (within 0.5 ulp of the exact
+    /// value; two roundings without it). Ignored in precise mode, which rounds every step. Off by
+    /// default: on this project's benchmark machine fused phong ran slower (66 against 59 ns per point).
+    pub fuse_multiply_add: bool,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            math: MathMode::Precise,
+            opt_level: OptLevel::Speed,
+            fast_compile: false,
+            loop_bound: None,
+            texture_search_paths: Vec::new(),
+            verifier: cfg!(debug_assertions),
+            specialize: false,
+            inline_limit: metasl_codegen::lower::DEFAULT_INLINE_LIMIT,
+            fuse_multiply_add: false,
+        }
+    }
+}
+
+/// Compiles MetaSL.
+#[derive(Clone, Debug)]
+pub struct Engine {
+    pub(crate) config: EngineConfig,
+    pub(crate) target: Target,
+}
+
+impl Engine {
+    /// An engine for the host CPU (ISA features detected with `cranelift_native`).
+    pub fn new(config: EngineConfig) -> Result<Engine, Error> {
+        let mut options = if config.fast_compile {
+            CodegenOptions::fast_compile()
+        } else {
+            CodegenOptions::default()
+        };
+        if !config.fast_compile {
+            options.opt_level = config.opt_level;
+        }
+        options.verifier = config.verifier;
+        let target = Target::host_jit(&options)?;
+        Ok(Engine { config, target })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EngineConfig {
+        &self.config
+    }
+
+    /// Compiles a program given as text (`name` appears in diagnostics); `#import` is not available
+    /// (use [`Engine::compile_with_imports`]).
+    pub fn compile(&self, source: &str, name: &str) -> Result<Unit, Error> {
+        self.compile_with_imports(source, name, &[], &NoImports)
+    }
+
+    /// Compiles a program whose imports are read through `loader` (searched in the file's folder, then
+    /// `include_dirs`).
+    pub fn compile_with_imports(
+        &self,
+        source: &str,
+        name: &str,
+        include_dirs: &[PathBuf],
+        loader: &dyn SourceLoader,
+    ) -> Result<Unit, Error> {
+        let mut sources = SourceMap::new();
+        let (program, mut diags) =
+            load_program_from_source(&mut sources, Path::new(name), source, include_dirs, loader);
+        if !has_errors(&diags) {
+            let (module, more) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
+            diags.extend(more);
+            if let Some(m) = module {
+                // `analyze` returns only modules that passed `metasl_ir::validate`.
+                return self.compile_validated(m);
+            }
+        }
+        let rendered = render(&sources, &diags);
+        Err(Error::Compile {
+            diagnostics: diags,
+            rendered,
+        })
+    }
+
+    /// Compiles a validated IR module (e.g. from [`metasl_sema::analyze`]).
+    pub fn compile_module(&self, module: Module) -> Result<Unit, Error> {
+        if let Err(e) = metasl_ir::validate(&module) {
+            return Err(CodegenError::Compile {
+                function: String::new(),
+                message: format!("invalid IR: {e}"),
+            }
+            .into());
+        }
+        self.compile_validated(module)
+    }
+
+    /// [`Engine::compile_module`] for a module known to be valid (validation is a tenth of a small
+    /// shader's compile time, and `metasl_sema::analyze` has just done it).
+    fn compile_validated(&self, module: Module) -> Result<Unit, Error> {
+        // Eagerly: each shader's `main()` and the input defaults that are not constants (what
+        // instantiating and shading need). Other methods and global functions are compiled on their first
+        // call, so helpers are not compiled twice (on their own and inlined into `main`); constant
+        // initialisers are only ever inlined, and constant defaults are written from their folded values.
+        let mut eager = Vec::new();
+        for (i, f) in module.functions.iter().enumerate() {
+            if matches!(f.kind, FunctionKind::Method(_))
+                && f.name == "main"
+                && f.params.is_empty()
+                && !self.config.specialize
+            {
+                eager.push(FunctionId(i as u32));
+            }
+        }
+        for sh in &module.shaders {
+            for v in &sh.vars {
+                if let (Some(init), None) = (v.default, &v.default_value) {
+                    eager.push(init);
+                }
+            }
+        }
+        let (code, compiled) = build_entries(&self.target, &self.config, &module, &eager)?;
+        let entries: Vec<AtomicUsize> = (0..module.functions.len())
+            .map(|_| AtomicUsize::new(0))
+            .collect();
+        for (f, addr) in compiled {
+            entries[f.index()].store(addr, Ordering::Release);
+        }
+        Ok(Unit {
+            inner: Arc::new(UnitInner {
+                arg_layouts: module
+                    .functions
+                    .iter()
+                    .map(|f| arg_layout(&module, f))
+                    .collect(),
+                instance_layouts: module
+                    .shaders
+                    .iter()
+                    .map(|sh| instance_layout(&module, sh))
+                    .collect(),
+                module,
+                entries,
+                code: Mutex::new(vec![code]),
+                engine: self.clone(),
+            }),
+        })
+    }
+}
+
+/// Compiles entries for `funcs` into one new JIT module; returns it with each function's address.
+pub(crate) fn build_entries(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+    build_entries_with(target, config, module, funcs, None, None)
+}
+
+/// [`build_entries`], with input values compiled in for `spec`, and appending each function's optimised
+/// CLIF and machine code to `listing` when given.
+pub(crate) fn build_entries_with(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+    spec: Option<Specialization<'_>>,
+    mut listing: Option<&mut String>,
+) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+    let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
+        .iter()
+        .map(|s| (s.name, s.address))
+        .collect();
+    let mut jit = Jit::new(target, &symbols)?;
+    let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
+    let sig = entry_signature(jit.module());
+    let mut ids = Vec::with_capacity(funcs.len());
+    for f in funcs {
+        ids.push(jit.declare_function(&entry_symbol(*f), Linkage::Export, &sig)?);
+    }
+    let options = LowerOptions {
+        math: config.math,
+        loop_bound: config.loop_bound.is_some(),
+        inline_limit: config.inline_limit,
+        fuse_multiply_add: config.fuse_multiply_add,
+    };
+    let mut env = LowerEnv::new(module, options, jit.features(), &precise);
+    if let Some(spec) = spec {
+        env = env.specialized(spec);
+    }
+    if listing.is_some() {
+        jit.keep_disassembly();
+    }
+    let mut todo: Vec<(FunctionId, cranelift_module::FuncId)> =
+        funcs.iter().copied().zip(ids.iter().copied()).collect();
+    let mut defined: std::collections::HashSet<FunctionId> = funcs.iter().copied().collect();
+    // The requested entries, then every function they call out of line, and what those call.
+    while !todo.is_empty() {
+        for (f, id) in std::mem::take(&mut todo) {
+            jit.define_function(id, |b, m| lower_entry(b, m, &env, f))
+                .map_err(|e| name_function(e, &module.function(f).name))?;
+            if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
+                out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
+            }
+        }
+        for f in env.take_called() {
+            if defined.insert(f) {
+                let id = jit.declare_function(&entry_symbol(f), Linkage::Local, &sig)?;
+                todo.push((f, id));
+            }
+        }
+    }
+    for f in funcs {
+        env.check_stack(*f)
+            .map_err(|e| name_function(e, &module.function(*f).name))?;
+    }
+    let finalized = jit.finalize()?;
+    let addrs = funcs
+        .iter()
+        .zip(&ids)
+        .map(|(f, id)| (*f, finalized.function_ptr(*id).map_or(0, |p| p as usize)))
+        .collect();
+    Ok((finalized.into_module(), addrs))
+}
+
+fn name_function(e: CodegenError, name: &str) -> CodegenError {
+    match e {
+        CodegenError::Compile { function, message } if function.is_empty() => {
+            CodegenError::Compile {
+                function: name.to_string(),
+                message,
+            }
+        }
+        other => other,
+    }
+}

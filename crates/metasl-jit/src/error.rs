@@ -1,0 +1,73 @@
+//! The error types: [`Error`] for compiling, [`CallError`] for calls that could not be made or did not
+//! complete.
+
+use metasl_codegen::CodegenError;
+use metasl_codegen::lower::STATUS_LOOP_LIMIT;
+use metasl_diagnostics::Diagnostic;
+
+/// Everything that can go wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The source has errors; `rendered` is the diagnostic text.
+    #[error("{rendered}")]
+    Compile {
+        /// The diagnostics.
+        diagnostics: Vec<Diagnostic>,
+        /// Rendered as `FILE:LINE:COL: error: ...` with snippets.
+        rendered: String,
+    },
+    /// Code generation failed (a limitation of the back end, or an internal error).
+    #[error("code generation failed: {0}")]
+    Codegen(#[from] CodegenError),
+    /// A call was made with the wrong name, arguments or types.
+    #[error(transparent)]
+    Call(#[from] CallError),
+}
+
+/// A call that could not be made or did not complete.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CallError {
+    /// No function, shader, method, input or output of that name.
+    #[error("no {what} named `{name}`")]
+    NotFound {
+        /// What was looked for.
+        what: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// Arguments do not fit the parameters.
+    #[error("wrong arguments for `{name}`: {why}")]
+    BadArguments {
+        /// The function.
+        name: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// The loop bound of the engine was exceeded.
+    #[error("the call ran more than {0} loop iterations and was stopped")]
+    LoopLimit(u64),
+    /// Code generation of a function compiled on its first call failed.
+    #[error("code generation failed: {0}")]
+    Codegen(String),
+    /// A texture named by an input could not be loaded.
+    #[error("texture for input `{input}`: {message}")]
+    Texture {
+        /// The input.
+        input: String,
+        /// The loader's message (with the path).
+        message: String,
+    },
+}
+
+/// The error for an entry's non-zero status (out of line: the per-point path only tests for zero).
+#[cold]
+#[inline(never)]
+pub(crate) fn status_error(status: u32, budget: u64) -> CallError {
+    match status {
+        STATUS_LOOP_LIMIT => CallError::LoopLimit(budget),
+        other => CallError::BadArguments {
+            name: String::new(),
+            why: format!("unexpected status {other}"),
+        },
+    }
+}

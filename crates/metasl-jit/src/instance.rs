@@ -1,0 +1,590 @@
+//! [`Instance`]: a shader with its inputs bound (defaults, textures), its methods and `main()` called
+//! per shading point, outputs read by name or through [`FloatOutput`] handles, and specialisation of
+//! `main()` to the instance's input values.
+
+use crate::engine::build_entries_with;
+use crate::error::CallError;
+use crate::marshal::{Buffer, read_value, write_value};
+use crate::state_block::StateBlock;
+use crate::unit::{Unit, read_results};
+use cranelift_jit::JITModule;
+use metasl_codegen::layout::BlockLayout;
+use metasl_codegen::lower::Specialization;
+use metasl_interp::Value;
+use metasl_ir::{ConstValue, FunctionId, Module, ShaderId, StateVar, Type, VarRole};
+use metasl_runtime::{MslRuntimeTable, TextureHandle, TextureStore};
+use std::sync::{Arc, Mutex};
+
+impl Unit {
+    /// Creates an instance of a shader with inputs bound by name (defaults where unset). Texture inputs
+    /// take a file name (`Value::String`) or a texture already in the instance's store; defaults naming a
+    /// file are loaded now, so a file that cannot be read is reported here, with its path.
+    pub fn instantiate(
+        &self,
+        shader: &str,
+        inputs: &[(&str, Value)],
+    ) -> Result<Instance, CallError> {
+        let m = &self.inner.module;
+        let sid = m.find_shader(shader).ok_or_else(|| CallError::NotFound {
+            what: "shader",
+            name: shader.to_string(),
+        })?;
+        let s = &m.shaders[sid.index()];
+        let layout = &self.inner.instance_layouts[sid.index()];
+        let mut block = Buffer::new(layout.size);
+        let mut store = TextureStore::with_search_paths(
+            self.inner
+                .engine
+                .config
+                .texture_search_paths
+                .iter()
+                .cloned(),
+        );
+        for (name, _) in inputs {
+            if !s
+                .vars
+                .iter()
+                .any(|v| v.name == *name && v.role == VarRole::Input)
+            {
+                return Err(CallError::NotFound {
+                    what: "input",
+                    name: name.to_string(),
+                });
+            }
+        }
+        for (i, var) in s.vars.iter().enumerate() {
+            let given = inputs
+                .iter()
+                .find(|(n, _)| *n == var.name)
+                .map(|(_, v)| v.clone());
+            let value = match (&var.ty, given) {
+                (Type::Texture(kind), Some(Value::String(file))) => {
+                    Value::Texture(load_texture(&mut store, &var.name, &file, *kind)?)
+                }
+                (Type::Texture(_), Some(v @ Value::Texture(_))) => v,
+                (t, Some(v)) => {
+                    if !v.has_type(t, m) {
+                        return Err(CallError::BadArguments {
+                            name: var.name.clone(),
+                            why: format!("input `{}` must be a `{}`", var.name, m.type_name(t)),
+                        });
+                    }
+                    v
+                }
+                (Type::Texture(kind), None) => match &var.default_value {
+                    Some(ConstValue::String(file)) if !file.is_empty() => {
+                        Value::Texture(load_texture(&mut store, &var.name, file, *kind)?)
+                    }
+                    _ => Value::Texture(TextureHandle::UNBOUND),
+                },
+                (_, None) => match (&var.default_value, var.default) {
+                    (Some(cv), _) => const_value(m, cv, &var.ty),
+                    (None, Some(init)) => self.call_id(init, &[], &StateBlock::new())?.0,
+                    (None, None) => Value::zero(&var.ty, m),
+                },
+            };
+            write_value(
+                m,
+                block.bytes_mut(),
+                layout.offsets[i] as usize,
+                &var.ty,
+                &value,
+            );
+        }
+        let from_state = state_defaults(m, s, layout, inputs, &block);
+        let store = Arc::new(store);
+        let table = SharedTable(MslRuntimeTable::builtin(&store));
+        let main = s.methods.iter().copied().find(|id| {
+            let f = m.function(*id);
+            f.name == "main" && f.params.is_empty()
+        });
+        let scratch = Buffer::new(main.map_or(16, |id| self.inner.arg_layouts[id.index()].size));
+        let mut instance = Instance {
+            unit: self.clone(),
+            shader: sid,
+            block,
+            store,
+            table,
+            from_state,
+            main,
+            scratch,
+            specialized: None,
+            shade_entry: 0,
+        };
+        if self.inner.engine.config.specialize && main.is_some() {
+            instance.specialize()?;
+        }
+        Ok(instance)
+    }
+}
+
+/// A folded constant as a value of type `ty`.
+fn const_value(m: &Module, cv: &ConstValue, ty: &Type) -> Value {
+    let scalar = |c: &ConstValue| -> Value {
+        match c {
+            ConstValue::Bool(b) => Value::Bool(*b),
+            ConstValue::Int(i) => Value::Int(*i),
+            ConstValue::Float(f) => Value::Float(*f),
+            ConstValue::Double(d) => Value::Double(*d),
+            ConstValue::String(s) => Value::String(s.clone()),
+            ConstValue::Composite(..) => Value::Struct(Vec::new()),
+        }
+    };
+    match (cv, ty) {
+        (ConstValue::Int(i), Type::BsdfComponents) => Value::BsdfComponents(*i as u32),
+        (ConstValue::Composite(_, lanes), _) => {
+            let scalar_kind = ty.scalar().unwrap_or(metasl_ir::Scalar::Float);
+            match scalar_kind {
+                metasl_ir::Scalar::Bool => Value::Bools(
+                    lanes
+                        .iter()
+                        .map(|l| matches!(l, ConstValue::Bool(true)))
+                        .collect(),
+                ),
+                metasl_ir::Scalar::Int => Value::Ints(
+                    lanes
+                        .iter()
+                        .map(|l| if let ConstValue::Int(i) = l { *i } else { 0 })
+                        .collect(),
+                ),
+                metasl_ir::Scalar::Double => Value::Doubles(
+                    lanes
+                        .iter()
+                        .map(|l| {
+                            if let ConstValue::Double(d) = l {
+                                *d
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                ),
+                _ => Value::Floats(
+                    lanes
+                        .iter()
+                        .map(|l| {
+                            if let ConstValue::Float(f) = l {
+                                *f
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                ),
+            }
+        }
+        (c, t) if t.is_scalar() || matches!(t, Type::Enum(_)) => scalar(c),
+        _ => Value::zero(ty, m),
+    }
+}
+
+fn load_texture(
+    store: &mut TextureStore,
+    input: &str,
+    file: &str,
+    kind: metasl_ir::TextureKind,
+) -> Result<TextureHandle, CallError> {
+    let kind = match kind {
+        metasl_ir::TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
+        metasl_ir::TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
+        metasl_ir::TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
+        metasl_ir::TextureKind::Cube => metasl_runtime::TextureKind::Cube,
+    };
+    store
+        .load(file, kind, &Default::default())
+        .map_err(|e| CallError::Texture {
+            input: input.to_string(),
+            message: e.to_string(),
+        })
+}
+
+/// A runtime table whose host context is an instance's `Arc<TextureStore>`.
+#[derive(Clone, Copy)]
+struct SharedTable(MslRuntimeTable);
+
+// SAFETY: the table holds function pointers (thread-safe) and a host context pointing to a `TextureStore`
+// owned by the same `Instance` through an `Arc`; the store is never mutated after instantiation and
+// `TextureStore` is `Sync`, so moving or sharing the table across threads only shares read-only data.
+unsafe impl Send for SharedTable {}
+// SAFETY: as above: every access through the table is a read of immutable data.
+unsafe impl Sync for SharedTable {}
+
+/// Where an instance keeps the float lanes of one shader variable ([`Instance::float_output`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FloatOutput {
+    /// The unit's identity (the address of its shared part), so a handle of another unit is refused.
+    unit: usize,
+    shader: ShaderId,
+    offset: usize,
+    lanes: usize,
+}
+
+impl FloatOutput {
+    /// The number of float lanes (4 for a `Color`).
+    pub fn lanes(&self) -> usize {
+        self.lanes
+    }
+}
+
+/// A shader with its inputs bound: call its methods per shading point, read its outputs.
+///
+/// An instance is `Send`; share one across threads by cloning it (each clone has its own variables,
+/// while code and textures are shared).
+#[derive(Clone)]
+pub struct Instance {
+    unit: Unit,
+    shader: ShaderId,
+    block: Buffer,
+    /// The instance's textures; `table`'s host context points into this allocation.
+    store: Arc<TextureStore>,
+    /// The runtime table over `store` (which lives in its `Arc`, so the pointer stays valid in clones).
+    table: SharedTable,
+    /// `main()` if the shader has one, and its argument block, so `shade` allocates nothing.
+    main: Option<FunctionId>,
+    scratch: Buffer,
+    /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
+    /// (instance offset, state offset, length) done before every call.
+    from_state: Vec<(usize, usize, usize)>,
+    /// `main()` compiled with this instance's input values as constants ([`Instance::specialize`]).
+    specialized: Option<Arc<SpecializedMain>>,
+    /// The address `shade` calls (the specialised or the generic `main`), 0 until first resolved: the
+    /// per-point path then reads no `Arc` and no entry table.
+    shade_entry: usize,
+}
+
+/// Code of one instance's specialised `main()`: its entry address and the module holding it.
+struct SpecializedMain {
+    entry: usize,
+    /// In a mutex only to make the `Arc` shareable; it is touched once, when dropped.
+    code: Mutex<Option<JITModule>>,
+}
+
+impl Drop for SpecializedMain {
+    fn drop(&mut self) {
+        let code = match self.code.get_mut() {
+            Ok(c) => c.take(),
+            Err(poisoned) => poisoned.into_inner().take(),
+        };
+        if let Some(code) = code {
+            // SAFETY: the last instance holding this `Arc` is gone, and only instances call `entry`.
+            unsafe { code.free_memory() };
+        }
+    }
+}
+
+/// The copies that make unbound inputs annotated `default_to_state("state_var", "index_input")` read the
+/// state variable (element `index_input` of a per-texture-space one) on every call. Only float inputs
+/// following float state variables are supported; the first lanes are taken (`float2 uv` from the `float4`
+/// texture coordinate).
+fn state_defaults(
+    m: &Module,
+    s: &metasl_ir::Shader,
+    layout: &BlockLayout,
+    bound: &[(&str, Value)],
+    block: &Buffer,
+) -> Vec<(usize, usize, usize)> {
+    let state_layout = BlockLayout::state(m);
+    let mut out = Vec::new();
+    for (i, var) in s.vars.iter().enumerate() {
+        if var.role != VarRole::Input || bound.iter().any(|(n, _)| *n == var.name) {
+            continue;
+        }
+        let Some(ann) = var
+            .annotations
+            .iter()
+            .find(|a| a.name == "default_to_state")
+        else {
+            continue;
+        };
+        let Some(ConstValue::String(state_name)) = ann.args.first() else {
+            continue;
+        };
+        let Some(sv) = StateVar::from_name(state_name) else {
+            continue;
+        };
+        let (elem, base) = match sv.ty() {
+            Type::Array(e, Some(n)) => {
+                // The index comes from another input (bound or defaulted), read now: inputs are constant.
+                let k = match ann.args.get(1) {
+                    Some(ConstValue::String(idx)) => s
+                        .vars
+                        .iter()
+                        .position(|v| v.name == *idx && v.ty == Type::INT)
+                        .map(|j| {
+                            read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT)
+                        })
+                        .and_then(|v| if let Value::Int(k) = v { Some(k) } else { None })
+                        .unwrap_or(0),
+                    _ => 0,
+                };
+                let k = k.clamp(0, n as i32 - 1) as usize;
+                (
+                    *e.clone(),
+                    k * metasl_codegen::layout::array_stride(m, &e) as usize,
+                )
+            }
+            t => (t, 0),
+        };
+        let float_lanes = |t: &Type| {
+            (t.scalar() == Some(metasl_ir::Scalar::Float))
+                .then(|| t.component_count())
+                .flatten()
+        };
+        if let (Some(a), Some(b)) = (float_lanes(&var.ty), float_lanes(&elem)) {
+            let src = state_layout.offsets[sv.index()] as usize + base;
+            out.push((layout.offsets[i] as usize, src, 4 * a.min(b) as usize));
+        }
+    }
+    out
+}
+
+impl Instance {
+    fn method(&self, name: &str) -> Result<FunctionId, CallError> {
+        let m = &self.unit.inner.module;
+        m.shaders[self.shader.index()]
+            .methods
+            .iter()
+            .copied()
+            .find(|id| m.function(*id).name == name)
+            .ok_or_else(|| CallError::NotFound {
+                what: "method",
+                name: name.to_string(),
+            })
+    }
+
+    /// Calls a method with arguments; returns its result and `out`/`inout` values.
+    pub fn call_method(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        let func = self.method(name)?;
+        let unit = self.unit.clone();
+        let m = &unit.inner.module;
+        let (mut block, _arrays) = unit.arg_block(func, args)?;
+        self.follow_state(state);
+        unit.run(
+            func,
+            &mut block,
+            Some(&mut self.block),
+            state,
+            &self.table.0,
+        )?;
+        Ok(read_results(
+            m,
+            m.function(func),
+            &unit.inner.arg_layouts[func.index()],
+            &block,
+        ))
+    }
+
+    #[inline]
+    fn follow_state(&mut self, state: &StateBlock) {
+        for &(dst, src, len) in &self.from_state {
+            self.block.bytes_mut()[dst..dst + len]
+                .copy_from_slice(&state.values.bytes()[src..src + len]);
+        }
+    }
+
+    /// Compiles `main()` again with this instance's input values as constants, and uses that code for
+    /// [`Instance::shade`] from now on (done at instantiation when [`EngineConfig::specialize`] is set).
+    /// Inputs that follow a state variable (`default_to_state`) and texture inputs are not folded; the
+    /// results are those of the generic code, bit for bit.
+    pub fn specialize(&mut self) -> Result<(), CallError> {
+        let (code, entry) = self.compile_specialized(None)?;
+        self.specialized = Some(Arc::new(SpecializedMain {
+            entry,
+            code: Mutex::new(Some(code)),
+        }));
+        self.shade_entry = entry;
+        Ok(())
+    }
+
+    /// The optimised Cranelift IR and machine code of `main()` specialised to this instance's inputs (what
+    /// [`Instance::specialize`] compiles; `metaslc emit-asm --specialize`), compiled afresh and discarded.
+    pub fn disassemble_specialized(&self) -> Result<String, CallError> {
+        let mut listing = String::new();
+        let (code, _) = self.compile_specialized(Some(&mut listing))?;
+        // SAFETY: the entry address of `code` was dropped unused.
+        unsafe { code.free_memory() };
+        Ok(listing)
+    }
+
+    /// Compiles `main()` with the foldable inputs (all but those following the state) as constants.
+    fn compile_specialized(
+        &self,
+        listing: Option<&mut String>,
+    ) -> Result<(JITModule, usize), CallError> {
+        let Some(main) = self.main else {
+            return Err(CallError::NotFound {
+                what: "method",
+                name: "main".into(),
+            });
+        };
+        let inner = &self.unit.inner;
+        let m = &inner.module;
+        let layout = &inner.instance_layouts[self.shader.index()];
+        let fold: Vec<bool> = m.shaders[self.shader.index()]
+            .vars
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let at = layout.offsets[i] as usize;
+                v.role == VarRole::Input && !self.from_state.iter().any(|c| c.0 == at)
+            })
+            .collect();
+        let spec = Specialization {
+            shader: self.shader,
+            instance: self.block.bytes(),
+            fold: &fold,
+        };
+        let (code, compiled) = build_entries_with(
+            &inner.engine.target,
+            &inner.engine.config,
+            m,
+            &[main],
+            Some(spec),
+            listing,
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        let entry = compiled.first().map_or(0, |c| c.1);
+        Ok((code, entry))
+    }
+
+    /// Whether `shade` runs code specialised to this instance's inputs.
+    pub fn is_specialized(&self) -> bool {
+        self.specialized.is_some()
+    }
+
+    /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
+    #[inline]
+    pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        if self.shade_entry == 0 || !self.from_state.is_empty() {
+            return self.shade_prepare(state);
+        }
+        self.unit.run_entry(
+            self.shade_entry,
+            &mut self.scratch,
+            Some(&mut self.block),
+            state,
+            &self.table.0,
+        )
+    }
+
+    /// [`Instance::shade`] when there is more to do than the call: resolving `main` (the first call), or
+    /// copying state into inputs that follow it. Kept out of line so the common path stays small enough
+    /// to inline into the host's loop.
+    #[inline(never)]
+    fn shade_prepare(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        let Some(main) = self.main else {
+            return Err(CallError::NotFound {
+                what: "method",
+                name: "main".into(),
+            });
+        };
+        self.follow_state(state);
+        if self.shade_entry == 0 {
+            self.shade_entry = match &self.specialized {
+                Some(spec) => spec.entry,
+                None => self.unit.entry(main)?,
+            };
+        }
+        self.unit.run_entry(
+            self.shade_entry,
+            &mut self.scratch,
+            Some(&mut self.block),
+            state,
+            &self.table.0,
+        )
+    }
+
+    /// The current value of a shader variable (output, input or member) by name.
+    pub fn get(&self, name: &str) -> Option<Value> {
+        let m = &self.unit.inner.module;
+        let s = &m.shaders[self.shader.index()];
+        let i = s.vars.iter().position(|v| v.name == name)?;
+        let layout = &self.unit.inner.instance_layouts[self.shader.index()];
+        Some(read_value(
+            m,
+            self.block.bytes(),
+            layout.offsets[i] as usize,
+            &s.vars[i].ty,
+        ))
+    }
+
+    /// Reads a `float` or vector/color output into `out` without building a `Value` (the per-point fast
+    /// path); returns false when the name is unknown or the output has no float lanes.
+    pub fn read_floats(&self, name: &str, out: &mut [f32]) -> bool {
+        let m = &self.unit.inner.module;
+        let s = &m.shaders[self.shader.index()];
+        let Some(i) = s.vars.iter().position(|v| v.name == name) else {
+            return false;
+        };
+        if s.vars[i].ty.scalar() != Some(metasl_ir::Scalar::Float) {
+            return false;
+        }
+        let off = self.unit.inner.instance_layouts[self.shader.index()].offsets[i] as usize;
+        let bytes = self.block.bytes();
+        for (k, o) in out.iter_mut().enumerate() {
+            let at = off + 4 * k;
+            if let Some(b) = bytes.get(at..at + 4) {
+                *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+        }
+        true
+    }
+
+    /// A handle to the float lanes of output (or other shader variable) `name`, for
+    /// [`Instance::read_output`]: the name is looked up once instead of on every point. `None` when the
+    /// name is unknown or the variable has no float lanes.
+    pub fn float_output(&self, name: &str) -> Option<FloatOutput> {
+        let s = &self.unit.inner.module.shaders[self.shader.index()];
+        let i = s.vars.iter().position(|v| v.name == name)?;
+        let ty = &s.vars[i].ty;
+        if ty.scalar() != Some(metasl_ir::Scalar::Float) {
+            return None;
+        }
+        Some(FloatOutput {
+            unit: Arc::as_ptr(&self.unit.inner) as usize,
+            shader: self.shader,
+            offset: self.unit.inner.instance_layouts[self.shader.index()].offsets[i] as usize,
+            lanes: ty.component_count().unwrap_or(1) as usize,
+        })
+    }
+
+    /// Copies the lanes of `output` (from [`Instance::float_output`] on an instance of the same
+    /// shader) into the start of `out`; returns how many were copied (0 for a handle of another
+    /// shader).
+    #[inline]
+    pub fn read_output(&self, output: FloatOutput, out: &mut [f32]) -> usize {
+        if output.shader != self.shader || output.unit != Arc::as_ptr(&self.unit.inner) as usize {
+            return 0;
+        }
+        let n = output.lanes.min(out.len());
+        let bytes = self.block.bytes();
+        let Some(src) = bytes.get(output.offset..output.offset + 4 * n) else {
+            return 0;
+        };
+        let src: &[f32] = bytemuck::cast_slice(src);
+        // Fixed lengths for the common shapes: inline moves instead of a `memmove` call per output.
+        match n {
+            1 => out[0] = src[0],
+            2 => out[..2].copy_from_slice(&src[..2]),
+            3 => out[..3].copy_from_slice(&src[..3]),
+            4 => out[..4].copy_from_slice(&src[..4]),
+            _ => out[..n].copy_from_slice(src),
+        }
+        n
+    }
+
+    /// The textures bound to this instance (loaded from defaults or given at instantiation).
+    pub fn textures(&self) -> &TextureStore {
+        &self.store
+    }
+
+    /// The unit this instance belongs to.
+    pub fn unit(&self) -> &Unit {
+        &self.unit
+    }
+}

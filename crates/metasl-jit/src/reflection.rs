@@ -1,0 +1,126 @@
+//! Reflection: the global functions and shaders of a [`Unit`] with their signatures, inputs, outputs,
+//! defaults and annotations.
+
+use crate::unit::Unit;
+use metasl_ir::{ConstValue, FunctionKind, Module, VarRole};
+
+/// A parameter of a function, as reflection shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamInfo {
+    /// Name.
+    pub name: String,
+    /// Type in MetaSL spelling.
+    pub ty: String,
+    /// `in`, `out` or `inout`.
+    pub mode: &'static str,
+}
+
+/// A global function of a unit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FunctionInfo {
+    /// Name.
+    pub name: String,
+    /// Parameters.
+    pub params: Vec<ParamInfo>,
+    /// Result type.
+    pub ret: String,
+}
+
+/// A shader input, output or member.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarInfo {
+    /// Name.
+    pub name: String,
+    /// Type in MetaSL spelling.
+    pub ty: String,
+    /// The default, when it is a constant.
+    pub default: Option<ConstValue>,
+    /// Annotations with their constant arguments.
+    pub annotations: Vec<metasl_ir::Annotation>,
+}
+
+/// A shader, BSDF or technique.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShaderInfo {
+    /// Name.
+    pub name: String,
+    /// `shader`, `bsdf` or `technique`.
+    pub kind: &'static str,
+    /// Inputs in declaration order.
+    pub inputs: Vec<VarInfo>,
+    /// Outputs.
+    pub outputs: Vec<VarInfo>,
+    /// Members.
+    pub members: Vec<VarInfo>,
+    /// Method signatures.
+    pub methods: Vec<FunctionInfo>,
+    /// Shader-level annotations.
+    pub annotations: Vec<metasl_ir::Annotation>,
+}
+
+fn function_info(m: &Module, f: &metasl_ir::Function) -> FunctionInfo {
+    FunctionInfo {
+        name: f.name.clone(),
+        params: f
+            .params
+            .iter()
+            .map(|p| ParamInfo {
+                name: p.name.clone(),
+                ty: m.type_name(&p.ty),
+                mode: p.mode.name(),
+            })
+            .collect(),
+        ret: m.type_name(&f.ret),
+    }
+}
+
+impl Unit {
+    /// Global functions with their signatures.
+    pub fn functions(&self) -> Vec<FunctionInfo> {
+        let m = &self.inner.module;
+        m.functions
+            .iter()
+            .filter(|f| f.kind == FunctionKind::Global)
+            .map(|f| function_info(m, f))
+            .collect()
+    }
+
+    /// Shaders with their inputs (types, defaults, annotations), outputs and methods.
+    pub fn shaders(&self) -> Vec<ShaderInfo> {
+        let m = &self.inner.module;
+        m.shaders
+            .iter()
+            .map(|s| {
+                let vars = |role: VarRole| -> Vec<VarInfo> {
+                    s.vars
+                        .iter()
+                        .filter(|v| v.role == role)
+                        .map(|v| VarInfo {
+                            name: v.name.clone(),
+                            ty: m.type_name(&v.ty),
+                            default: v.default_value.clone(),
+                            annotations: v.annotations.clone(),
+                        })
+                        .collect()
+                };
+                ShaderInfo {
+                    name: s.name.clone(),
+                    kind: match s.kind {
+                        metasl_ir::ShaderKind::Shader => "shader",
+                        metasl_ir::ShaderKind::Bsdf => "bsdf",
+                        metasl_ir::ShaderKind::Technique => "technique",
+                    },
+                    inputs: vars(VarRole::Input),
+                    outputs: vars(VarRole::Output),
+                    members: vars(VarRole::Member),
+                    methods: s
+                        .methods
+                        .iter()
+                        .map(|id| function_info(m, m.function(*id)))
+                        .collect(),
+                    annotations: s.annotations.clone(),
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,353 @@
+//! [`Unit`]: a compiled program. Entries are compiled eagerly or on first call; global functions are
+//! called by name or id with marshalled arguments.
+
+use crate::engine::{Engine, EngineConfig, build_entries, build_entries_with};
+use crate::error::{CallError, status_error};
+use crate::marshal::{self, Buffer, read_value, write_value};
+use crate::state_block::StateBlock;
+use cranelift_jit::JITModule;
+use metasl_codegen::layout::BlockLayout;
+use metasl_codegen::lower::{CallContext, STATUS_OK};
+use metasl_interp::Value;
+use metasl_ir::{FunctionId, FunctionKind, Module, ParamMode, Type};
+use metasl_runtime::{MslRuntimeTable, TextureStore};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+pub(crate) struct UnitInner {
+    pub(crate) module: Module,
+    /// Argument-block layout of each function, and instance-block layout of each shader (computed once).
+    pub(crate) arg_layouts: Vec<BlockLayout>,
+    pub(crate) instance_layouts: Vec<BlockLayout>,
+    /// Entry address of each IR function, 0 until compiled (integers, so the unit is `Send + Sync`).
+    pub(crate) entries: Vec<AtomicUsize>,
+    /// The code memory of every module compiled for this unit (the first eagerly, more as global
+    /// functions are first called), freed on drop. The lock also serialises those lazy compiles.
+    pub(crate) code: Mutex<Vec<JITModule>>,
+    /// The engine that compiled the unit (target and configuration, for lazy compiles).
+    pub(crate) engine: Engine,
+}
+
+impl Drop for UnitInner {
+    fn drop(&mut self) {
+        let modules = match self.code.get_mut() {
+            Ok(m) => std::mem::take(m),
+            Err(poisoned) => std::mem::take(poisoned.into_inner()),
+        };
+        for module in modules {
+            // SAFETY: this is the last owner of the unit: every `Unit` and `Instance` holds an `Arc` to it,
+            // so no entry address can be called any more.
+            unsafe { module.free_memory() };
+        }
+    }
+}
+
+/// A compiled program: callable code plus its reflection.
+#[derive(Clone)]
+pub struct Unit {
+    pub(crate) inner: Arc<UnitInner>,
+}
+
+impl Unit {
+    /// The IR the unit was compiled from.
+    pub fn module(&self) -> &Module {
+        &self.inner.module
+    }
+
+    /// The configuration of the engine that compiled this unit.
+    pub fn engine_config(&self) -> &EngineConfig {
+        &self.inner.engine.config
+    }
+
+    /// The entry address of `func`, compiling it now if it was not compiled eagerly and not called before.
+    #[inline]
+    pub(crate) fn entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let addr = self.inner.entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        self.compile_entry(func)
+    }
+
+    /// [`Unit::entry`] for a function not compiled yet.
+    #[cold]
+    #[inline(never)]
+    fn compile_entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let inner = &self.inner;
+        let f = inner.module.function(func);
+        if f.kind == FunctionKind::Init {
+            return Err(CallError::NotFound {
+                what: "compiled entry (constant initialisers are inlined)",
+                name: f.name.clone(),
+            });
+        }
+        let mut code = inner
+            .code
+            .lock()
+            .map_err(|_| CallError::Codegen("a lazy compile panicked".into()))?;
+        // Another thread may have compiled it while this one waited for the lock.
+        let addr = inner.entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        let (module, compiled) = build_entries(
+            &inner.engine.target,
+            &inner.engine.config,
+            &inner.module,
+            &[func],
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        code.push(module);
+        for (f, a) in compiled {
+            inner.entries[f.index()].store(a, Ordering::Release);
+        }
+        Ok(inner.entries[func.index()].load(Ordering::Acquire))
+    }
+
+    /// The optimised Cranelift IR and the machine code of the entry of the global function or method
+    /// named `name` (`Shader::method` for a method), as this unit's engine compiles it; for reading what
+    /// the compiler made of a shader (`metaslc emit-asm`). The listing is compiled afresh and discarded.
+    pub fn disassemble(&self, name: &str) -> Result<String, CallError> {
+        let m = &self.inner.module;
+        let func = match name.split_once("::") {
+            Some((shader, method)) => m.shaders.iter().find(|s| s.name == shader).and_then(|s| {
+                s.methods
+                    .iter()
+                    .copied()
+                    .find(|id| m.function(*id).name == method)
+            }),
+            None => m
+                .functions
+                .iter()
+                .position(|f| f.kind == FunctionKind::Global && f.name == name)
+                .map(|i| FunctionId(i as u32)),
+        };
+        let Some(func) = func else {
+            return Err(CallError::NotFound {
+                what: "function or method",
+                name: name.into(),
+            });
+        };
+        let mut listing = String::new();
+        let (code, _) = build_entries_with(
+            &self.inner.engine.target,
+            &self.inner.engine.config,
+            m,
+            &[func],
+            None,
+            Some(&mut listing),
+        )
+        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        // SAFETY: no pointer into `code` was handed out: its entry addresses were dropped above.
+        unsafe { code.free_memory() };
+        Ok(listing)
+    }
+
+    /// Compiles every global function and method now instead of on its first call (to see
+    /// code-generation errors early, or to keep compile time off the first call).
+    pub fn compile_all(&self) -> Result<(), CallError> {
+        for (i, f) in self.inner.module.functions.iter().enumerate() {
+            if f.kind != FunctionKind::Init {
+                self.entry(FunctionId(i as u32))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs the entry of `func` with the given blocks.
+    #[inline]
+    pub(crate) fn run(
+        &self,
+        func: FunctionId,
+        args: &mut Buffer,
+        instance: Option<&mut Buffer>,
+        state: &StateBlock,
+        table: &MslRuntimeTable,
+    ) -> Result<(), CallError> {
+        let entry = self.entry(func)?;
+        self.run_entry(entry, args, instance, state, table)
+    }
+
+    /// Runs compiled entry `entry` (an address from this unit's engine) with the given blocks.
+    #[inline]
+    pub(crate) fn run_entry(
+        &self,
+        entry: usize,
+        args: &mut Buffer,
+        instance: Option<&mut Buffer>,
+        state: &StateBlock,
+        table: &MslRuntimeTable,
+    ) -> Result<(), CallError> {
+        let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
+        let budget = self.inner.engine.config.loop_bound.unwrap_or(u64::MAX);
+        let mut ctx = CallContext {
+            runtime: table,
+            state: state.values.0.as_ptr().cast(),
+            state_dx: state.dx.0.as_ptr().cast(),
+            state_dy: state.dy.0.as_ptr().cast(),
+            instance: instance_ptr,
+            args: args.ptr(),
+            loop_budget: budget,
+        };
+        // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
+        // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention); its
+        // code is alive while `self.inner` is (or, for a specialised `main`, while the calling instance). The context points to blocks of the sizes the layout of this
+        // module computes (argument block via `arg_layout`, instance block via `instance_layout`, state blocks
+        // via `BlockLayout::state`), which is all compiled code accesses besides its own stack and the
+        // runtime table, a valid `MslRuntimeTable` whose host context outlives the call.
+        let status = unsafe {
+            let f: extern "C" fn(*mut CallContext) -> u32 = std::mem::transmute(entry);
+            f(&mut ctx)
+        };
+        if status == STATUS_OK {
+            Ok(())
+        } else {
+            Err(status_error(status, budget))
+        }
+    }
+
+    pub(crate) fn arg_block(
+        &self,
+        func: FunctionId,
+        args: &[Value],
+    ) -> Result<(Buffer, Vec<Buffer>), CallError> {
+        let m = &self.inner.module;
+        let f = m.function(func);
+        if args.len() != f.params.len() {
+            return Err(CallError::BadArguments {
+                name: f.name.clone(),
+                why: format!(
+                    "{} arguments given, {} expected",
+                    args.len(),
+                    f.params.len()
+                ),
+            });
+        }
+        let layout = &self.inner.arg_layouts[func.index()];
+        let mut block = Buffer::new(layout.size);
+        let mut arrays = Vec::new();
+        for (i, (p, a)) in f.params.iter().zip(args).enumerate() {
+            let ok = match (&p.ty, a) {
+                (Type::Array(elem, None), Value::Array(items)) => {
+                    items.iter().all(|x| x.has_type(elem, m))
+                }
+                (t, v) if p.mode == ParamMode::Out => {
+                    v.has_type(t, m) || matches!(v, Value::Struct(x) if x.is_empty())
+                }
+                (t, v) => v.has_type(t, m),
+            };
+            if !ok {
+                return Err(CallError::BadArguments {
+                    name: f.name.clone(),
+                    why: format!(
+                        "argument {} (`{}`) must be a `{}`",
+                        i + 1,
+                        p.name,
+                        m.type_name(&p.ty)
+                    ),
+                });
+            }
+            let off = layout.offsets[i] as usize;
+            if let (Type::Array(elem, None), Value::Array(items)) = (&p.ty, a) {
+                let arr_ty = Type::array((**elem).clone(), Some(items.len().max(1) as u32));
+                let mut data = Buffer::new(marshal::byte_size(m, &arr_ty) as u32);
+                write_value(m, data.bytes_mut(), 0, &arr_ty, a);
+                let ptr = data.ptr() as usize as u64;
+                block.bytes_mut()[off..off + 8].copy_from_slice(&ptr.to_le_bytes());
+                block.bytes_mut()[off + 8..off + 12]
+                    .copy_from_slice(&(items.len() as u32).to_le_bytes());
+                arrays.push(data);
+            } else {
+                write_value(m, block.bytes_mut(), off, &p.ty, a);
+            }
+        }
+        Ok((block, arrays))
+    }
+
+    fn find_global(&self, name: &str, args: &[Value]) -> Result<FunctionId, CallError> {
+        let m = &self.inner.module;
+        let candidates: Vec<usize> = m
+            .functions
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.kind == FunctionKind::Global && f.name == name)
+            .map(|(i, _)| i)
+            .collect();
+        if candidates.is_empty() {
+            return Err(CallError::NotFound {
+                what: "function",
+                name: name.to_string(),
+            });
+        }
+        // With overloads, the one whose parameter types the arguments have.
+        let fits = candidates.iter().copied().find(|&i| {
+            let f = &m.functions[i];
+            f.params.len() == args.len()
+                && f.params
+                    .iter()
+                    .zip(args)
+                    .all(|(p, a)| p.mode == ParamMode::Out || a.has_type(&p.ty, m))
+        });
+        Ok(FunctionId(fits.unwrap_or(candidates[0]) as u32))
+    }
+
+    /// Calls a global function: returns its result and the final values of its `out`/`inout` parameters.
+    pub fn call(&self, name: &str, args: &[Value]) -> Result<(Value, Vec<Value>), CallError> {
+        let func = self.find_global(name, args)?;
+        self.call_id(func, args, &StateBlock::new())
+    }
+
+    /// Calls any IR function by id (global functions and constant initialisers), with a state.
+    pub fn call_id(
+        &self,
+        func: FunctionId,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        let m = &self.inner.module;
+        let Some(f) = m.functions.get(func.index()) else {
+            return Err(CallError::NotFound {
+                what: "function id",
+                name: func.0.to_string(),
+            });
+        };
+        if let FunctionKind::Method(_) = f.kind {
+            return Err(CallError::BadArguments {
+                name: f.name.clone(),
+                why: "a method needs an instance".into(),
+            });
+        }
+        let (mut block, _arrays) = self.arg_block(func, args)?;
+        let store = TextureStore::new();
+        let table = MslRuntimeTable::builtin(&store);
+        self.run(func, &mut block, None, state, &table)?;
+        Ok(read_results(
+            m,
+            f,
+            &self.inner.arg_layouts[func.index()],
+            &block,
+        ))
+    }
+}
+
+pub(crate) fn read_results(
+    m: &Module,
+    f: &metasl_ir::Function,
+    layout: &BlockLayout,
+    block: &Buffer,
+) -> (Value, Vec<Value>) {
+    let ret = read_value(
+        m,
+        block.bytes(),
+        layout.offsets[f.params.len()] as usize,
+        &f.ret,
+    );
+    let outs = f
+        .params
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.mode != ParamMode::In)
+        .map(|(i, p)| read_value(m, block.bytes(), layout.offsets[i] as usize, &p.ty))
+        .collect();
+    (ret, outs)
+}

@@ -7,178 +7,18 @@
 //! 4. Call graph: recursion is an error; functions are ordered callees first, as the IR requires.
 //! 5. [`metasl_ir::validate`]: a failure is an internal error.
 
-use crate::Options;
 use crate::body::{FnLower, Work};
-use crate::consts::{ConstEnv, coerce, fold_int, fold_value};
-use crate::types::{builtin_type, builtin_type_names};
+use crate::consts::{coerce, fold_int, fold_value};
+use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
+use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
 use metasl_ir::{
-    Annotation, Builtin, EnumDef, EnumId, Expr, Field, Function, FunctionId, FunctionKind,
-    GlobalConst, GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, ShaderVar, Signature,
-    StructDef, StructId, Type, VarRole,
+    Annotation, Builtin, EnumDef, EnumId, Expr, Field, FunctionId, FunctionKind, GlobalConst,
+    GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, ShaderVar, StructDef, StructId,
+    Type, VarRole,
 };
 use metasl_syntax::{Program, ast};
 use std::collections::HashMap;
-
-/// A global name other than a function or type.
-#[derive(Clone, Debug)]
-pub(crate) enum GlobalName {
-    /// A `const` global.
-    Const(GlobalId, Type),
-    /// An enum value.
-    EnumValue(EnumId, i32),
-}
-
-/// A function's signature, known before bodies are lowered.
-#[derive(Clone, Debug)]
-pub(crate) struct FnSig {
-    pub name: String,
-    pub params: Vec<(Type, ParamMode, String)>,
-    pub ret: Type,
-    pub kind: FunctionKind,
-    pub span: Span,
-    pub defined: bool,
-}
-
-impl FnSig {
-    pub fn signature(&self) -> Signature {
-        Signature {
-            params: self
-                .params
-                .iter()
-                .map(|(t, m, _)| (t.clone(), *m))
-                .collect(),
-            ret: self.ret.clone(),
-        }
-    }
-}
-
-/// Everything the analysis of one program shares.
-pub(crate) struct Ctx {
-    pub diags: Vec<Diagnostic>,
-    pub module: Module,
-    pub options: Options,
-    pub types: HashMap<String, (Type, Span)>,
-    pub globals: HashMap<String, (GlobalName, Span)>,
-    pub functions: HashMap<String, Vec<FunctionId>>,
-    pub sigs: Vec<FnSig>,
-    pub bodies: Vec<Option<Function>>,
-    pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
-    /// Integer values of global consts that fold (for array sizes and case labels).
-    pub const_ints: HashMap<String, i64>,
-}
-
-impl ConstEnv for Ctx {
-    fn int_value(&self, name: &str) -> Option<i64> {
-        match self.globals.get(name) {
-            Some((GlobalName::EnumValue(_, v), _)) => Some(i64::from(*v)),
-            Some((GlobalName::Const(..), _)) => self.const_ints.get(name).copied(),
-            None => None,
-        }
-    }
-}
-
-impl Ctx {
-    pub fn error(&mut self, d: Diagnostic) {
-        self.diags.push(d);
-    }
-
-    /// Resolves a type name written in source.
-    pub fn resolve_type_name(&mut self, name: &ast::Ident) -> Option<Type> {
-        if let Some(t) = builtin_type(&name.name) {
-            return Some(t);
-        }
-        if let Some((t, _)) = self.types.get(&name.name) {
-            return Some(t.clone());
-        }
-        let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
-            .with_span_label("not a type");
-        let mut known = builtin_type_names();
-        known.extend(self.types.keys().cloned());
-        if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
-            d = d.with_note(format!("did you mean `{s}`?"));
-        }
-        self.error(d);
-        None
-    }
-
-    /// Resolves `T name[dims]`.
-    pub fn resolve_type(
-        &mut self,
-        ty: &ast::TypeExpr,
-        dims: &[ast::ArrayDim],
-        allow_unsized: bool,
-    ) -> Option<Type> {
-        let mut t = self.resolve_type_name(&ty.name)?;
-        if dims.len() > 1 {
-            self.error(
-                Diagnostic::error("arrays of arrays are not supported", dims[1].span)
-                    .with_span_label("second dimension"),
-            );
-            return None;
-        }
-        if let Some(d) = dims.first() {
-            if t == Type::Void {
-                self.error(
-                    Diagnostic::error("array of `void`", d.span)
-                        .with_span_label("arrays need an element type"),
-                );
-                return None;
-            }
-            let size = match &d.size {
-                None if allow_unsized => None,
-                None => {
-                    self.error(
-                        Diagnostic::error("an array needs a size here", d.span)
-                            .with_span_label("size missing")
-                            .with_note(
-                                "unsized arrays `T a[]` are allowed only as function parameters",
-                            ),
-                    );
-                    return None;
-                }
-                Some(e) => match fold_int(e, self) {
-                    Some(n) if (1..=65_536).contains(&n) => Some(n as u32),
-                    Some(n) => {
-                        self.error(
-                            Diagnostic::error(format!("array size {n} is out of range"), e.span)
-                                .with_span_label("must be between 1 and 65536"),
-                        );
-                        return None;
-                    }
-                    None => {
-                        self.error(
-                            Diagnostic::error("array size must be an integer constant", e.span)
-                                .with_span_label("not a constant"),
-                        );
-                        return None;
-                    }
-                },
-            };
-            t = Type::array(t, size);
-        }
-        Some(t)
-    }
-
-    pub fn type_name(&self, t: &Type) -> String {
-        self.module.type_name(t)
-    }
-}
-
-/// The closest of `names` to `name`, if it is close enough to be a likely typo.
-pub(crate) fn suggest<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Option<String> {
-    let mut best: Option<(f64, &str)> = None;
-    for n in names {
-        if n == name || n.starts_with("__") {
-            continue;
-        }
-        let score = strsim::jaro_winkler(name, n);
-        if score > 0.8 && best.is_none_or(|(b, _)| score > b) {
-            best = Some((score, n));
-        }
-    }
-    best.map(|(_, n)| n.to_string())
-}
 
 fn annotations(cx: &mut Ctx, anns: &[ast::Annotation]) -> Vec<Annotation> {
     let mut out = Vec::new();
@@ -250,7 +90,7 @@ fn run_unsorted(
         let id = new_function(
             &mut cx,
             FnSig {
-                name: crate::EVAL_FUNCTION.into(),
+                name: EVAL_FUNCTION.into(),
                 params: Vec::new(),
                 ret: Type::Void,
                 kind: FunctionKind::Global,
@@ -600,10 +440,6 @@ fn declare_globals<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
             });
         }
     }
-}
-
-pub(crate) fn is_reserved_global(name: &str) -> bool {
-    matches!(name, "WAVELENGTH_MIN" | "WAVELENGTH_MAX" | "state")
 }
 
 fn resolve_params(cx: &mut Ctx, f: &ast::FunctionDef) -> Option<Vec<(Type, ParamMode, String)>> {

@@ -8,24 +8,27 @@
 //!
 //! **Invariant:** a module is returned only when there are no errors, and it has passed
 //! [`metasl_ir::validate`] (a validation failure is reported as an internal error, never a panic).
+//!
+//! Modules, each using only those before it (no two import each other):
+//! 1. [`types`]: type names, implicit conversions, operator typing;
+//! 2. [`consts`] and [`overload`]: constant folding and overload resolution, both over [`types`];
+//! 3. `context`: [`Options`] and what the whole analysis shares (global tables, the module being
+//!    built, the diagnostics sink);
+//! 4. `body`: lowering of one body to IR (its submodules are `impl` blocks of one lowering state);
+//! 5. `analyze`: the global pass, which declares everything and lowers every body through `body`;
+//! 6. this root: the public entry points, which call `analyze`.
 
 mod analyze;
 mod body;
 pub mod consts;
+mod context;
 pub mod overload;
 pub mod types;
 
+pub use context::{EVAL_FUNCTION, Options};
 use metasl_diagnostics::Diagnostic;
 use metasl_ir::{FunctionId, Module};
 use metasl_syntax::{Program, ast};
-
-/// What the analysis accepts beyond the single-point default.
-#[derive(Clone, Debug, Default)]
-pub struct Options {
-    /// Accept `ddx`/`ddy` of arguments that are not linear in state variables (quad kernels compute
-    /// those from neighbouring lanes). Single-point kernels reject them.
-    pub allow_nonlinear_derivatives: bool,
-}
 
 /// Analyses a whole program. Returns the module when there are no errors, plus all diagnostics
 /// (warnings included).
@@ -45,6 +48,3 @@ pub fn analyze_with_expression(
     let (module, eval, diags) = analyze::run(program, Some(expr), options);
     (module.zip(eval), diags)
 }
-
-/// The name given to the function that wraps an `eval` expression.
-pub const EVAL_FUNCTION: &str = "__eval";

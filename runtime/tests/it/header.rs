@@ -22,7 +22,7 @@ fn header_is_up_to_date() {
     let checked_in = std::fs::read(&path).unwrap_or_default();
     assert!(
         checked_in == generated,
-        "{} is stale. Refresh it with:\n    METASL_BLESS=1 cargo test -p metasl-runtime --test header",
+        "{} is stale. Refresh it with:\n    METASL_BLESS=1 cargo test -p metasl-runtime --test it header::",
         path.display()
     );
 }

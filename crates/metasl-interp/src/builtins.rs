@@ -3,10 +3,11 @@
 //! compiled code share one implementation of them.
 
 use crate::interp::{Frame, InterpError, Interpreter, to_spectrum};
+use crate::lanes::{Lanes, ValueExt};
 use crate::math;
-use crate::value::{Lanes, Value};
 use metasl_ir::{Arg, Builtin, ParamMode, Scalar, Type};
 use metasl_runtime::{MslFloat3, bsdf, spectrum};
+use metasl_value::Value;
 
 /// Evaluates a builtin call: arguments (in order; places read for `inout`), the function, then
 /// the copy-back of `out`/`inout` places.
@@ -167,6 +168,8 @@ fn void() -> Value {
 }
 
 /// The function itself on evaluated arguments: result and `out`/`inout` values in argument order.
+/// The one exhaustive match over [`Builtin`] (a builtin added to the table does not compile until it
+/// is placed in a family); each family function handles its own arms.
 fn apply(
     it: &Interpreter<'_>,
     func: Builtin,
@@ -174,6 +177,26 @@ fn apply(
     types: &[Type],
     ty: &Type,
 ) -> (Value, Vec<Value>) {
+    use Builtin::*;
+    match func {
+        Abs | Sign | Min | Max | Clamp | Pow | Acos | Asin | Atan | Cos | Sin | Tan | Exp
+        | Exp2 | Log | Log2 | Log10 | Sqrt | Rsqrt | Ceil | Floor | Frac | Round | Saturate
+        | Degrees | Radians | Atan2 | Step | Fmod | Lerp | Smoothstep | Isnan | Isfinite | All
+        | Any | Modf | Sincos | Transpose => math(func, a, types, ty),
+        Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect | Refract
+        | TransformToLocal | TransformFromLocal | RotateBasis => geometry(func, a, ty),
+        Luminance | EvalAtWavelength | MaxValue | MinValue | MaxValueWavelength
+        | MinValueWavelength => color(func, a, types),
+        BsdfInvalidSample | BsdfCheckType | BsdfComponentSum | BsdfChooseComponent => {
+            bsdf_helpers(func, a)
+        }
+        Tex1D | Tex2D | Tex3D | TexCube => texture(it, func, a),
+        Ddx | Ddy => unreachable!("validated IR: ddx/ddy are Expr::Derivative"),
+    }
+}
+
+/// Lane-wise math of dialect section 5 (sets N and S), `modf`, `sincos`, `transpose`.
+fn math(func: Builtin, a: &[Value], types: &[Type], ty: &Type) -> (Value, Vec<Value>) {
     use Builtin::*;
     let one = |v: Value| (v, Vec::new());
     match func {
@@ -296,6 +319,15 @@ fn apply(
                 .collect();
             one(a[0].lanes().select(&idx).into_value(ty))
         }
+        _ => unreachable!("{func:?} is not handled by `math`"),
+    }
+}
+
+/// Vector geometry: products, lengths, reflection and refraction, bases.
+fn geometry(func: Builtin, a: &[Value], ty: &Type) -> (Value, Vec<Value>) {
+    use Builtin::*;
+    let one = |v: Value| (v, Vec::new());
+    match func {
         Cross => {
             let (p, q) = (v3(&a[0]), v3(&a[1]));
             one(f3([
@@ -379,6 +411,15 @@ fn apply(
             let nv = std::array::from_fn(|k| c * v[k] - s * u[k]);
             (void(), vec![f3(nu), f3(nv)])
         }
+        _ => unreachable!("{func:?} is not handled by `geometry`"),
+    }
+}
+
+/// Colour and spectrum functions (through `metasl_runtime::spectrum`).
+fn color(func: Builtin, a: &[Value], types: &[Type]) -> (Value, Vec<Value>) {
+    use Builtin::*;
+    let one = |v: Value| (v, Vec::new());
+    match func {
         Luminance => one(Value::Float(match types[0] {
             Type::Spectrum => spectrum::luminance(&to_spectrum(&a[0])),
             _ => {
@@ -398,6 +439,15 @@ fn apply(
         MinValueWavelength => one(Value::Float(spectrum::min_value_wavelength(&to_spectrum(
             &a[0],
         )))),
+        _ => unreachable!("{func:?} is not handled by `color`"),
+    }
+}
+
+/// The BSDF helpers of dialect section 7 (through `metasl_runtime::bsdf`).
+fn bsdf_helpers(func: Builtin, a: &[Value]) -> (Value, Vec<Value>) {
+    use Builtin::*;
+    let one = |v: Value| (v, Vec::new());
+    match func {
         BsdfInvalidSample => {
             let s = v3(&a[0]);
             let mut sampled = MslFloat3 {
@@ -439,6 +489,15 @@ fn apply(
                 vec![Value::Float(select), Value::Float(norm)],
             )
         }
+        _ => unreachable!("{func:?} is not handled by `bsdf_helpers`"),
+    }
+}
+
+/// Texture lookups in the interpreter's store (single-point: derivatives zero, level 0).
+fn texture(it: &Interpreter<'_>, func: Builtin, a: &[Value]) -> (Value, Vec<Value>) {
+    use Builtin::*;
+    let one = |v: Value| (v, Vec::new());
+    match func {
         Tex1D => {
             let c = it
                 .textures
@@ -468,7 +527,7 @@ fn apply(
                 .tex_cube(handle(&a[0]), v3(&a[1]), [0.0; 3], [0.0; 3]);
             one(Value::Floats(vec![c.r, c.g, c.b, c.a]))
         }
-        Ddx | Ddy => unreachable!("validated IR: ddx/ddy are Expr::Derivative"),
+        _ => unreachable!("{func:?} is not handled by `texture`"),
     }
 }
 

@@ -5,14 +5,15 @@
 //! resolved to a path of concrete steps once (so side effects in index expressions run once, as
 //! in compound assignment), then read or written.
 
-use crate::state::State;
-use crate::value::{Lanes, Value};
+use crate::lanes::{Lanes, ValueExt};
 use metasl_ir::{
     Arg, Axis, BinaryOp, Block, Expr, ExprId, Function, FunctionId, FunctionKind, Literal, Module,
     ParamMode, Place, PlaceRoot, Projection, Scalar, ShaderId, Stmt, Type, UnaryOp,
-    ValidationError, VarRole,
+    ValidationError,
 };
 use metasl_runtime::{TextureStore, spectrum};
+use metasl_value::plan::{BindError, Follow, Plan, Source, runtime_texture_kind};
+use metasl_value::{State, Value};
 use std::cell::{Cell, RefCell};
 
 /// Why a call failed. Validated IR never fails otherwise: every defined-behaviour case of dialect
@@ -57,6 +58,8 @@ impl Default for Options {
 /// The reference interpreter for one module.
 pub struct Interpreter<'m> {
     pub(crate) m: &'m Module,
+    /// How instances of each shader are bound (shared with the JIT: `metasl_value::plan`).
+    plan: Plan,
     options: Options,
     pub(crate) textures: RefCell<TextureStore>,
     budget: Cell<u64>,
@@ -69,6 +72,9 @@ pub struct Instance {
     pub shader: ShaderId,
     /// One value per `Shader::vars` entry.
     pub vars: Vec<Value>,
+    /// The unbound inputs that follow a state variable (`default_to_state`), copied in before every
+    /// method call.
+    follows: Vec<Follow>,
 }
 
 /// Which method to call.
@@ -120,6 +126,7 @@ impl<'m> Interpreter<'m> {
         metasl_ir::validate(m)?;
         Ok(Interpreter {
             m,
+            plan: Plan::new(m),
             options,
             textures: RefCell::new(textures),
             budget: Cell::new(0),
@@ -198,54 +205,61 @@ impl<'m> Interpreter<'m> {
         self.invoke(func, ins, shader, state)
     }
 
-    /// Creates an instance: inputs from `overrides` (by name) or their defaults, everything else
-    /// from its default or zero. Defaults run through their init functions in declaration order.
+    /// Creates an instance by executing the shader's instantiation plan (`metasl_value::plan`): inputs
+    /// from `overrides` (by name; a texture input also takes a file name, loaded into
+    /// [`Self::textures`]), everything else from its folded default, its initialiser (run against the
+    /// default [`State`], in declaration order), its default texture file, or zero. Unbound inputs
+    /// annotated `default_to_state` then follow the state on every method call.
     pub fn instantiate(&self, shader: ShaderId, overrides: &[(&str, Value)]) -> R<Instance> {
-        let sh = self
-            .m
-            .shaders
-            .get(shader.index())
+        let plan = self
+            .plan
+            .shader(shader)
             .ok_or_else(|| InterpError::NotFound(format!("shader #{}", shader.0)))?;
-        for (name, _) in overrides {
-            if !sh
-                .vars
-                .iter()
-                .any(|v| v.name == *name && v.role == VarRole::Input)
-            {
-                return Err(InterpError::NotFound(format!(
-                    "input `{name}` of shader `{}`",
-                    sh.name
-                )));
-            }
-        }
-        let state = State::default();
-        let mut vars = Vec::with_capacity(sh.vars.len());
-        for var in &sh.vars {
-            let given = overrides
-                .iter()
-                .find(|(n, _)| *n == var.name)
-                .map(|(_, v)| v);
-            let value = match (given, var.default) {
-                (Some(v), _) => {
-                    if !v.has_type(&var.ty, self.m) {
-                        return Err(InterpError::BadArguments(format!(
-                            "input `{}` must be a {}",
-                            var.name,
-                            self.m.type_name(&var.ty)
-                        )));
-                    }
-                    v.clone()
+        let binding = plan
+            .bind(self.m, overrides, &self.textures.borrow())
+            .map_err(|e| match e {
+                BindError::NotAnInput { name } => {
+                    InterpError::NotFound(format!("input `{name}` of shader `{}`", plan.name))
                 }
-                (None, Some(init)) => {
+                BindError::WrongType { input, expected } => {
+                    InterpError::BadArguments(format!("input `{input}` must be a {expected}"))
+                }
+                e @ BindError::BadTexture { .. } => InterpError::BadArguments(e.to_string()),
+            })?;
+        let state = State::default();
+        let mut vars = Vec::with_capacity(plan.vars.len());
+        for (var, source) in plan.vars.iter().zip(&binding.sources) {
+            vars.push(match *source {
+                Source::Given(v) | Source::Constant(v) => v.clone(),
+                Source::LoadTexture { file, kind } => {
+                    let handle = self
+                        .textures
+                        .borrow_mut()
+                        .load(file, runtime_texture_kind(kind), &Default::default())
+                        .map_err(|e| InterpError::Texture(e.to_string()))?;
+                    Value::Texture(handle)
+                }
+                Source::Run(init) => {
                     self.budget.set(self.options.max_loop_iterations);
                     self.invoke(self.m.function(init), Vec::new(), None, &state)?
                         .0
                 }
-                (None, None) => Value::zero(&var.ty, self.m),
-            };
-            vars.push(value);
+                Source::Zero => Value::zero(&var.ty, self.m),
+            });
         }
-        Ok(Instance { shader, vars })
+        let follows = binding
+            .follows
+            .iter()
+            .map(|&(i, f)| {
+                let index = f.elements.and_then(|(_, index)| index).map(|j| &vars[j]);
+                f.resolve(i, index)
+            })
+            .collect();
+        Ok(Instance {
+            shader,
+            vars,
+            follows,
+        })
     }
 
     /// Calls a method without parameters on an instance.
@@ -288,6 +302,9 @@ impl<'m> Interpreter<'m> {
             return Err(InterpError::BadArguments(
                 "instance variables do not match the shader".into(),
             ));
+        }
+        for f in &inst.follows {
+            f.apply(state, &mut inst.vars[f.var]);
         }
         self.budget.set(self.options.max_loop_iterations);
         self.host_call(
@@ -923,15 +940,6 @@ impl<'m> Interpreter<'m> {
                 ));
             }
         })
-    }
-}
-
-pub(crate) fn runtime_texture_kind(k: metasl_ir::TextureKind) -> metasl_runtime::TextureKind {
-    match k {
-        metasl_ir::TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
-        metasl_ir::TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
-        metasl_ir::TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
-        metasl_ir::TextureKind::Cube => metasl_runtime::TextureKind::Cube,
     }
 }
 

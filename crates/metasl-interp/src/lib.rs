@@ -8,6 +8,9 @@
 //! `metasl-runtime` Rust API. `ddx`/`ddy` run in single-point mode: the forward-mode derivative
 //! of their argument from the state differentials held in [`State`].
 //!
+//! [`Value`], [`State`] and the text form live in `metasl-value` (shared with the JIT) and are
+//! re-exported here; instances are bound by executing `metasl-value`'s instantiation plan.
+//!
 //! ```text
 //! let interp = Interpreter::new(&module)?;                   // validates the module
 //! let (ret, outs) = interp.call_function(fid, &[Value::Float(1.0)])?;
@@ -17,13 +20,11 @@
 
 mod builtins;
 pub mod interp;
+mod lanes;
 pub mod math;
-pub mod state;
-pub mod value;
 
 pub use interp::{Instance, InterpError, Interpreter, Method, Options};
-pub use state::State;
-pub use value::{ParseError, Value, format_value, parse_value};
+pub use metasl_value::{ParseError, State, Value, format_value, parse_value};
 
 impl Instance {
     /// The value of the variable `name` (input, output or member).

@@ -1,264 +1,10 @@
-//! Runtime values, their zero values, and the MetaSL constructor-syntax text form.
-//!
-//! Lane-structured values (vectors, matrices row-major, `Color`, `Color3`, `Spectrum`) are flat
-//! vectors of one lane kind; scalars have their own variants. The type (always known from the IR)
-//! says which shape a flat vector has, so the representation stays small and uniform.
+//! The text form of values: MetaSL constructor syntax (`float3(1, 0.5, -2)`), written by
+//! [`format_value`] and read back by [`parse_value`] (the CLI's `eval` output, test expectations).
 
+use crate::value::Value;
 use metasl_ir::{Module, Scalar, Type};
 use metasl_runtime::TextureHandle;
-
-/// A value of some MetaSL type.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Value {
-    /// `bool`
-    Bool(bool),
-    /// `int` and enum values.
-    Int(i32),
-    /// `float` and `half`.
-    Float(f32),
-    /// `double`
-    Double(f64),
-    /// Lanes of a bool vector.
-    Bools(Vec<bool>),
-    /// Lanes of an int vector.
-    Ints(Vec<i32>),
-    /// Lanes of a float/half vector or matrix, `Color`, `Color3` or `Spectrum`.
-    Floats(Vec<f32>),
-    /// Lanes of a double vector or matrix.
-    Doubles(Vec<f64>),
-    /// Array elements.
-    Array(Vec<Value>),
-    /// Struct fields.
-    Struct(Vec<Value>),
-    /// `String`
-    String(String),
-    /// A texture of the interpreter's texture store ([`TextureHandle::UNBOUND`] samples as zero).
-    Texture(TextureHandle),
-    /// `Bsdf_components` flag bits.
-    BsdfComponents(u32),
-}
-
-/// Lanes of one kind, the working form of lane-wise arithmetic.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) enum Lanes {
-    B(Vec<bool>),
-    I(Vec<i32>),
-    F(Vec<f32>),
-    D(Vec<f64>),
-}
-
-impl Lanes {
-    pub(crate) fn len(&self) -> usize {
-        match self {
-            Lanes::B(v) => v.len(),
-            Lanes::I(v) => v.len(),
-            Lanes::F(v) => v.len(),
-            Lanes::D(v) => v.len(),
-        }
-    }
-
-    /// Converts every lane to `kind` (C conversions; float to int saturates, NaN gives 0).
-    pub(crate) fn convert(self, kind: Scalar) -> Lanes {
-        match (self, kind) {
-            (Lanes::B(v), Scalar::Bool) => Lanes::B(v),
-            (Lanes::B(v), Scalar::Int) => Lanes::I(v.into_iter().map(i32::from).collect()),
-            (Lanes::B(v), Scalar::Float | Scalar::Half) => {
-                Lanes::F(v.into_iter().map(|b| f32::from(u8::from(b))).collect())
-            }
-            (Lanes::B(v), Scalar::Double) => Lanes::D(v.into_iter().map(f64::from).collect()),
-            (Lanes::I(v), Scalar::Bool) => Lanes::B(v.into_iter().map(|x| x != 0).collect()),
-            (Lanes::I(v), Scalar::Int) => Lanes::I(v),
-            (Lanes::I(v), Scalar::Float | Scalar::Half) => {
-                Lanes::F(v.into_iter().map(|x| x as f32).collect())
-            }
-            (Lanes::I(v), Scalar::Double) => Lanes::D(v.into_iter().map(f64::from).collect()),
-            (Lanes::F(v), Scalar::Bool) => Lanes::B(v.into_iter().map(|x| x != 0.0).collect()),
-            // `as` saturates and maps NaN to 0: exactly dialect section 10.
-            (Lanes::F(v), Scalar::Int) => Lanes::I(v.into_iter().map(|x| x as i32).collect()),
-            (Lanes::F(v), Scalar::Float | Scalar::Half) => Lanes::F(v),
-            (Lanes::F(v), Scalar::Double) => Lanes::D(v.into_iter().map(f64::from).collect()),
-            (Lanes::D(v), Scalar::Bool) => Lanes::B(v.into_iter().map(|x| x != 0.0).collect()),
-            (Lanes::D(v), Scalar::Int) => Lanes::I(v.into_iter().map(|x| x as i32).collect()),
-            (Lanes::D(v), Scalar::Float | Scalar::Half) => {
-                Lanes::F(v.into_iter().map(|x| x as f32).collect())
-            }
-            (Lanes::D(v), Scalar::Double) => Lanes::D(v),
-        }
-    }
-
-    /// Repeats a single lane `n` times (scalar broadcast); other lengths are kept.
-    pub(crate) fn broadcast(self, n: usize) -> Lanes {
-        if self.len() != 1 || n == 1 {
-            return self;
-        }
-        match self {
-            Lanes::B(v) => Lanes::B(vec![v[0]; n]),
-            Lanes::I(v) => Lanes::I(vec![v[0]; n]),
-            Lanes::F(v) => Lanes::F(vec![v[0]; n]),
-            Lanes::D(v) => Lanes::D(vec![v[0]; n]),
-        }
-    }
-
-    /// The value of type `ty` (a lane-structured type) holding these lanes.
-    pub(crate) fn into_value(self, ty: &Type) -> Value {
-        let scalar = ty.is_scalar();
-        match self {
-            Lanes::B(v) if scalar => Value::Bool(v[0]),
-            Lanes::I(v) if scalar => Value::Int(v[0]),
-            Lanes::F(v) if scalar => Value::Float(v[0]),
-            Lanes::D(v) if scalar => Value::Double(v[0]),
-            Lanes::B(v) => Value::Bools(v),
-            Lanes::I(v) => Value::Ints(v),
-            Lanes::F(v) => Value::Floats(v),
-            Lanes::D(v) => Value::Doubles(v),
-        }
-    }
-
-    pub(crate) fn select(&self, idx: &[usize]) -> Lanes {
-        match self {
-            Lanes::B(v) => Lanes::B(idx.iter().map(|&i| v[i]).collect()),
-            Lanes::I(v) => Lanes::I(idx.iter().map(|&i| v[i]).collect()),
-            Lanes::F(v) => Lanes::F(idx.iter().map(|&i| v[i]).collect()),
-            Lanes::D(v) => Lanes::D(idx.iter().map(|&i| v[i]).collect()),
-        }
-    }
-
-    pub(crate) fn extend(&mut self, other: Lanes) {
-        match (self, other) {
-            (Lanes::B(a), Lanes::B(b)) => a.extend(b),
-            (Lanes::I(a), Lanes::I(b)) => a.extend(b),
-            (Lanes::F(a), Lanes::F(b)) => a.extend(b),
-            (Lanes::D(a), Lanes::D(b)) => a.extend(b),
-            _ => unreachable!("validated IR concatenates lanes of one kind"),
-        }
-    }
-}
-
-impl Value {
-    /// The zero value of a type: what uninitialised locals, out parameters and out-of-bounds
-    /// reads give. Textures are unbound, strings empty.
-    pub fn zero(ty: &Type, m: &Module) -> Value {
-        match ty {
-            Type::Void => Value::Struct(Vec::new()),
-            Type::Scalar(Scalar::Bool) => Value::Bool(false),
-            Type::Scalar(Scalar::Int) | Type::Enum(_) => Value::Int(0),
-            Type::Scalar(Scalar::Float | Scalar::Half) => Value::Float(0.0),
-            Type::Scalar(Scalar::Double) => Value::Double(0.0),
-            Type::Texture(_) => Value::Texture(TextureHandle::UNBOUND),
-            Type::BsdfComponents => Value::BsdfComponents(0),
-            Type::String => Value::String(String::new()),
-            Type::Array(e, n) => Value::Array(vec![Value::zero(e, m); n.unwrap_or(0) as usize]),
-            Type::Struct(id) => Value::Struct(
-                m.structs[id.index()]
-                    .fields
-                    .iter()
-                    .map(|f| Value::zero(&f.ty, m))
-                    .collect(),
-            ),
-            _ => {
-                let n = ty.component_count().unwrap_or(1) as usize;
-                match ty.scalar() {
-                    Some(Scalar::Bool) => Value::Bools(vec![false; n]),
-                    Some(Scalar::Int) => Value::Ints(vec![0; n]),
-                    Some(Scalar::Double) => Value::Doubles(vec![0.0; n]),
-                    _ => Value::Floats(vec![0.0; n]),
-                }
-            }
-        }
-    }
-
-    /// Whether the value has the shape of `ty` (arrays: any length for an unsized array).
-    pub fn has_type(&self, ty: &Type, m: &Module) -> bool {
-        let n = ty.component_count().unwrap_or(0) as usize;
-        match (self, ty) {
-            (Value::Bool(_), Type::Scalar(Scalar::Bool)) => true,
-            (Value::Int(_), Type::Scalar(Scalar::Int) | Type::Enum(_)) => true,
-            (Value::Float(_), Type::Scalar(Scalar::Float | Scalar::Half)) => true,
-            (Value::Double(_), Type::Scalar(Scalar::Double)) => true,
-            (Value::Bools(v), _) => {
-                !ty.is_scalar() && ty.scalar() == Some(Scalar::Bool) && v.len() == n
-            }
-            (Value::Ints(v), _) => {
-                !ty.is_scalar() && ty.scalar() == Some(Scalar::Int) && v.len() == n
-            }
-            (Value::Floats(v), _) => {
-                !ty.is_scalar()
-                    && matches!(ty.scalar(), Some(Scalar::Float | Scalar::Half))
-                    && v.len() == n
-            }
-            (Value::Doubles(v), _) => {
-                !ty.is_scalar() && ty.scalar() == Some(Scalar::Double) && v.len() == n
-            }
-            (Value::Array(v), Type::Array(e, len)) => {
-                len.is_none_or(|l| l as usize == v.len()) && v.iter().all(|x| x.has_type(e, m))
-            }
-            (Value::Struct(v), Type::Struct(id)) => m.structs.get(id.index()).is_some_and(|s| {
-                s.fields.len() == v.len()
-                    && s.fields.iter().zip(v).all(|(f, x)| x.has_type(&f.ty, m))
-            }),
-            (Value::String(_), Type::String) => true,
-            (Value::Texture(_), Type::Texture(_)) => true,
-            (Value::BsdfComponents(_), Type::BsdfComponents) => true,
-            _ => false,
-        }
-    }
-
-    /// The lanes of a scalar or lane-structured value.
-    pub(crate) fn lanes(&self) -> Lanes {
-        match self {
-            Value::Bool(b) => Lanes::B(vec![*b]),
-            Value::Int(i) => Lanes::I(vec![*i]),
-            Value::Float(x) => Lanes::F(vec![*x]),
-            Value::Double(x) => Lanes::D(vec![*x]),
-            Value::Bools(v) => Lanes::B(v.clone()),
-            Value::Ints(v) => Lanes::I(v.clone()),
-            Value::Floats(v) => Lanes::F(v.clone()),
-            Value::Doubles(v) => Lanes::D(v.clone()),
-            Value::BsdfComponents(b) => Lanes::I(vec![*b as i32]),
-            other => unreachable!("validated IR takes lanes of lane types only, not {other:?}"),
-        }
-    }
-
-    /// The lanes as f32 (float-based values, as the builtins over S take them).
-    pub(crate) fn floats(&self) -> Vec<f32> {
-        match self.lanes().convert(Scalar::Float) {
-            Lanes::F(v) => v,
-            _ => unreachable!(),
-        }
-    }
-
-    /// A scalar as f32.
-    pub(crate) fn f(&self) -> f32 {
-        self.floats()[0]
-    }
-
-    /// An int scalar (ints, enum values, flag bits).
-    pub(crate) fn i(&self) -> i32 {
-        match self {
-            Value::Int(i) => *i,
-            Value::BsdfComponents(b) => *b as i32,
-            Value::Bool(b) => i32::from(*b),
-            other => unreachable!("validated IR: {other:?} is not an int"),
-        }
-    }
-
-    /// A bool scalar.
-    pub(crate) fn b(&self) -> bool {
-        match self {
-            Value::Bool(b) => *b,
-            other => unreachable!("validated IR: {other:?} is not a bool"),
-        }
-    }
-
-    /// `Bsdf_components` bits.
-    pub(crate) fn bits(&self) -> u32 {
-        match self {
-            Value::BsdfComponents(b) => *b,
-            Value::Int(i) => *i as u32,
-            other => unreachable!("validated IR: {other:?} is not Bsdf_components"),
-        }
-    }
-}
+use std::fmt;
 
 /// Shortest decimal that reads back to the same f32, in the text form's spelling.
 fn fmt_f32(x: f32) -> String {
@@ -331,8 +77,7 @@ pub fn format_value(v: &Value, ty: &Type, m: &Module) -> String {
 }
 
 /// Why text could not be read as a value.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("cannot read `{text}` as {ty}: {reason}")]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ParseError {
     /// The whole input.
     pub text: String,
@@ -341,6 +86,18 @@ pub struct ParseError {
     /// What went wrong.
     pub reason: String,
 }
+
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "cannot read `{}` as {}: {}",
+            self.text, self.ty, self.reason
+        )
+    }
+}
+
+impl std::error::Error for ParseError {}
 
 /// Reads the text form of [`format_value`] back as a value of type `ty`. Also accepted: a bare
 /// scalar for a lane type (broadcast, like `float3(1)`), ints where floats are expected, enum
@@ -598,27 +355,41 @@ impl Parser<'_> {
                     }
                     None => vec![self.scalar(&lane_ty)?],
                 };
-                let mut all = lane_values(&lanes)?;
+                let mut all = lanes;
+                if all.is_empty() {
+                    return Err("no values".into());
+                }
                 if all.len() == 1 {
-                    all = all.broadcast(n as usize);
+                    all = vec![all[0].clone(); n as usize];
                 }
                 if all.len() != n as usize {
                     return Err(format!("{} values for {n} lanes", all.len()));
                 }
-                Ok(all.into_value(ty))
+                Ok(flat_lanes(all, s))
             }
         }
     }
 }
 
-fn lane_values(v: &[Value]) -> Result<Lanes, String> {
-    let mut out: Option<Lanes> = None;
-    for x in v {
-        let l = x.lanes();
-        match &mut out {
-            None => out = Some(l),
-            Some(o) => o.extend(l),
-        }
+/// Scalars of lane kind `s` (as [`Parser::scalar`] reads them) as one lane-structured value.
+fn flat_lanes(lanes: Vec<Value>, s: Scalar) -> Value {
+    let lanes = lanes.iter();
+    match s {
+        Scalar::Bool => Value::Bools(lanes.map(|v| matches!(v, Value::Bool(true))).collect()),
+        Scalar::Int => Value::Ints(
+            lanes
+                .map(|v| if let Value::Int(i) = v { *i } else { 0 })
+                .collect(),
+        ),
+        Scalar::Float | Scalar::Half => Value::Floats(
+            lanes
+                .map(|v| if let Value::Float(x) = v { *x } else { 0.0 })
+                .collect(),
+        ),
+        Scalar::Double => Value::Doubles(
+            lanes
+                .map(|v| if let Value::Double(x) = v { *x } else { 0.0 })
+                .collect(),
+        ),
     }
-    out.ok_or_else(|| "no values".into())
 }

@@ -1,0 +1,435 @@
+//! The instantiation plan: the language's rules for binding a shader instance's variables, computed
+//! once from the IR and executed by both engines (`metasl_interp::Interpreter::instantiate` and
+//! `metasl_jit::Unit::instantiate`), so the two cannot disagree on where a value comes from.
+//!
+//! ```text
+//! Plan::new(&module)                       once per module: one ShaderPlan per shader
+//!   ShaderPlan.vars[i].fallback            what variable i starts as when the host leaves it unbound
+//!   ShaderPlan.vars[i].follow              default_to_state: the input follows a state variable
+//!   ShaderPlan::bind(&module, inputs, &textures) -> Binding     names and types checked
+//!     Binding.sources[i]                   Given / LoadTexture / Constant / Run / Zero
+//!     Binding.follows                      the unbound inputs that follow the state per call
+//! ```
+//!
+//! The engine then runs the sources in declaration order (an initialiser runs against the default
+//! [`State`]; a texture file is loaded into the instance's texture store and an error names the
+//! input), writes the values into its instance, and resolves each follow with [`StateFollow::resolve`]
+//! once the values are known (the index input of a per-texture-space variable is read then: inputs
+//! are constant). Before every method call the engine copies the followed state into those inputs
+//! ([`Follow::apply`] for values; the JIT copies the same lanes as bytes).
+//!
+//! The rules (also in `docs/language.md`, section "Instances"):
+//! - only inputs can be bound; a name that is not an input of the shader is an error, and so is a
+//!   value whose type is not the input's;
+//! - a texture input takes a file name (`Value::String`, loaded at instantiation) or a handle of the
+//!   engine's texture store (`Value::Texture`: [`TextureHandle::UNBOUND`] or a texture of that kind
+//!   in the store, anything else is an error);
+//! - an unbound variable starts as its default folded to a constant when the front end folded it,
+//!   as its initialiser's result otherwise, and as zero without a default; a texture input's default
+//!   is its file name (an empty name leaves it unbound);
+//! - an unbound input annotated `default_to_state("state_var")` or
+//!   `default_to_state("state_var", "index_input")` starts as its default and, before every method
+//!   call, takes the first float lanes of that state variable (element `index_input`, clamped, of a
+//!   per-texture-space one). Float inputs and float state variables only; other annotations of that
+//!   name are ignored.
+
+use crate::state::State;
+use crate::value::Value;
+use metasl_ir::{
+    ConstValue, FunctionId, Module, Scalar, ShaderId, StateVar, TextureKind, Type, VarRole,
+};
+use metasl_runtime::{TextureHandle, TextureStore};
+use std::fmt;
+
+/// What a shader variable starts as when the host does not bind it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Fallback {
+    /// The zero value of its type: no default (outputs, members and inputs without one, a texture
+    /// input whose default file name is empty).
+    Zero,
+    /// The default, folded to a constant by the front end.
+    Constant(Value),
+    /// The default's initialiser (an `Init` function without parameters), run once at instantiation
+    /// against the default [`State`].
+    Run(FunctionId),
+    /// A texture input's default file, loaded at instantiation.
+    TextureFile {
+        /// The file name as written (resolved against the engine's texture search path).
+        file: String,
+        /// The input's texture kind.
+        kind: TextureKind,
+    },
+}
+
+/// An input annotated `default_to_state`: while the host leaves it unbound it takes the value of a
+/// state variable before every method call.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StateFollow {
+    /// The state variable.
+    pub state: StateVar,
+    /// For a per-texture-space state variable: its element count, and the shader variable (an `int`)
+    /// whose value selects the element (element 0 without one).
+    pub elements: Option<(u32, Option<usize>)>,
+    /// The float lanes copied: the first `lanes` of the state element into the first `lanes` of the
+    /// input (`float2 uv` from the `float4` texture coordinate takes two).
+    pub lanes: u32,
+}
+
+/// A [`StateFollow`] of one instance with its element chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Follow {
+    /// The shader variable that follows (an index into `Shader::vars`).
+    pub var: usize,
+    /// The state variable.
+    pub state: StateVar,
+    /// The element of a per-texture-space state variable (`None` for the others).
+    pub element: Option<usize>,
+    /// Float lanes copied from the start of the state value (element).
+    pub lanes: u32,
+}
+
+/// The plan of one shader variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarPlan {
+    /// Name.
+    pub name: String,
+    /// Type.
+    pub ty: Type,
+    /// Input, output or member (only inputs can be bound).
+    pub role: VarRole,
+    /// What it starts as when unbound.
+    pub fallback: Fallback,
+    /// Set for an input that follows a state variable while unbound.
+    pub follow: Option<StateFollow>,
+}
+
+/// The plan of one shader: one [`VarPlan`] per `Shader::vars` entry, in declaration order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShaderPlan {
+    /// The shader.
+    pub shader: ShaderId,
+    /// Its name.
+    pub name: String,
+    /// Its variables.
+    pub vars: Vec<VarPlan>,
+}
+
+/// The plans of every shader of a module, indexed by [`ShaderId`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Plan {
+    /// One per shader.
+    pub shaders: Vec<ShaderPlan>,
+}
+
+/// Where one variable of a new instance gets its value from (a step of [`Binding::sources`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Source<'a> {
+    /// The host's value (its type checked).
+    Given(&'a Value),
+    /// A texture file to load: a name the host bound or the input's default file.
+    LoadTexture {
+        /// The file name.
+        file: &'a str,
+        /// The input's texture kind.
+        kind: TextureKind,
+    },
+    /// The folded default.
+    Constant(&'a Value),
+    /// The default's initialiser to run.
+    Run(FunctionId),
+    /// The zero value of the type.
+    Zero,
+}
+
+/// The outcome of [`ShaderPlan::bind`]: what every variable starts as and which inputs follow the
+/// state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binding<'a> {
+    /// One per shader variable, in declaration order.
+    pub sources: Vec<Source<'a>>,
+    /// The unbound inputs that follow a state variable: (variable index, its follow).
+    pub follows: Vec<(usize, &'a StateFollow)>,
+}
+
+/// Why the host's inputs cannot be bound.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum BindError {
+    /// The name is not an input of the shader (no such variable, or an output or member).
+    NotAnInput {
+        /// The name the host gave.
+        name: String,
+    },
+    /// The value does not have the input's type.
+    WrongType {
+        /// The input.
+        input: String,
+        /// Its type, as MetaSL spells it.
+        expected: String,
+    },
+    /// A texture handle that is not a texture of the input's kind in the engine's store.
+    BadTexture {
+        /// The input.
+        input: String,
+        /// What is wrong with the handle.
+        why: String,
+    },
+}
+
+impl fmt::Display for BindError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BindError::NotAnInput { name } => write!(f, "no input named `{name}`"),
+            BindError::WrongType { input, expected } => {
+                write!(f, "input `{input}` must be a `{expected}`")
+            }
+            BindError::BadTexture { input, why } => write!(f, "input `{input}`: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for BindError {}
+
+/// The runtime's texture kind of an IR texture kind.
+pub fn runtime_texture_kind(k: TextureKind) -> metasl_runtime::TextureKind {
+    match k {
+        TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
+        TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
+        TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
+        TextureKind::Cube => metasl_runtime::TextureKind::Cube,
+    }
+}
+
+impl Plan {
+    /// The plan of every shader of a validated module.
+    pub fn new(m: &Module) -> Plan {
+        Plan {
+            shaders: (0..m.shaders.len())
+                .map(|i| ShaderPlan::new(m, ShaderId(i as u32)))
+                .collect(),
+        }
+    }
+
+    /// The plan of a shader.
+    pub fn shader(&self, id: ShaderId) -> Option<&ShaderPlan> {
+        self.shaders.get(id.index())
+    }
+}
+
+impl ShaderPlan {
+    /// The plan of shader `id` of a validated module (panics if there is no such shader).
+    pub fn new(m: &Module, id: ShaderId) -> ShaderPlan {
+        let s = &m.shaders[id.index()];
+        let vars = s
+            .vars
+            .iter()
+            .map(|var| VarPlan {
+                name: var.name.clone(),
+                ty: var.ty.clone(),
+                role: var.role,
+                fallback: fallback(m, var),
+                follow: (var.role == VarRole::Input)
+                    .then(|| state_follow(s, var))
+                    .flatten(),
+            })
+            .collect();
+        ShaderPlan {
+            shader: id,
+            name: s.name.clone(),
+            vars,
+        }
+    }
+
+    /// The index of the input `name`.
+    pub fn input(&self, name: &str) -> Option<usize> {
+        self.vars
+            .iter()
+            .position(|v| v.name == name && v.role == VarRole::Input)
+    }
+
+    /// Binds the host's `inputs` (by name; the first of a repeated name counts): checks that every
+    /// name is an input, then every value's type (in declaration order), and returns what each
+    /// variable starts as. `textures` is the store the instance will sample: a bound texture handle
+    /// must be one of its textures, of the input's kind.
+    pub fn bind<'a>(
+        &'a self,
+        m: &Module,
+        inputs: &'a [(&str, Value)],
+        textures: &TextureStore,
+    ) -> Result<Binding<'a>, BindError> {
+        if let Some((name, _)) = inputs.iter().find(|(n, _)| self.input(n).is_none()) {
+            return Err(BindError::NotAnInput {
+                name: name.to_string(),
+            });
+        }
+        let mut sources = Vec::with_capacity(self.vars.len());
+        let mut follows = Vec::new();
+        for (i, var) in self.vars.iter().enumerate() {
+            let given = match var.role {
+                VarRole::Input => inputs.iter().find(|(n, _)| *n == var.name).map(|(_, v)| v),
+                _ => None,
+            };
+            let source = match (given, &var.ty) {
+                (Some(Value::String(file)), Type::Texture(kind)) => {
+                    Source::LoadTexture { file, kind: *kind }
+                }
+                (Some(v), ty) if v.has_type(ty, m) => {
+                    if let (Value::Texture(h), Type::Texture(kind)) = (v, ty) {
+                        check_texture(textures, &var.name, *h, *kind)?;
+                    }
+                    Source::Given(v)
+                }
+                (Some(_), ty) => {
+                    return Err(BindError::WrongType {
+                        input: var.name.clone(),
+                        expected: m.type_name(ty),
+                    });
+                }
+                (None, _) => {
+                    if let Some(f) = &var.follow {
+                        follows.push((i, f));
+                    }
+                    match &var.fallback {
+                        Fallback::Zero => Source::Zero,
+                        Fallback::Constant(v) => Source::Constant(v),
+                        Fallback::Run(f) => Source::Run(*f),
+                        Fallback::TextureFile { file, kind } => {
+                            Source::LoadTexture { file, kind: *kind }
+                        }
+                    }
+                }
+            };
+            sources.push(source);
+        }
+        Ok(Binding { sources, follows })
+    }
+}
+
+fn check_texture(
+    textures: &TextureStore,
+    input: &str,
+    h: TextureHandle,
+    kind: TextureKind,
+) -> Result<(), BindError> {
+    if h == TextureHandle::UNBOUND {
+        return Ok(());
+    }
+    let why = match textures.get(h) {
+        None => format!(
+            "texture handle {} is not in the engine's texture store ({} textures)",
+            h.0,
+            textures.len()
+        ),
+        Some(t) if t.kind() != runtime_texture_kind(kind) => format!(
+            "texture handle {} is a {:?} texture, the input is a {:?} one",
+            h.0,
+            t.kind(),
+            runtime_texture_kind(kind)
+        ),
+        Some(_) => return Ok(()),
+    };
+    Err(BindError::BadTexture {
+        input: input.to_string(),
+        why,
+    })
+}
+
+/// What an unbound variable starts as.
+fn fallback(m: &Module, var: &metasl_ir::ShaderVar) -> Fallback {
+    match (&var.ty, &var.default_value, var.default) {
+        (Type::Texture(kind), Some(ConstValue::String(file)), _) => {
+            if file.is_empty() {
+                Fallback::Zero
+            } else {
+                Fallback::TextureFile {
+                    file: file.clone(),
+                    kind: *kind,
+                }
+            }
+        }
+        (_, Some(cv), _) => Fallback::Constant(Value::from_const(cv, &var.ty, m)),
+        (_, None, Some(init)) => Fallback::Run(init),
+        (_, None, None) => Fallback::Zero,
+    }
+}
+
+/// The float lane count of a float-based type (`half` excluded).
+fn float_lanes(t: &Type) -> Option<u32> {
+    (t.scalar() == Some(Scalar::Float))
+        .then(|| t.component_count())
+        .flatten()
+}
+
+/// The `default_to_state` annotation of an input, when it names a float state variable the input
+/// can take lanes of.
+fn state_follow(s: &metasl_ir::Shader, var: &metasl_ir::ShaderVar) -> Option<StateFollow> {
+    let ann = var
+        .annotations
+        .iter()
+        .find(|a| a.name == "default_to_state")?;
+    let Some(ConstValue::String(state_name)) = ann.args.first() else {
+        return None;
+    };
+    let state = StateVar::from_name(state_name)?;
+    let (elem, elements) = match state.ty() {
+        Type::Array(e, Some(n)) => {
+            let index = match ann.args.get(1) {
+                Some(ConstValue::String(idx)) => s
+                    .vars
+                    .iter()
+                    .position(|v| v.name == *idx && v.ty == Type::INT),
+                _ => None,
+            };
+            (*e, Some((n, index)))
+        }
+        t => (t, None),
+    };
+    let lanes = float_lanes(&var.ty)?.min(float_lanes(&elem)?);
+    Some(StateFollow {
+        state,
+        elements,
+        lanes,
+    })
+}
+
+impl StateFollow {
+    /// The follow of variable `var` of one instance; `index` is the instance's value of the index
+    /// input (`elements.1`), read once the instance's values are set. A missing or non-`int` index
+    /// selects element 0; an index out of range is clamped.
+    pub fn resolve(&self, var: usize, index: Option<&Value>) -> Follow {
+        let element = self.elements.map(|(n, _)| {
+            let k = match index {
+                Some(Value::Int(k)) => *k,
+                _ => 0,
+            };
+            k.clamp(0, n as i32 - 1) as usize
+        });
+        Follow {
+            var,
+            state: self.state,
+            element,
+            lanes: self.lanes,
+        }
+    }
+}
+
+impl Follow {
+    /// Copies the followed lanes of `state` into `value` (the input's current value), keeping its
+    /// other lanes.
+    pub fn apply(&self, state: &State, value: &mut Value) {
+        let mut src = state.get(self.state);
+        if let (Some(k), Value::Array(items)) = (self.element, src) {
+            src = &items[k];
+        }
+        let from: &[f32] = match src {
+            Value::Float(x) => std::slice::from_ref(x),
+            Value::Floats(v) => v,
+            _ => return,
+        };
+        let n = self.lanes as usize;
+        match value {
+            Value::Float(x) if n >= 1 => *x = from[0],
+            Value::Floats(v) => v[..n].copy_from_slice(&from[..n]),
+            _ => {}
+        }
+    }
+}

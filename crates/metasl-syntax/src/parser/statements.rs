@@ -1,0 +1,288 @@
+//! Statements: blocks, declarations versus expression statements, control flow (`if`, loops,
+//! `switch`, jumps) and `return`.
+
+use super::Parser;
+use crate::ast::*;
+use crate::lexer::{Keyword, Punct, TokenKind, describe};
+use metasl_diagnostics::Diagnostic;
+
+impl Parser<'_> {
+    pub(super) fn parse_block(&mut self) -> Block {
+        let start = self.span();
+        self.expect(Punct::LBrace);
+        let stmts = self.parse_stmts_until_brace(false);
+        self.expect(Punct::RBrace);
+        Block {
+            stmts,
+            span: start.to(self.prev_span()),
+        }
+    }
+
+    /// Statements up to `}` (or, in a switch body, up to the next `case`/`default` label).
+    fn parse_stmts_until_brace(&mut self, in_switch: bool) -> Vec<Stmt> {
+        let mut stmts = Vec::new();
+        while !self.is(Punct::RBrace) && !self.at_eof() {
+            if in_switch && (self.is_kw(Keyword::Case) || self.is_kw(Keyword::Default)) {
+                return stmts;
+            }
+            let before = self.pos;
+            let s = self.parse_stmt();
+            // A statement that recovered locally is kept; one that failed is skipped to its end.
+            let failed = matches!(s.kind, StmtKind::Error);
+            stmts.push(s);
+            if failed {
+                self.sync_stmt();
+            }
+            if self.pos == before {
+                self.bump();
+            }
+        }
+        stmts
+    }
+
+    fn is_decl_start(&self) -> bool {
+        self.is_kw(Keyword::Const) || (self.ident_at(0) && self.ident_at(1))
+    }
+
+    fn parse_stmt(&mut self) -> Stmt {
+        self.quiet = false;
+        let start = self.span();
+        if !self.enter() {
+            return Stmt {
+                kind: StmtKind::Error,
+                span: start,
+            };
+        }
+        let kind = self.parse_stmt_kind();
+        self.leave();
+        Stmt {
+            kind,
+            span: start.to(self.prev_span()),
+        }
+    }
+
+    fn parse_stmt_kind(&mut self) -> StmtKind {
+        match self.kind() {
+            TokenKind::Punct(Punct::Semi) => {
+                self.bump();
+                StmtKind::Empty
+            }
+            TokenKind::Punct(Punct::LBrace) => StmtKind::Block(self.parse_block()),
+            TokenKind::Keyword(Keyword::If) => {
+                self.bump();
+                let cond = self.parse_paren_expr();
+                let then = Box::new(self.parse_stmt());
+                let else_ = if self.eat_kw(Keyword::Else) {
+                    Some(Box::new(self.parse_stmt()))
+                } else {
+                    None
+                };
+                StmtKind::If(cond, then, else_)
+            }
+            TokenKind::Keyword(Keyword::While) => {
+                self.bump();
+                let cond = self.parse_paren_expr();
+                StmtKind::While(cond, Box::new(self.parse_stmt()))
+            }
+            TokenKind::Keyword(Keyword::Do) => {
+                self.bump();
+                let body = Box::new(self.parse_stmt());
+                if !self.eat_kw(Keyword::While) {
+                    self.error_here("`while` after the `do` body");
+                    return StmtKind::Error;
+                }
+                let cond = self.parse_paren_expr();
+                if !self.expect_semi("`do ... while (...)`") {
+                    return StmtKind::Error;
+                }
+                StmtKind::DoWhile(body, cond)
+            }
+            TokenKind::Keyword(Keyword::For) => self.parse_for(),
+            TokenKind::Keyword(Keyword::Switch) => self.parse_switch(),
+            TokenKind::Keyword(Keyword::Break) => {
+                self.bump();
+                if !self.expect_semi("`break`") {
+                    return StmtKind::Error;
+                }
+                StmtKind::Break
+            }
+            TokenKind::Keyword(Keyword::Continue) => {
+                self.bump();
+                if !self.expect_semi("`continue`") {
+                    return StmtKind::Error;
+                }
+                StmtKind::Continue
+            }
+            TokenKind::Keyword(Keyword::Return) => {
+                self.bump();
+                let value = if self.is(Punct::Semi) {
+                    None
+                } else {
+                    Some(self.parse_expr())
+                };
+                if !self.expect_semi("`return`") {
+                    return StmtKind::Error;
+                }
+                StmtKind::Return(value)
+            }
+            TokenKind::Keyword(Keyword::Case | Keyword::Default) => {
+                let span = self.span();
+                self.error(
+                    Diagnostic::error("`case` label outside a `switch`", span)
+                        .with_span_label("not in a switch"),
+                );
+                self.bump();
+                StmtKind::Error
+            }
+            TokenKind::Keyword(Keyword::Else) => {
+                let span = self.span();
+                self.error(
+                    Diagnostic::error("`else` without a matching `if`", span)
+                        .with_span_label("no `if` before this"),
+                );
+                self.bump();
+                StmtKind::Error
+            }
+            TokenKind::Ident(w)
+                if w == "foreach" && matches!(self.nth(1), TokenKind::Punct(Punct::LParen)) =>
+            {
+                let span = self.span();
+                self.error(
+                    Diagnostic::error("`foreach` light loops are not supported", span)
+                        .with_span_label("not supported")
+                        .with_note("metasl has no light iterators; loop over lights the host passes as inputs"),
+                );
+                self.bump();
+                self.parse_paren_expr();
+                self.quiet = true;
+                let _ = self.parse_stmt();
+                StmtKind::Empty
+            }
+            _ if self.is_decl_start() => match self.parse_var_decl(false) {
+                Some(d) => {
+                    if !self.expect_semi("declaration") {
+                        return StmtKind::Error;
+                    }
+                    StmtKind::Var(d)
+                }
+                None => StmtKind::Error,
+            },
+            _ => {
+                let errors = self.errors;
+                let e = self.parse_expr();
+                if self.errors > errors {
+                    return StmtKind::Error;
+                }
+                if !self.expect_semi("expression") {
+                    return StmtKind::Error;
+                }
+                StmtKind::Expr(e)
+            }
+        }
+    }
+
+    fn parse_paren_expr(&mut self) -> Expr {
+        if !self.expect(Punct::LParen) {
+            return Expr {
+                kind: ExprKind::Error,
+                span: self.span(),
+            };
+        }
+        let e = self.parse_expr();
+        self.expect(Punct::RParen);
+        e
+    }
+
+    fn parse_for(&mut self) -> StmtKind {
+        self.bump();
+        if !self.expect(Punct::LParen) {
+            return StmtKind::Error;
+        }
+        let init = if self.eat(Punct::Semi) {
+            None
+        } else {
+            let start = self.span();
+            let kind = if self.is_decl_start() {
+                match self.parse_var_decl(false) {
+                    Some(d) => StmtKind::Var(d),
+                    None => return StmtKind::Error,
+                }
+            } else {
+                StmtKind::Expr(self.parse_expr())
+            };
+            if !self.expect(Punct::Semi) {
+                return StmtKind::Error;
+            }
+            Some(Box::new(Stmt {
+                kind,
+                span: start.to(self.prev_span()),
+            }))
+        };
+        let cond = if self.is(Punct::Semi) {
+            None
+        } else {
+            Some(self.parse_expr())
+        };
+        if !self.expect(Punct::Semi) {
+            return StmtKind::Error;
+        }
+        let step = if self.is(Punct::RParen) {
+            None
+        } else {
+            Some(self.parse_expr())
+        };
+        if !self.expect(Punct::RParen) {
+            return StmtKind::Error;
+        }
+        let body = Box::new(self.parse_stmt());
+        StmtKind::For {
+            init,
+            cond,
+            step,
+            body,
+        }
+    }
+
+    fn parse_switch(&mut self) -> StmtKind {
+        self.bump();
+        let selector = self.parse_paren_expr();
+        if !self.expect(Punct::LBrace) {
+            return StmtKind::Error;
+        }
+        let mut cases: Vec<SwitchCase> = Vec::new();
+        while !self.is(Punct::RBrace) && !self.at_eof() {
+            let before = self.pos;
+            if self.is_kw(Keyword::Case) || self.is_kw(Keyword::Default) {
+                let start = self.span();
+                let mut labels = Vec::new();
+                while self.is_kw(Keyword::Case) || self.is_kw(Keyword::Default) {
+                    if self.eat_kw(Keyword::Case) {
+                        labels.push(Some(self.parse_ternary()));
+                    } else {
+                        self.bump();
+                        labels.push(None);
+                    }
+                    if !self.expect(Punct::Colon) {
+                        self.sync_stmt();
+                    }
+                }
+                let span = start.to(self.prev_span());
+                let body = self.parse_stmts_until_brace(true);
+                cases.push(SwitchCase { labels, body, span });
+            } else {
+                let span = self.span();
+                let found = describe(self.kind());
+                self.error(
+                    Diagnostic::error(format!("expected `case` or `default`, found {found}"), span)
+                        .with_span_label("statements in a switch must follow a label"),
+                );
+                self.sync_stmt();
+            }
+            if self.pos == before {
+                self.bump();
+            }
+        }
+        self.expect(Punct::RBrace);
+        StmtKind::Switch(selector, cases)
+    }
+}

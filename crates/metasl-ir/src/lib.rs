@@ -6,8 +6,9 @@
 //! [`builtins`] table, places are well formed and there is no recursion.
 //!
 //! Module dependency order (each module uses only those before it; there are no cycles):
-//! [`ids`] -> [`types`] -> [`state`], [`builtins`] -> [`expr`] -> [`module`] -> [`builder`], [`dump`],
-//! [`validate`]. Everything a consumer needs is re-exported here at the crate root.
+//! [`ids`] -> [`types`] -> [`state`], [`builtins`] -> [`expr`] -> [`module`] -> [`builder`],
+//! [`dump`](mod@dump), [`validate`](mod@validate). Everything a consumer needs is re-exported here at
+//! the crate root.
 
 pub mod builder;
 pub mod builtins;

@@ -6,9 +6,9 @@
 //! instead of a stack overflow, and every later pass that recurses over the tree inherits the bound.
 //!
 //! The parser state, token access, error reporting and recovery, and the nesting bound live here;
-//! each submodule is one `impl Parser` block: [`declarations`] (files, items, shaders, functions,
-//! variable declarations and annotations), [`types`] (type names and array dimensions),
-//! [`statements`] and [`expressions`] (precedence climbing, postfix and primary expressions).
+//! each submodule is one `impl Parser` block: `declarations` (files, items, shaders, functions,
+//! variable declarations and annotations), `types` (type names and array dimensions),
+//! `statements` and `expressions` (precedence climbing, postfix and primary expressions).
 
 mod declarations;
 mod expressions;

@@ -188,6 +188,7 @@ impl Engine {
                 entries,
                 code: Mutex::new(vec![code]),
                 engine: self.clone(),
+                serial: crate::unit::next_serial(),
             }),
         })
     }

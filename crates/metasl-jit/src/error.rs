@@ -25,7 +25,10 @@ pub enum Error {
 }
 
 /// A call that could not be made or did not complete.
-#[derive(Debug, thiserror::Error, PartialEq)]
+///
+/// Equality compares a code-generation failure by its message ([`CodegenError`] has no equality of its
+/// own).
+#[derive(Debug, thiserror::Error)]
 pub enum CallError {
     /// No function, shader, method, input or output of that name.
     #[error("no {what} named `{name}`")]
@@ -46,9 +49,20 @@ pub enum CallError {
     /// The loop bound of the engine was exceeded.
     #[error("the call ran more than {0} loop iterations and was stopped")]
     LoopLimit(u64),
-    /// Code generation of a function compiled on its first call failed.
+    /// Code generation of a function compiled on its first call (or of a specialised `main`, or a
+    /// listing) failed.
     #[error("code generation failed: {0}")]
-    Codegen(String),
+    Codegen(#[from] CodegenError),
+    /// An earlier lazy compile of this unit panicked, so its code is no longer trusted.
+    #[error("code generation failed: a lazy compile panicked")]
+    LazyCompilePanicked,
+    /// A function or method handle was used with a unit (or, for a method, an instance of a shader) other
+    /// than the one it was looked up in.
+    #[error("the {what} handle belongs to another unit or shader")]
+    ForeignHandle {
+        /// `function` or `method`.
+        what: &'static str,
+    },
     /// A texture named by an input could not be loaded.
     #[error("texture for input `{input}`: {message}")]
     Texture {
@@ -57,6 +71,35 @@ pub enum CallError {
         /// The loader's message (with the path).
         message: String,
     },
+}
+
+impl PartialEq for CallError {
+    fn eq(&self, other: &CallError) -> bool {
+        use CallError::*;
+        match (self, other) {
+            (NotFound { what: w1, name: n1 }, NotFound { what: w2, name: n2 }) => {
+                w1 == w2 && n1 == n2
+            }
+            (BadArguments { name: n1, why: y1 }, BadArguments { name: n2, why: y2 }) => {
+                n1 == n2 && y1 == y2
+            }
+            (LoopLimit(a), LoopLimit(b)) => a == b,
+            (Codegen(a), Codegen(b)) => a.to_string() == b.to_string(),
+            (LazyCompilePanicked, LazyCompilePanicked) => true,
+            (ForeignHandle { what: a }, ForeignHandle { what: b }) => a == b,
+            (
+                Texture {
+                    input: i1,
+                    message: m1,
+                },
+                Texture {
+                    input: i2,
+                    message: m2,
+                },
+            ) => i1 == i2 && m1 == m2,
+            _ => false,
+        }
+    }
 }
 
 /// The error for an entry's non-zero status (out of line: the per-point path only tests for zero).

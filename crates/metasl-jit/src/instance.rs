@@ -338,8 +338,18 @@ fn state_defaults(
     out
 }
 
+/// A method of a shader, looked up once by name ([`Instance::method`]) and then called with
+/// [`Instance::call_method_handle`] on any instance of that shader in the same unit, without a name lookup.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MethodHandle {
+    /// The serial number of the unit, so a handle of another unit is refused.
+    unit: u64,
+    shader: ShaderId,
+    func: FunctionId,
+}
+
 impl Instance {
-    fn method(&self, name: &str) -> Result<FunctionId, CallError> {
+    fn find_method(&self, name: &str) -> Result<FunctionId, CallError> {
         let m = &self.unit.inner.module;
         m.shaders[self.shader.index()]
             .methods
@@ -359,7 +369,41 @@ impl Instance {
         args: &[Value],
         state: &StateBlock,
     ) -> Result<(Value, Vec<Value>), CallError> {
-        let func = self.method(name)?;
+        let func = self.find_method(name)?;
+        self.call_method_id(func, args, state)
+    }
+
+    /// A handle to the method `name` (the one [`Instance::call_method`] calls by that name), valid for
+    /// every instance of this shader in this unit.
+    pub fn method(&self, name: &str) -> Result<MethodHandle, CallError> {
+        Ok(MethodHandle {
+            unit: self.unit.serial(),
+            shader: self.shader,
+            func: self.find_method(name)?,
+        })
+    }
+
+    /// [`Instance::call_method`] through a handle from [`Instance::method`]: no name lookup. A handle of
+    /// another unit or shader is a [`CallError::ForeignHandle`]; arguments are checked as by name.
+    pub fn call_method_handle(
+        &mut self,
+        method: &MethodHandle,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        if method.unit != self.unit.serial() || method.shader != self.shader {
+            return Err(CallError::ForeignHandle { what: "method" });
+        }
+        self.call_method_id(method.func, args, state)
+    }
+
+    /// Calls method `func` of this instance's shader.
+    fn call_method_id(
+        &mut self,
+        func: FunctionId,
+        args: &[Value],
+        state: &StateBlock,
+    ) -> Result<(Value, Vec<Value>), CallError> {
         let unit = self.unit.clone();
         let m = &unit.inner.module;
         let (mut block, _arrays) = unit.arg_block(func, args)?;
@@ -446,8 +490,7 @@ impl Instance {
             &[main],
             Some(spec),
             listing,
-        )
-        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        )?;
         let entry = compiled.first().map_or(0, |c| c.1);
         Ok((code, entry))
     }

@@ -35,14 +35,14 @@ mod unit;
 
 pub use engine::{Engine, EngineConfig};
 pub use error::{CallError, Error};
-pub use instance::{FloatOutput, Instance};
+pub use instance::{FloatOutput, Instance, MethodHandle};
 pub use marshal::{read_value, write_value};
 pub use metasl_codegen::{MathMode, OptLevel};
 pub use metasl_interp::Value;
 pub use metasl_ir::{StateVar, Type};
 pub use reflection::{FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
 pub use state_block::{StateBlock, state_layout};
-pub use unit::Unit;
+pub use unit::{FunctionHandle, Unit};
 
 // The threading promises of the API, checked at compile time.
 const _: () = {

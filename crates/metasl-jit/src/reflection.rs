@@ -1,16 +1,19 @@
 //! Reflection: the global functions and shaders of a [`Unit`] with their signatures, inputs, outputs,
 //! defaults and annotations.
+//!
+//! Types are reported as [`Type`]; its `Display` is the MetaSL spelling, except for user structs and
+//! enums, which it shows by id (`struct#0`): [`Unit::type_name`] spells those by name too.
 
 use crate::unit::Unit;
-use metasl_ir::{ConstValue, FunctionKind, Module, VarRole};
+use metasl_ir::{ConstValue, FunctionKind, Type, VarRole};
 
 /// A parameter of a function, as reflection shows it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamInfo {
     /// Name.
     pub name: String,
-    /// Type in MetaSL spelling.
-    pub ty: String,
+    /// Type.
+    pub ty: Type,
     /// `in`, `out` or `inout`.
     pub mode: &'static str,
 }
@@ -23,7 +26,7 @@ pub struct FunctionInfo {
     /// Parameters.
     pub params: Vec<ParamInfo>,
     /// Result type.
-    pub ret: String,
+    pub ret: Type,
 }
 
 /// A shader input, output or member.
@@ -31,8 +34,8 @@ pub struct FunctionInfo {
 pub struct VarInfo {
     /// Name.
     pub name: String,
-    /// Type in MetaSL spelling.
-    pub ty: String,
+    /// Type.
+    pub ty: Type,
     /// The default, when it is a constant.
     pub default: Option<ConstValue>,
     /// Annotations with their constant arguments.
@@ -58,7 +61,7 @@ pub struct ShaderInfo {
     pub annotations: Vec<metasl_ir::Annotation>,
 }
 
-fn function_info(m: &Module, f: &metasl_ir::Function) -> FunctionInfo {
+fn function_info(f: &metasl_ir::Function) -> FunctionInfo {
     FunctionInfo {
         name: f.name.clone(),
         params: f
@@ -66,22 +69,27 @@ fn function_info(m: &Module, f: &metasl_ir::Function) -> FunctionInfo {
             .iter()
             .map(|p| ParamInfo {
                 name: p.name.clone(),
-                ty: m.type_name(&p.ty),
+                ty: p.ty.clone(),
                 mode: p.mode.name(),
             })
             .collect(),
-        ret: m.type_name(&f.ret),
+        ret: f.ret.clone(),
     }
 }
 
 impl Unit {
+    /// The MetaSL spelling of `ty`, with user structs and enums (also as array elements) by name.
+    pub fn type_name(&self, ty: &Type) -> String {
+        self.inner.module.type_name(ty)
+    }
+
     /// Global functions with their signatures.
     pub fn functions(&self) -> Vec<FunctionInfo> {
         let m = &self.inner.module;
         m.functions
             .iter()
             .filter(|f| f.kind == FunctionKind::Global)
-            .map(|f| function_info(m, f))
+            .map(function_info)
             .collect()
     }
 
@@ -97,7 +105,7 @@ impl Unit {
                         .filter(|v| v.role == role)
                         .map(|v| VarInfo {
                             name: v.name.clone(),
-                            ty: m.type_name(&v.ty),
+                            ty: v.ty.clone(),
                             default: v.default_value.clone(),
                             annotations: v.annotations.clone(),
                         })
@@ -116,7 +124,7 @@ impl Unit {
                     methods: s
                         .methods
                         .iter()
-                        .map(|id| function_info(m, m.function(*id)))
+                        .map(|id| function_info(m.function(*id)))
                         .collect(),
                     annotations: s.annotations.clone(),
                 }

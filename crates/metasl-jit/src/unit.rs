@@ -11,7 +11,7 @@ use metasl_codegen::lower::{CallContext, STATUS_OK};
 use metasl_interp::Value;
 use metasl_ir::{FunctionId, FunctionKind, Module, ParamMode, Type};
 use metasl_runtime::{MslRuntimeTable, TextureStore};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 pub(crate) struct UnitInner {
@@ -26,6 +26,14 @@ pub(crate) struct UnitInner {
     pub(crate) code: Mutex<Vec<JITModule>>,
     /// The engine that compiled the unit (target and configuration, for lazy compiles).
     pub(crate) engine: Engine,
+    /// A number no other unit of this process has ([`next_serial`]), which handles carry.
+    pub(crate) serial: u64,
+}
+
+/// A new unit serial number (a counter, so a unit allocated where a dropped one was is still told apart).
+pub(crate) fn next_serial() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 impl Drop for UnitInner {
@@ -48,7 +56,22 @@ pub struct Unit {
     pub(crate) inner: Arc<UnitInner>,
 }
 
+/// A global function of a unit, looked up once by name and parameter types ([`Unit::function`]) and then
+/// called with [`Unit::call_handle`] without a name lookup or overload resolution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FunctionHandle {
+    /// The serial number of the unit, so a handle of another unit is refused.
+    unit: u64,
+    func: FunctionId,
+}
+
 impl Unit {
+    /// This unit's serial number (shared by its clones).
+    #[inline]
+    pub(crate) fn serial(&self) -> u64 {
+        self.inner.serial
+    }
+
     /// The IR the unit was compiled from.
     pub fn module(&self) -> &Module {
         &self.inner.module
@@ -84,7 +107,7 @@ impl Unit {
         let mut code = inner
             .code
             .lock()
-            .map_err(|_| CallError::Codegen("a lazy compile panicked".into()))?;
+            .map_err(|_| CallError::LazyCompilePanicked)?;
         // Another thread may have compiled it while this one waited for the lock.
         let addr = inner.entries[func.index()].load(Ordering::Acquire);
         if addr != 0 {
@@ -95,8 +118,7 @@ impl Unit {
             &inner.engine.config,
             &inner.module,
             &[func],
-        )
-        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        )?;
         code.push(module);
         for (f, a) in compiled {
             inner.entries[f.index()].store(a, Ordering::Release);
@@ -136,8 +158,7 @@ impl Unit {
             &[func],
             None,
             Some(&mut listing),
-        )
-        .map_err(|e| CallError::Codegen(e.to_string()))?;
+        )?;
         // SAFETY: no pointer into `code` was handed out: its entry addresses were dropped above.
         unsafe { code.free_memory() };
         Ok(listing)
@@ -295,6 +316,58 @@ impl Unit {
     pub fn call(&self, name: &str, args: &[Value]) -> Result<(Value, Vec<Value>), CallError> {
         let func = self.find_global(name, args)?;
         self.call_id(func, args, &StateBlock::new())
+    }
+
+    /// A handle to the global function `name` whose parameters have exactly the types `params` (in
+    /// declaration order, `out` and `inout` parameters included), for [`Unit::call_handle`].
+    pub fn function(&self, name: &str, params: &[Type]) -> Result<FunctionHandle, CallError> {
+        let m = &self.inner.module;
+        let mut named = m
+            .functions
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.kind == FunctionKind::Global && f.name == name)
+            .peekable();
+        if named.peek().is_none() {
+            return Err(CallError::NotFound {
+                what: "function",
+                name: name.to_string(),
+            });
+        }
+        let found = named.find(|(_, f)| {
+            f.params.len() == params.len() && f.params.iter().zip(params).all(|(p, t)| p.ty == *t)
+        });
+        match found {
+            Some((i, _)) => Ok(FunctionHandle {
+                unit: self.serial(),
+                func: FunctionId(i as u32),
+            }),
+            None => Err(CallError::BadArguments {
+                name: name.to_string(),
+                why: format!(
+                    "no overload has the parameter types ({})",
+                    params
+                        .iter()
+                        .map(|t| m.type_name(t))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }),
+        }
+    }
+
+    /// [`Unit::call`] through a handle from [`Unit::function`] of this unit (or a clone): no name lookup
+    /// and no overload resolution; the arguments are checked against the parameters as by name. A
+    /// handle of another unit is a [`CallError::ForeignHandle`].
+    pub fn call_handle(
+        &self,
+        function: &FunctionHandle,
+        args: &[Value],
+    ) -> Result<(Value, Vec<Value>), CallError> {
+        if function.unit != self.serial() {
+            return Err(CallError::ForeignHandle { what: "function" });
+        }
+        self.call_id(function.func, args, &StateBlock::new())
     }
 
     /// Calls any IR function by id (global functions and constant initialisers), with a state.

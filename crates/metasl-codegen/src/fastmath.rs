@@ -1,7 +1,7 @@
 //! Fast-mode transcendentals: inline CLIF polynomial approximations at either [`Width`](crate::width::Width).
 //!
 //! Cranelift has no opcodes for sin, exp, log and friends, and calling libm costs a call per
-//! lane (2–3 ns each in `benches/fastmath.rs`). These emitters produce branch-free straight-line code from
+//! lane (measured in `benches/fastmath.rs`, figures in the crate README). These emitters produce branch-free straight-line code from
 //! [`Emit`] helpers only, so they work at scalar and `f32x4` width with bit-identical lanes, use
 //! `fma` only where the target has it ([`Emit::mul_add`]), and never emit a libcall. The
 //! polynomials are the Cephes single-precision minimax fits (Moshier), combined with range

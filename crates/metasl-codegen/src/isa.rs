@@ -10,7 +10,8 @@
 //! - `opt_level`: `speed` by default; `none` for a fast-compile preview tier
 //!   ([`CodegenOptions::fast_compile`]). `speed_and_size` behaves like `speed` in 0.135.
 //! - `enable_verifier`: on in debug builds and tests (`cfg!(debug_assertions)`), off in release,
-//!   where it costs 20–40 % of compile time for no benefit once the emitters are tested.
+//!   where it costs a large share of compile time (crate README) for no benefit once the emitters
+//!   are tested.
 //! - `is_pic`: false for the JIT (`cranelift-jit` panics on a PIC ISA), true for AOT objects that
 //!   are linked into a shared library (non-PIC code there needs text relocations).
 //! - `regalloc_algorithm`: backtracking by default; `single_pass` in the fast-compile tier.
@@ -48,7 +49,7 @@ pub enum RegallocAlgorithm {
     /// regalloc2's backtracking allocator: slower to run, much better code.
     #[default]
     Backtracking,
-    /// The single-pass allocator: about 1.6x faster compilation, about 2x slower code.
+    /// The single-pass allocator: faster compilation, much slower code (crate README).
     SinglePass,
 }
 
@@ -93,8 +94,8 @@ impl Default for CodegenOptions {
 }
 
 impl CodegenOptions {
-    /// The fast-compile (preview) tier: `opt_level = none` and the single-pass allocator,
-    /// roughly 2–4x cheaper code generation than the default.
+    /// The fast-compile (preview) tier: `opt_level = none` and the single-pass allocator, several
+    /// times cheaper code generation than the default (crate README).
     pub fn fast_compile() -> Self {
         CodegenOptions {
             opt_level: OptLevel::None,

@@ -37,8 +37,9 @@ use crate::precise::{PreciseFn, PreciseImports};
 
 thread_local! {
     /// Compilation contexts left by the last finished [`Jit`] on this thread. Cranelift keeps its
-    /// working memory in them (IR, e-graph and register-allocator tables); reusing it saves about a fifth
-    /// of a small shader's compile time, which otherwise goes to `malloc` and `free`.
+    /// working memory in them (IR, e-graph and register-allocator tables); reusing it saves a
+    /// measurable share of a small shader's compile time (crate README), which otherwise goes to
+    /// `malloc` and `free`.
     static SPARE_CONTEXTS: RefCell<Option<(Context, FunctionBuilderContext)>> =
         const { RefCell::new(None) };
 }

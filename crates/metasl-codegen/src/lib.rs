@@ -10,24 +10,27 @@
 //! - [`jit`]: the only code that drives `cranelift-jit`; panicking paths are ruled out and
 //!   reported as [`CodegenError`].
 //! - [`kernel`]: array-map kernels over one operation, the harness of tests and benchmarks.
-//! - [`lower`]: the IR lowering; [`layout`]: the host ABI of values.
+//! - [`abi`]: the entry ABI ([`abi::CallContext`], statuses, entry symbols and signatures, argument and
+//!   instance blocks) and, in [`layout`] (`abi::layout`), the host layout of values.
+//! - [`lower`]: the IR lowering of one entry.
 //! - [`regions`]: alias regions for stack slots and host blocks, run on each lowered function before
 //!   compiling.
 //!
 //! The library contains no `unsafe`: it produces code pointers, and calling them is the
 //! caller's (runtime's or test's) responsibility.
 
+pub mod abi;
 pub mod error;
 pub mod fastmath;
 pub mod isa;
 pub mod jit;
 pub mod kernel;
-pub mod layout;
 pub mod lower;
 pub mod precise;
 pub mod regions;
 pub mod width;
 
+pub use abi::layout;
 pub use error::{CodegenError, Result};
 pub use isa::{CodegenOptions, Features, OptLevel, Purpose, RegallocAlgorithm, Target};
 pub use lower::MathMode;

@@ -76,7 +76,7 @@ impl Width {
 /// conditional branch (except the min/max pattern). Computing scalars in lane 0 of vector
 /// registers with `bitselect` instead was tried and rejected: every `scalar_to_vector` costs
 /// two instructions (scalar `sin` grew from 79 to 113 machine instructions), and scalar `pow`
-/// ran about 2x slower even on random inputs where the branches mispredict.
+/// ran slower even on random inputs where the branches mispredict (crate README).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Mask(pub Value);
 

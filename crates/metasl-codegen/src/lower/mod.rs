@@ -1,0 +1,465 @@
+//! Lowering of validated IR to Cranelift IR: single-point entry points.
+//!
+//! Every IR function (global function, shader method, constant initialiser, input default) becomes one
+//! exported entry `extern "C" fn(*mut CallContext) -> u32` (status). Arguments and results travel in the
+//! argument block, shader variables in the instance block, state variables in the state blocks, all laid
+//! out per [`crate::layout`] (the entry ABI itself is [`crate::abi`]). Calls between IR functions are
+//! inlined (the IR has no recursion), except global functions called from more than one place whose body
+//! is large ([`LowerOptions::inline_limit`]): those are called at their own entry, with the arguments in
+//! an argument block on the caller's stack and a copy of the caller's context, the same ABI a host uses.
+//! Runtime services (textures, spectra, BSDF helpers) are called through the
+//! [`MslRuntimeTable`](metasl_runtime::MslRuntimeTable) the context points to, libm (precise mode)
+//! through explicitly registered imports.
+//!
+//! Values are kept *scalarised*: a flat IR value (no arrays) is one Cranelift value per lane, so the same
+//! lane-wise code serves the four-lane quad kernels, where each lane becomes an `f32x4` (one pixel per
+//! SIMD lane). Arrays, and structs holding them, live in stack slots or the host blocks.
+//!
+//! Defined behaviour (dialect section 10) is emitted inline: integer division and remainder guard zero
+//! and `INT_MIN / -1`, float-to-int conversion saturates (NaN gives 0), array accesses are bounds-checked
+//! (reads give zero, writes are dropped), locals start at zero. With a loop bound, every loop back-edge
+//! decrements `CallContext::loop_budget` and ends the call with [`STATUS_LOOP_LIMIT`] when it runs out.
+//!
+//! Each builtin is lowered either inline or as a call (through the runtime table or to libm); which,
+//! and the measurements behind each choice, are tabled in `crates/metasl-codegen/README.md` ("How
+//! each builtin is lowered"). One `match` over [`Builtin`](metasl_ir::Builtin) (`builtin/mod.rs`)
+//! sends every builtin to the method of its family, so a new builtin without a lowering does not
+//! compile.
+//!
+//! Constants a literal, a fold or a [`Specialization`] produces are visible to these choices: with an
+//! instance's inputs compiled in, `x / brick_width` with `brick_width = 0.125` becomes `x * 8`. Array
+//! arguments of builtins that are plain variables are passed by address, not copied.
+//!
+//! Fused multiply-add is emitted only in fast mode with [`LowerOptions::fuse_multiply_add`] (off by
+//! default, measured slower on phong) and only where the target has FMA: the dialect pins formulas such
+//! as `lerp` operation by operation, and precise mode rounds each step as the interpreter does.
+//!
+//! The lowering mirrors the reference interpreter's evaluation order and formulas operation by
+//! operation (no fused multiply-add, sums left to right), so results agree bit for bit except where a
+//! transcendental comes from a different implementation.
+//!
+//! One context, `Lower`, lowers one entry; its `impl` is split by concern over the submodules:
+//!
+//! - this module: the entry ([`lower_entry`]), [`LowerEnv`], [`LowerOptions`], the `Lower` state;
+//! - `values`: lowered values and local slots, loads and stores, stack allocation, constants;
+//! - `stmt`: statements and control flow, if-conversion and speculation, the loop budget;
+//! - `expr`: the expression dispatch, `?:` with branches, constructors;
+//! - `place`: places (`read_loc`/`write_loc`), fields and indices, bounds checks;
+//! - `call`: inlined and out-of-line calls of IR functions, calls through the runtime table;
+//! - `arith`: operators, comparisons, conversions, guarded integer division, float helpers;
+//! - `builtin`: the builtin dispatch and one file per family (math, geometry, colour, BSDF, texture);
+//! - `derivative`: `ddx`/`ddy` by forward-mode differentiation.
+
+mod arith;
+mod builtin;
+mod call;
+mod derivative;
+mod expr;
+mod place;
+mod stmt;
+mod values;
+
+pub use crate::abi::{
+    CallContext, FRAME_ALLOWANCE, MAX_STACK_BYTES, STATUS_LOOP_LIMIT, STATUS_OK, arg_layout,
+    entry_signature, entry_symbol, instance_layout,
+};
+
+use crate::error::{CodegenError, Result};
+use crate::isa::Features;
+use crate::layout::{BlockLayout, LaneKind, flat_lanes, is_flat, lane_offsets};
+use crate::precise::{PreciseCalls, PreciseImports};
+use crate::width::{Emit, Width};
+use cranelift_codegen::ir::{
+    Block, InstBuilder, MemFlagsData, SigRef, Type as ClifType, Value, types,
+};
+use cranelift_frontend::FunctionBuilder;
+use cranelift_module::Module;
+use metasl_ir::{
+    ExprId, Function, FunctionId, FunctionKind, Module as IrModule, ParamMode, ShaderId, Type,
+    VarRole,
+};
+use std::mem::offset_of;
+
+use call::out_of_line_functions;
+use values::{ConstKey, Frame, LaneValues, Val};
+
+/// How transcendentals are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MathMode {
+    /// libm, within 2 ulp of the correctly rounded result.
+    #[default]
+    Precise,
+    /// Inline polynomial approximations ([`crate::fastmath`]); bounds stated there.
+    Fast,
+}
+
+/// Lowering choices.
+#[derive(Clone, Copy, Debug)]
+pub struct LowerOptions {
+    /// Precise or fast transcendentals.
+    pub math: MathMode,
+    /// Emit the loop-iteration budget check on every loop back-edge.
+    pub loop_bound: bool,
+    /// A global function called from more than one place whose body, with what it inlines, exceeds this
+    /// many IR expressions is called, not inlined ([`DEFAULT_INLINE_LIMIT`]). 0 calls every global function
+    /// that can be called, also from a single place (the smallest code; and what tests use to run every
+    /// call through the call path).
+    pub inline_limit: usize,
+    /// In fast mode, fuse `a * b + c` (written out, and inside `dot`, `lerp`) into one `fma` where the
+    /// target has it: one rounding instead of two, so each fused result is the correctly rounded
+    /// `a * b + c`. Ignored in precise mode, which rounds every step as the interpreter does. Off by
+    /// default: fused phong measured slower than unfused (the figures are in `docs/benchmarks.md`).
+    pub fuse_multiply_add: bool,
+}
+
+impl Default for LowerOptions {
+    fn default() -> Self {
+        LowerOptions {
+            math: MathMode::default(),
+            loop_bound: false,
+            inline_limit: DEFAULT_INLINE_LIMIT,
+            fuse_multiply_add: false,
+        }
+    }
+}
+
+/// The default [`LowerOptions::inline_limit`]. A call has a fixed cost (the callee's context and
+/// argument block are written to memory, its results read back, and nothing folds across the call);
+/// a body of this size does a few hundred instructions, beside which that cost is small where the call
+/// is taken, and every call site beyond the first no longer compiles the body again (measurements in
+/// `crates/metasl-codegen/README.md` and `docs/benchmarks.md`).
+pub const DEFAULT_INLINE_LIMIT: usize = 400;
+
+/// Largest number of IR expressions after inlining, per entry point.
+pub const MAX_INLINED_EXPRS: usize = 400_000;
+
+/// Everything the lowering of one module shares.
+pub struct LowerEnv<'a> {
+    /// The IR.
+    pub ir: &'a IrModule,
+    /// Choices.
+    pub options: LowerOptions,
+    /// Target features (instruction selection).
+    pub features: Features,
+    /// The libm imports declared in the module (precise mode).
+    pub precise: &'a PreciseImports,
+    /// State block layout.
+    pub state_layout: BlockLayout,
+    /// Input values to compile in as constants, for one shader's instance.
+    pub specialization: Option<Specialization<'a>>,
+    /// Per function: called out of line rather than inlined ([`LowerOptions::inline_limit`]).
+    out_of_line: Vec<bool>,
+    /// Functions calls were emitted to since the last [`LowerEnv::take_called`]: the module must
+    /// define them (each is an entry, `metasl_fn_<index>`).
+    called: std::cell::RefCell<Vec<FunctionId>>,
+    /// Per lowered function: the stack it allocates itself, and the functions it calls out of line.
+    frames: std::cell::RefCell<std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>>,
+}
+
+/// The input values of one shader instance, compiled into its methods as constants (what OSL calls
+/// runtime optimisation: arithmetic on them folds, branches on them disappear).
+///
+/// Only inputs are folded (methods cannot write them), and only flat ones whose lanes are `float`,
+/// `int` or `bool` values (no strings); arrays and structs holding arrays stay in the instance block.
+#[derive(Clone, Copy, Debug)]
+pub struct Specialization<'a> {
+    /// The shader whose methods see the values.
+    pub shader: ShaderId,
+    /// The instance block ([`instance_layout`]) holding the values.
+    pub instance: &'a [u8],
+    /// Per shader variable: fold it (ignored for variables that are not foldable inputs).
+    pub fold: &'a [bool],
+}
+
+impl<'a> LowerEnv<'a> {
+    /// The environment for `ir`.
+    pub fn new(
+        ir: &'a IrModule,
+        options: LowerOptions,
+        features: Features,
+        precise: &'a PreciseImports,
+    ) -> Self {
+        LowerEnv {
+            ir,
+            options,
+            features,
+            precise,
+            state_layout: BlockLayout::state(ir),
+            specialization: None,
+            out_of_line: out_of_line_functions(ir, options.inline_limit),
+            called: std::cell::RefCell::new(Vec::new()),
+            frames: std::cell::RefCell::new(std::collections::HashMap::new()),
+        }
+    }
+
+    /// Checks that no chain of out-of-line calls from `entry` needs more than [`MAX_STACK_BYTES`] of
+    /// stack in all (each frame's own allocations plus [`FRAME_ALLOWANCE`] for what Cranelift adds),
+    /// the bound a single entry is held to; `entry` and every function it calls must have been lowered.
+    pub fn check_stack(&self, entry: FunctionId) -> Result<()> {
+        let frames = self.frames.borrow();
+        // Deepest use from each function, callees first (call chains are at most 64 deep and acyclic).
+        fn deepest(
+            f: FunctionId,
+            frames: &std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>,
+            memo: &mut std::collections::HashMap<FunctionId, u64>,
+        ) -> u64 {
+            if let Some(d) = memo.get(&f) {
+                return *d;
+            }
+            let (own, callees) = frames.get(&f).cloned().unwrap_or_default();
+            let below = callees
+                .iter()
+                .map(|c| deepest(*c, frames, memo))
+                .max()
+                .unwrap_or(0);
+            let d = u64::from(own) + u64::from(FRAME_ALLOWANCE) + below;
+            memo.insert(f, d);
+            d
+        }
+        let used = deepest(entry, &frames, &mut std::collections::HashMap::new());
+        if used > u64::from(MAX_STACK_BYTES) {
+            return Err(unsupported(&format!(
+                "a chain of calls using {} KiB of stack (more than {} KiB)",
+                used / 1024,
+                MAX_STACK_BYTES / 1024
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether calls to `f` are calls, not inlined copies.
+    pub fn calls_out_of_line(&self, f: FunctionId) -> bool {
+        self.out_of_line.get(f.index()).copied().unwrap_or(false)
+    }
+
+    /// The functions lowered code has called out of line since the last call (with repeats): the
+    /// module must define their entries too, under [`entry_symbol`].
+    pub fn take_called(&self) -> Vec<FunctionId> {
+        std::mem::take(&mut *self.called.borrow_mut())
+    }
+
+    /// The same environment, compiling the foldable inputs of `spec` in as constants.
+    pub fn specialized(self, spec: Specialization<'a>) -> Self {
+        LowerEnv {
+            specialization: Some(spec),
+            ..self
+        }
+    }
+}
+
+/// The lanes of shader variable `var` as constants from `spec`, or `None` when it is not folded.
+fn folded_input(
+    m: &IrModule,
+    spec: &Specialization<'_>,
+    var: usize,
+) -> Option<Vec<(LaneKind, u32)>> {
+    let shader = &m.shaders[spec.shader.index()];
+    let v = &shader.vars[var];
+    if v.role != VarRole::Input || !spec.fold.get(var).copied().unwrap_or(false) {
+        return None;
+    }
+    if !is_flat(m, &v.ty) || matches!(v.ty, Type::Texture(_)) {
+        return None;
+    }
+    let base = instance_layout(m, shader).offsets[var] as usize;
+    let kinds = flat_lanes(m, &v.ty);
+    let mut out = Vec::with_capacity(kinds.len());
+    for (k, off) in kinds.into_iter().zip(lane_offsets(m, &v.ty)) {
+        if !matches!(k, LaneKind::F32 | LaneKind::I32 | LaneKind::Bool) {
+            return None;
+        }
+        let at = base + off as usize;
+        let bytes = spec.instance.get(at..at + 4)?;
+        out.push((
+            k,
+            u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]),
+        ));
+    }
+    Some(out)
+}
+
+/// Builds the entry of `func` into `b` (a builder for a function with [`entry_signature`]). The caller
+/// seals and finalizes the builder, then runs [`crate::regions::assign_alias_regions`] on the function.
+pub fn lower_entry<M: Module>(
+    b: &mut FunctionBuilder,
+    module: &mut M,
+    env: &LowerEnv<'_>,
+    func: FunctionId,
+) -> Result<()> {
+    let ptr = module.target_config().pointer_type();
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    b.seal_block(entry);
+    let ctx = b.block_params(entry)[0];
+    let f = env.ir.function(func);
+    let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+    let mut field = |offset: usize| b.ins().load(ptr, fl, ctx, offset as i32);
+    let runtime = field(offset_of!(CallContext, runtime));
+    let state = field(offset_of!(CallContext, state));
+    let state_dx = field(offset_of!(CallContext, state_dx));
+    let state_dy = field(offset_of!(CallContext, state_dy));
+    let instance = field(offset_of!(CallContext, instance));
+    let args = field(offset_of!(CallContext, args));
+    let abort = b.create_block();
+    // Folded inputs are constants defined here, in the entry block, which dominates every use.
+    let mut spec_inputs = Vec::new();
+    if let (Some(spec), FunctionKind::Method(sid)) = (&env.specialization, f.kind)
+        && sid == spec.shader
+    {
+        for var in 0..env.ir.shaders[sid.index()].vars.len() {
+            spec_inputs.push(folded_input(env.ir, spec, var).map(|lanes| {
+                lanes
+                    .into_iter()
+                    .map(|(k, bits)| match k {
+                        LaneKind::F32 => b.ins().f32const(f32::from_bits(bits)),
+                        LaneKind::Bool => b.ins().iconst(types::I8, i64::from(bits != 0)),
+                        _ => b.ins().iconst(types::I32, i64::from(bits as i32)),
+                    })
+                    .collect()
+            }));
+        }
+    }
+    let mut lw = Lower {
+        b,
+        module,
+        env,
+        precise: PreciseCalls::new(env.precise),
+        ptr,
+        ctx,
+        runtime,
+        state,
+        state_dx,
+        state_dy,
+        instance,
+        frames: Vec::new(),
+        stack_bytes: 0,
+        inlined_exprs: 0,
+        sigs: Vec::new(),
+        abort,
+        spec_inputs,
+        consts: vec![None; 256],
+        dead: None,
+        continued: Vec::new(),
+        callees: Vec::new(),
+    };
+    // Parameters come from the argument block.
+    let layout = arg_layout(env.ir, f);
+    let mut param_vals = Vec::new();
+    for (i, p) in f.params.iter().enumerate() {
+        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        let v = match (&p.ty, p.mode) {
+            (Type::Array(elem, None), _) => {
+                let data = lw.b.ins().load(ptr, MemFlagsData::trusted(), addr, 0);
+                let len =
+                    lw.b.ins()
+                        .load(types::I32, MemFlagsData::trusted(), addr, 8);
+                Val::Unsized {
+                    addr: data,
+                    len,
+                    elem: (**elem).clone(),
+                }
+            }
+            (_, ParamMode::Out) => {
+                param_vals.push(None);
+                continue;
+            }
+            (ty, _) => lw.load_value(addr, ty)?,
+        };
+        param_vals.push(Some(v));
+    }
+    let no_alias = vec![None; param_vals.len()];
+    let (ret, outs) = lw.inline_call(func, param_vals, &no_alias)?;
+    // Results go back to the argument block.
+    for ((i, p), v) in f
+        .params
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.mode != ParamMode::In)
+        .zip(outs)
+    {
+        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        lw.store_value(addr, &p.ty, &v)?;
+    }
+    if f.ret != Type::Void
+        && let Some(ret) = ret
+    {
+        let addr =
+            lw.b.ins()
+                .iadd_imm_s(args, i64::from(layout.offsets[f.params.len()]));
+        lw.store_value(addr, &f.ret, &ret)?;
+    }
+    let mut callees = std::mem::take(&mut lw.callees);
+    callees.sort();
+    callees.dedup();
+    env.frames
+        .borrow_mut()
+        .insert(func, (lw.stack_bytes, callees));
+    let ok = lw.b.ins().iconst(types::I32, i64::from(STATUS_OK));
+    lw.b.ins().return_(&[ok]);
+    lw.enter(abort);
+    let limit = lw.b.ins().iconst(types::I32, i64::from(STATUS_LOOP_LIMIT));
+    lw.b.ins().return_(&[limit]);
+    Ok(())
+}
+
+struct Lower<'a, 'b, 'c, M: Module> {
+    b: &'a mut FunctionBuilder<'b>,
+    module: &'a mut M,
+    env: &'a LowerEnv<'c>,
+    precise: PreciseCalls<'c>,
+    ptr: ClifType,
+    ctx: Value,
+    runtime: Value,
+    state: Value,
+    state_dx: Value,
+    state_dy: Value,
+    instance: Value,
+    frames: Vec<Frame>,
+    stack_bytes: u32,
+    inlined_exprs: usize,
+    sigs: Vec<(&'static str, SigRef)>,
+    abort: Block,
+    /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
+    spec_inputs: Vec<Option<LaneValues>>,
+    /// Constants recently made in a block, by type and bits, direct-mapped ([`Lower::konst`]): reused
+    /// instead of made again (most of the instructions of an inlined program were repeated zeros and
+    /// literals, and every one costs compile time before Cranelift's value numbering removes it).
+    consts: Vec<Option<(ConstKey, Value)>>,
+    /// The last block made for unreachable code ([`Self::continue_unreachable`]).
+    dead: Option<Block>,
+    /// The functions this entry calls out of line.
+    callees: Vec<FunctionId>,
+    /// The continue targets some `continue` has jumped to (a loop whose body never continues runs its
+    /// `continuing` part in the block where the body ends).
+    continued: Vec<Block>,
+}
+
+fn unsupported(what: &str) -> CodegenError {
+    CodegenError::Compile {
+        function: String::new(),
+        message: format!("not supported by the JIT yet: {what}"),
+    }
+}
+
+impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    fn ir(&self) -> &'c IrModule {
+        self.env.ir
+    }
+
+    fn frame(&self) -> &Frame {
+        self.frames.last().expect("lowering inside a function")
+    }
+
+    fn func(&self) -> &'c Function {
+        self.env.ir.function(self.frame().func)
+    }
+
+    fn node_ty(&self, e: ExprId) -> &'c Type {
+        &self.func().exprs[e.index()].ty
+    }
+
+    fn emit(&mut self) -> Emit<'_, 'b> {
+        Emit::new(self.b, Width::Scalar, self.env.features)
+    }
+}

@@ -1,0 +1,454 @@
+//! Lowered values and where locals live: [`Val`], [`Slot`], [`Frame`]; loads and stores of values and
+//! lanes, copies and zeroing of memory, stack allocation (held to [`MAX_STACK_BYTES`]), and constants
+//! (made once per block, and recognised again by the rewrites that look at operands).
+
+use crate::error::Result;
+use crate::layout::{
+    LaneKind, array_stride, flat_lanes, is_flat, lane_count, lane_offsets, size_align,
+};
+use cranelift_codegen::ir::condcodes::IntCC;
+use cranelift_codegen::ir::{
+    Block, InstBuilder, MemFlagsData, StackSlotData, StackSlotKind, Type as ClifType, Value, types,
+};
+use cranelift_frontend::Variable;
+use cranelift_module::Module;
+use metasl_ir::{FunctionId, Type};
+use smallvec::SmallVec;
+
+use crate::abi::MAX_STACK_BYTES;
+use crate::lower::{Lower, unsupported};
+
+/// A lowered value.
+#[derive(Clone, Debug)]
+pub(super) enum Val {
+    /// A flat value: one Cranelift value per lane (bools as `i8`).
+    Lanes(LaneValues),
+    /// A non-flat value (an array, or a struct holding one) in memory.
+    Mem { addr: Value, ty: Type },
+    /// An unsized array: data pointer, element count, element type.
+    Unsized { addr: Value, len: Value, elem: Type },
+}
+
+impl Val {
+    pub(super) fn lanes(&self) -> &[Value] {
+        match self {
+            Val::Lanes(l) => l,
+            _ => &[],
+        }
+    }
+}
+
+/// The lanes of a flat value: inline up to a `float4`/`Color`, the common case, so lowering an
+/// expression does not allocate.
+pub(super) type LaneValues = SmallVec<[Value; 4]>;
+
+/// The variables of a flat local's lanes (inline like [`LaneValues`]).
+pub(super) type LaneVars = SmallVec<[Variable; 4]>;
+
+/// Lane indices into a flat value.
+pub(super) type LaneIndices = SmallVec<[usize; 4]>;
+
+/// Where a local lives.
+#[derive(Clone, Debug)]
+pub(super) enum Slot {
+    /// A flat local: one variable per lane.
+    Vars(LaneVars),
+    /// A non-flat local in a stack slot.
+    Mem(Value),
+    /// An unsized array parameter bound to the caller's array.
+    Unsized { addr: Value, len: Value },
+}
+
+/// One inlined function activation.
+pub(super) struct Frame {
+    pub(super) func: FunctionId,
+    pub(super) locals: Vec<Slot>,
+    /// Where a `return` before the end of the body jumps; made on the first such `return`, so a body
+    /// that returns only at its end adds no block (most inlined helpers).
+    pub(super) ret_block: Option<Block>,
+    pub(super) ret_vars: Option<Slot>,
+    /// (break target, continue target) of the enclosing loops and switches (continue `None` for a switch).
+    pub(super) targets: Vec<(Block, Option<Block>)>,
+}
+
+/// A constant of one block: the block, its type and its bits.
+pub(super) type ConstKey = (Block, ClifType, u64);
+
+pub(super) fn reg_ty(k: LaneKind) -> ClifType {
+    match k {
+        LaneKind::F32 => types::F32,
+        LaneKind::F64 => types::F64,
+        LaneKind::I32 => types::I32,
+        LaneKind::Bool => types::I8,
+        LaneKind::Ptr => types::I64,
+    }
+}
+
+/// The lane kind a register of type `ty` holds (the inverse of [`reg_ty`]).
+pub(super) fn lane_kind_of(ty: ClifType) -> LaneKind {
+    match ty {
+        types::F64 => LaneKind::F64,
+        types::I32 => LaneKind::I32,
+        types::I8 => LaneKind::Bool,
+        types::I64 => LaneKind::Ptr,
+        _ => LaneKind::F32,
+    }
+}
+
+impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    pub(super) fn stack_alloc(&mut self, size: u32, align: u32) -> Result<Value> {
+        self.stack_bytes = self
+            .stack_bytes
+            .saturating_add(size.max(1).next_multiple_of(16));
+        if self.stack_bytes > MAX_STACK_BYTES {
+            return Err(unsupported(&format!(
+                "local arrays and temporaries above {} KiB of stack in one entry point",
+                MAX_STACK_BYTES / 1024
+            )));
+        }
+        let shift = align.max(1).trailing_zeros().min(4) as u8;
+        let ss = self.b.create_sized_stack_slot(StackSlotData::new(
+            StackSlotKind::ExplicitSlot,
+            size.max(1),
+            shift,
+        ));
+        Ok(self.b.ins().stack_addr(self.ptr, ss, 0))
+    }
+
+    pub(super) fn load_lane(&mut self, k: LaneKind, addr: Value, off: u32) -> Value {
+        let fl = MemFlagsData::trusted();
+        match k {
+            LaneKind::Bool => {
+                let v = self.b.ins().load(types::I32, fl, addr, off as i32);
+                self.b.ins().icmp_imm_s(IntCC::NotEqual, v, 0)
+            }
+            _ => self.b.ins().load(reg_ty(k), fl, addr, off as i32),
+        }
+    }
+
+    pub(super) fn store_lane(&mut self, k: LaneKind, v: Value, addr: Value, off: u32) {
+        let fl = MemFlagsData::trusted();
+        let v = if k == LaneKind::Bool {
+            self.b.ins().uextend(types::I32, v)
+        } else {
+            v
+        };
+        self.b.ins().store(fl, v, addr, off as i32);
+    }
+
+    /// Reads a value of type `ty` at `addr` (flat: into lanes; otherwise a copy in a fresh slot).
+    pub(super) fn load_value(&mut self, addr: Value, ty: &Type) -> Result<Val> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let kinds = flat_lanes(m, ty);
+            let offs = lane_offsets(m, ty);
+            let lanes = kinds
+                .iter()
+                .zip(&offs)
+                .map(|(k, o)| self.load_lane(*k, addr, *o))
+                .collect();
+            return Ok(Val::Lanes(lanes));
+        }
+        let (size, align) = size_align(m, ty);
+        let dst = self.stack_alloc(size, align)?;
+        self.copy_mem(dst, addr, ty);
+        Ok(Val::Mem {
+            addr: dst,
+            ty: ty.clone(),
+        })
+    }
+
+    /// Writes `v` (of type `ty`) at `addr`.
+    pub(super) fn store_value(&mut self, addr: Value, ty: &Type, v: &Val) -> Result<()> {
+        let m = self.ir();
+        match v {
+            Val::Lanes(lanes) => {
+                let kinds = flat_lanes(m, ty);
+                let offs = lane_offsets(m, ty);
+                for ((k, o), l) in kinds.iter().zip(&offs).zip(lanes) {
+                    self.store_lane(*k, *l, addr, *o);
+                }
+            }
+            Val::Mem { addr: src, .. } => self.copy_mem(addr, *src, ty),
+            Val::Unsized { .. } => return Err(unsupported("storing an unsized array")),
+        }
+        Ok(())
+    }
+
+    /// Copies a value of type `ty`; large arrays copy element by element in a loop.
+    /// For an array of more than 64 lanes: runs `f` on the byte offset of each element in an emitted
+    /// loop (so large arrays do not become straight-line code) and returns true.
+    pub(super) fn per_element_loop(
+        &mut self,
+        ty: &Type,
+        mut f: impl FnMut(&mut Self, Value, &Type),
+    ) -> bool {
+        let m = self.ir();
+        let Type::Array(elem, Some(n)) = ty else {
+            return false;
+        };
+        if lane_count(m, ty) <= 64 {
+            return false;
+        }
+        let stride = array_stride(m, elem);
+        let elem = (**elem).clone();
+        self.counted_loop(*n, |lw, i| {
+            let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
+            f(lw, off, &elem);
+        });
+        true
+    }
+
+    pub(super) fn copy_mem(&mut self, dst: Value, src: Value, ty: &Type) {
+        if self.per_element_loop(ty, |lw, off, elem| {
+            let s = lw.b.ins().iadd(src, off);
+            let d = lw.b.ins().iadd(dst, off);
+            lw.copy_mem(d, s, elem);
+        }) {
+            return;
+        }
+        let m = self.ir();
+        let kinds = flat_lanes(m, ty);
+        let offs = lane_offsets(m, ty);
+        for (k, o) in kinds.iter().zip(&offs) {
+            let raw = match k {
+                LaneKind::Bool => types::I32,
+                other => reg_ty(*other),
+            };
+            let v = self
+                .b
+                .ins()
+                .load(raw, MemFlagsData::trusted(), src, *o as i32);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), v, dst, *o as i32);
+        }
+    }
+
+    pub(super) fn zero_mem(&mut self, dst: Value, ty: &Type) {
+        if self.per_element_loop(ty, |lw, off, elem| {
+            let d = lw.b.ins().iadd(dst, off);
+            lw.zero_mem(d, elem);
+        }) {
+            return;
+        }
+        let m = self.ir();
+        let kinds = flat_lanes(m, ty);
+        let offs = lane_offsets(m, ty);
+        for (k, o) in kinds.iter().zip(&offs) {
+            let raw = match k {
+                LaneKind::Bool => types::I32,
+                other => reg_ty(*other),
+            };
+            let z = self.zero_lane_raw(raw);
+            self.b
+                .ins()
+                .store(MemFlagsData::trusted(), z, dst, *o as i32);
+        }
+    }
+
+    /// `for i in 0..n { body(i) }` with `i` a pointer-sized integer.
+    pub(super) fn counted_loop(&mut self, n: u32, mut body: impl FnMut(&mut Self, Value)) {
+        let header = self.b.create_block();
+        let exit = self.b.create_block();
+        let ptr = self.ptr;
+        self.b.append_block_param(header, ptr);
+        let zero = self.b.ins().iconst(ptr, 0);
+        self.b.ins().jump(header, &[zero.into()]);
+        self.b.switch_to_block(header);
+        let i = self.b.block_params(header)[0];
+        let body_block = self.b.create_block();
+        let done = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::UnsignedGreaterThanOrEqual, i, i64::from(n));
+        self.b.ins().brif(done, exit, &[], body_block, &[]);
+        self.enter(body_block);
+        body(self, i);
+        let next = self.b.ins().iadd_imm_s(i, 1);
+        self.b.ins().jump(header, &[next.into()]);
+        self.b.seal_block(header);
+        self.enter(exit);
+    }
+
+    pub(super) fn zero_lane_raw(&mut self, t: ClifType) -> Value {
+        self.konst(t, 0)
+    }
+
+    pub(super) fn zero_lane(&mut self, k: LaneKind) -> Value {
+        self.zero_lane_raw(reg_ty(k))
+    }
+
+    /// The zero value of a type.
+    pub(super) fn zero(&mut self, ty: &Type) -> Result<Val> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let lanes = flat_lanes(m, ty)
+                .into_iter()
+                .map(|k| self.zero_lane(k))
+                .collect();
+            return Ok(Val::Lanes(lanes));
+        }
+        let (size, align) = size_align(m, ty);
+        let addr = self.stack_alloc(size, align)?;
+        self.zero_mem(addr, ty);
+        Ok(Val::Mem {
+            addr,
+            ty: ty.clone(),
+        })
+    }
+
+    /// The value of a slot of a frame that has just returned. A slot in memory is handed out as it is,
+    /// without a copy: nothing writes it again before the caller has consumed the value (only the same
+    /// call site running again would).
+    pub(super) fn take_slot(&mut self, slot: &Slot, ty: &Type) -> Result<Val> {
+        match slot {
+            Slot::Mem(addr) => Ok(Val::Mem {
+                addr: *addr,
+                ty: ty.clone(),
+            }),
+            _ => self.read_slot(slot, ty),
+        }
+    }
+
+    pub(super) fn new_slot(&mut self, ty: &Type) -> Result<Slot> {
+        let m = self.ir();
+        if is_flat(m, ty) {
+            let kinds = flat_lanes(m, ty);
+            let mut vars = LaneVars::with_capacity(kinds.len());
+            for k in kinds {
+                let var = self.b.declare_var(reg_ty(k));
+                let z = self.zero_lane(k);
+                self.b.def_var(var, z);
+                vars.push(var);
+            }
+            return Ok(Slot::Vars(vars));
+        }
+        let (size, align) = size_align(m, ty);
+        let addr = self.stack_alloc(size, align)?;
+        self.zero_mem(addr, ty);
+        Ok(Slot::Mem(addr))
+    }
+
+    pub(super) fn read_slot(&mut self, slot: &Slot, ty: &Type) -> Result<Val> {
+        Ok(match slot {
+            Slot::Vars(vars) => Val::Lanes(vars.iter().map(|v| self.b.use_var(*v)).collect()),
+            Slot::Mem(addr) => self.load_value(*addr, ty)?,
+            Slot::Unsized { addr, len } => {
+                let Type::Array(elem, _) = ty else {
+                    return Err(unsupported("unsized non-array"));
+                };
+                Val::Unsized {
+                    addr: *addr,
+                    len: *len,
+                    elem: (**elem).clone(),
+                }
+            }
+        })
+    }
+
+    pub(super) fn write_slot(&mut self, slot: &Slot, ty: &Type, v: &Val) -> Result<()> {
+        match (slot, v) {
+            (Slot::Vars(vars), Val::Lanes(lanes)) => {
+                for (var, l) in vars.iter().zip(lanes) {
+                    self.b.def_var(*var, *l);
+                }
+                Ok(())
+            }
+            (Slot::Mem(addr), v) => self.store_value(*addr, ty, v),
+            _ => Err(unsupported("assigning to an unsized array")),
+        }
+    }
+
+    pub(super) fn fconst(&mut self, v: f32) -> Value {
+        self.konst(types::F32, u64::from(v.to_bits()))
+    }
+
+    /// A constant of type `ty` with these bits (ints sign-extended), made once per block.
+    pub(super) fn konst(&mut self, ty: ClifType, bits: u64) -> Value {
+        let block = self.b.current_block();
+        let key = block.map(|b| (b, ty, bits));
+        // Direct-mapped: most constants are the same few zeros and literals. A constant that misses is
+        // made again and Cranelift's value numbering merges the copies; a crafted set of constants can
+        // only make it miss (a hash map keyed by the shader's literals with a fixed hash could be made to
+        // collide, and a keyed hash showed in compile time).
+        let slot = (bits ^ (bits >> 23) ^ (bits >> 47) ^ u64::from(ty.bytes())) as usize
+            % self.consts.len();
+        if let Some(key) = key
+            && let Some((k, v)) = self.consts[slot]
+            && k == key
+        {
+            return v;
+        }
+        let v = match ty {
+            types::F32 => self.b.ins().f32const(f32::from_bits(bits as u32)),
+            types::F64 => self.b.ins().f64const(f64::from_bits(bits)),
+            t => self.b.ins().iconst(t, bits as i64),
+        };
+        if let Some(key) = key {
+            self.consts[slot] = Some((key, v));
+        }
+        v
+    }
+
+    /// The instruction that defines `v` (its first result), for the rewrites that look at operands.
+    pub(super) fn defining(&self, v: Value) -> Option<cranelift_codegen::ir::InstructionData> {
+        match self.b.func.dfg.value_def(v) {
+            cranelift_codegen::ir::ValueDef::Result(inst, 0) => Some(self.b.func.dfg.insts[inst]),
+            _ => None,
+        }
+    }
+
+    /// The value of `v` when it is an `iconst.i32` (an `int` literal).
+    pub(super) fn i32_constant(&self, v: Value) -> Option<i32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        match self.defining(v)? {
+            InstructionData::UnaryImm {
+                opcode: Opcode::Iconst,
+                imm,
+            } if self.b.func.dfg.value_type(v) == types::I32 => Some(imm.bits() as i32),
+            _ => None,
+        }
+    }
+
+    /// The value of `v` when it is an `f32const` (a literal, a folded input, a folded expression) or the
+    /// negation of one (a literal such as `-3.0`).
+    pub(super) fn f32_constant(&self, v: Value) -> Option<f32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        match self.defining(v)? {
+            InstructionData::UnaryIeee32 {
+                opcode: Opcode::F32const,
+                imm,
+            } => Some(f32::from_bits(imm.bits())),
+            InstructionData::Unary {
+                opcode: Opcode::Fneg,
+                arg,
+            } => match self.defining(arg)? {
+                InstructionData::UnaryIeee32 {
+                    opcode: Opcode::F32const,
+                    imm,
+                } => Some(-f32::from_bits(imm.bits())),
+                _ => None,
+            },
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_kind_of_inverts_reg_ty() {
+        for k in [
+            LaneKind::F32,
+            LaneKind::F64,
+            LaneKind::I32,
+            LaneKind::Bool,
+            LaneKind::Ptr,
+        ] {
+            assert_eq!(lane_kind_of(reg_ty(k)), k);
+        }
+    }
+}

@@ -12,7 +12,8 @@
 //! - [`kernel`]: array-map kernels over one operation, the harness of tests and benchmarks.
 //! - [`abi`]: the entry ABI ([`abi::CallContext`], statuses, entry symbols and signatures, argument and
 //!   instance blocks) and, in [`layout`] (`abi::layout`), the host layout of values.
-//! - [`lower`]: the IR lowering of one entry.
+//! - [`lower`]: the IR lowering of one entry; [`driver`]: defining a module's entries and the functions
+//!   they call out of line, for the JIT and any other `cranelift_module::Module`.
 //! - [`regions`]: alias regions for stack slots and host blocks, run on each lowered function before
 //!   compiling.
 //!
@@ -20,6 +21,7 @@
 //! caller's (runtime's or test's) responsibility.
 
 pub mod abi;
+pub mod driver;
 pub mod error;
 pub mod fastmath;
 pub mod isa;

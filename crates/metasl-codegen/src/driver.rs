@@ -1,0 +1,332 @@
+//! Defining a module's entries: the one driver the JIT and the AOT path share.
+//!
+//! [`define_entries`] declares an exported entry ([`entry_symbol`], [`entry_signature`]) for each
+//! requested IR function and lowers it ([`lower_entry`]); then it defines every function the lowered
+//! code calls out of line ([`LowerEnv::take_called`]), and what those call in turn, as local entries of
+//! the same module; last it checks each requested entry's deepest chain of calls against the stack bound
+//! ([`LowerEnv::check_stack`]).
+//!
+//! How a function is compiled into its module is the caller's [`DefineFunction`]:
+//! [`crate::jit::Jit`], which compiles each function itself and checks its relocations, or
+//! [`ModuleDefiner`] over any other `cranelift_module::Module` (`cranelift-object` for AOT). Both seal
+//! and finalize the builder and run [`crate::regions::assign_alias_regions`] before compiling.
+
+use std::collections::HashSet;
+
+use cranelift_codegen::Context;
+use cranelift_codegen::ir::{Signature, UserFuncName};
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+use cranelift_jit::JITModule;
+use cranelift_module::{FuncId, Linkage, Module};
+use metasl_ir::FunctionId;
+
+use crate::abi::{entry_signature, entry_symbol};
+use crate::error::{CodegenError, Result};
+use crate::jit::Jit;
+use crate::lower::{LowerEnv, lower_entry};
+
+/// Where [`define_entries`] declares and defines functions: a module of type `M`, and how a function
+/// body is compiled into it.
+pub trait DefineFunction<M: Module> {
+    /// The module (target configuration, declarations, default signature).
+    fn module(&self) -> &M;
+
+    /// Declares a function to be defined in the module (`Linkage::Export` or `Local`). Declaring a
+    /// name again gives the same id (lowered code declares the entries it calls itself).
+    fn declare(&mut self, name: &str, linkage: Linkage, sig: &Signature) -> Result<FuncId>;
+
+    /// Builds the body of `id` with `build` (which receives a builder for a function with `id`'s
+    /// signature and no blocks yet, and the module), seals and finalizes the builder, runs
+    /// [`crate::regions::assign_alias_regions`] on the function and compiles it into the module.
+    fn define(
+        &mut self,
+        id: FuncId,
+        build: impl FnOnce(&mut FunctionBuilder, &mut M) -> Result<()>,
+    ) -> Result<()>;
+}
+
+impl DefineFunction<JITModule> for Jit {
+    fn module(&self) -> &JITModule {
+        Jit::module(self)
+    }
+
+    fn declare(&mut self, name: &str, linkage: Linkage, sig: &Signature) -> Result<FuncId> {
+        self.declare_function(name, linkage, sig)
+    }
+
+    fn define(
+        &mut self,
+        id: FuncId,
+        build: impl FnOnce(&mut FunctionBuilder, &mut JITModule) -> Result<()>,
+    ) -> Result<()> {
+        self.define_function(id, build)
+    }
+}
+
+/// [`DefineFunction`] for any `cranelift_module::Module`, such as an `ObjectModule`: each function is
+/// compiled by `Module::define_function`, in one compilation context reused for every function.
+pub struct ModuleDefiner<'m, M: Module> {
+    module: &'m mut M,
+    ctx: Context,
+    fbc: FunctionBuilderContext,
+}
+
+impl<'m, M: Module> ModuleDefiner<'m, M> {
+    /// A definer of functions in `module`.
+    pub fn new(module: &'m mut M) -> Self {
+        let ctx = module.make_context();
+        ModuleDefiner {
+            module,
+            ctx,
+            fbc: FunctionBuilderContext::new(),
+        }
+    }
+}
+
+impl<M: Module> DefineFunction<M> for ModuleDefiner<'_, M> {
+    fn module(&self) -> &M {
+        self.module
+    }
+
+    fn declare(&mut self, name: &str, linkage: Linkage, sig: &Signature) -> Result<FuncId> {
+        Ok(self.module.declare_function(name, linkage, sig)?)
+    }
+
+    fn define(
+        &mut self,
+        id: FuncId,
+        build: impl FnOnce(&mut FunctionBuilder, &mut M) -> Result<()>,
+    ) -> Result<()> {
+        self.module.clear_context(&mut self.ctx);
+        self.ctx.func.signature = self
+            .module
+            .declarations()
+            .get_function_decl(id)
+            .signature
+            .clone();
+        self.ctx.func.name = UserFuncName::user(0, id.as_u32());
+        {
+            let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fbc);
+            if let Err(e) = build(&mut b, self.module) {
+                // A builder dropped mid-function leaves its context dirty; start afresh.
+                self.fbc = FunctionBuilderContext::new();
+                return Err(e);
+            }
+            b.seal_all_blocks();
+            b.finalize(self.module.target_config());
+        }
+        crate::regions::assign_alias_regions(&mut self.ctx.func);
+        self.module.define_function(id, &mut self.ctx)?;
+        Ok(())
+    }
+}
+
+/// Defines the entries of `funcs` (exported, under [`entry_symbol`]) in `definer`'s module, then the
+/// entry of every function they call out of line and of what those call (local), each once; then checks
+/// the stack each requested entry's chain of calls needs ([`LowerEnv::check_stack`]). Returns the id of
+/// each requested entry, in the order of `funcs`.
+///
+/// `defined` runs after each function is defined, requested entries first (in order), then the
+/// functions called out of line in the order they were first called; it receives the definer (the JIT
+/// uses it to collect [`Jit::last_disassembly`]).
+///
+/// A lowering error without a function name is given the name of the IR function being defined. The
+/// precise-mode libm imports are `env`'s [`crate::precise::PreciseImports`], declared in the same module
+/// (up front or on first use).
+pub fn define_entries<M: Module, D: DefineFunction<M>>(
+    definer: &mut D,
+    env: &LowerEnv<'_>,
+    funcs: &[FunctionId],
+    mut defined: impl FnMut(&D, FunctionId),
+) -> Result<Vec<FuncId>> {
+    let sig = entry_signature(definer.module());
+    let mut ids = Vec::with_capacity(funcs.len());
+    for f in funcs {
+        ids.push(definer.declare(&entry_symbol(*f), Linkage::Export, &sig)?);
+    }
+    let mut todo: Vec<(FunctionId, FuncId)> =
+        funcs.iter().copied().zip(ids.iter().copied()).collect();
+    let mut seen: HashSet<FunctionId> = funcs.iter().copied().collect();
+    // The requested entries, then every function they call out of line, and what those call.
+    while !todo.is_empty() {
+        for (f, id) in std::mem::take(&mut todo) {
+            definer
+                .define(id, |b, m| lower_entry(b, m, env, f))
+                .map_err(|e| name_function(e, &env.ir.function(f).name))?;
+            defined(definer, f);
+        }
+        for f in env.take_called() {
+            if seen.insert(f) {
+                let id = definer.declare(&entry_symbol(f), Linkage::Local, &sig)?;
+                todo.push((f, id));
+            }
+        }
+    }
+    for f in funcs {
+        env.check_stack(*f)
+            .map_err(|e| name_function(e, &env.ir.function(*f).name))?;
+    }
+    Ok(ids)
+}
+
+/// `e`, naming `name` as the function when it is a compile error that names none.
+fn name_function(e: CodegenError, name: &str) -> CodegenError {
+    match e {
+        CodegenError::Compile { function, message } if function.is_empty() => {
+            CodegenError::Compile {
+                function: name.to_string(),
+                message,
+            }
+        }
+        other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lower::LowerOptions;
+    use crate::precise::{PreciseFn, PreciseImports};
+    use crate::{CodegenOptions, Target};
+    use metasl_ir::Module as IrModule;
+
+    const SOURCE: &str = r#"
+float wave(float x, int n) {
+    float s = 0.0;
+    for (int i = 1; i <= n; i++) { s += sin(x * float(i)) / float(i); }
+    return s + pow(2.0, x);
+}
+
+float two_waves(float x) {
+    return wave(x, 3) - wave(x * 2.0, 5) * 0.5;
+}
+
+float big(float x) {
+    float a[65536];
+    float c[65536];
+    a[1] = x;
+    c[1] = a[1];
+    return c[1];
+}
+
+float bigger(float x) {
+    float b[65536];
+    float d[65536];
+    b[2] = big(x) + big(x * 2.0);
+    d[2] = b[2];
+    return d[2];
+}
+"#;
+
+    fn front_end() -> IrModule {
+        let mut sm = metasl_diagnostics::SourceMap::new();
+        let id = sm.add("driver.msl", SOURCE);
+        let (ast, diags) = metasl_syntax::parse_text(id, SOURCE);
+        assert!(diags.is_empty(), "{diags:?}");
+        let program = metasl_syntax::Program {
+            files: vec![metasl_syntax::ParsedFile {
+                id,
+                path: "driver.msl".into(),
+                ast,
+            }],
+        };
+        let (module, diags) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
+        module.unwrap_or_else(|| panic!("{}", metasl_diagnostics::render(&sm, &diags)))
+    }
+
+    /// Every call a call, so `two_waves` calls `wave`'s entry.
+    fn all_calls() -> LowerOptions {
+        LowerOptions {
+            inline_limit: 0,
+            ..LowerOptions::default()
+        }
+    }
+
+    fn jit_symbols() -> Vec<(&'static str, *const u8)> {
+        metasl_runtime::math_symbols()
+            .iter()
+            .map(|s| (s.name, s.address))
+            .collect()
+    }
+
+    #[test]
+    fn jit_defines_the_entry_and_what_it_calls() {
+        let ir = front_end();
+        let (two_waves, wave) = (
+            ir.find_function("two_waves").unwrap(),
+            ir.find_function("wave").unwrap(),
+        );
+        let target = Target::host_jit(&CodegenOptions::default()).unwrap();
+        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
+        let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
+        let env = LowerEnv::new(&ir, all_calls(), jit.features(), &precise);
+        assert!(env.calls_out_of_line(wave));
+        jit.keep_disassembly();
+        let mut order = Vec::new();
+        let ids = define_entries(&mut jit, &env, &[two_waves], |jit, f| {
+            assert!(jit.last_disassembly().is_some_and(|d| !d.is_empty()));
+            order.push(f);
+        })
+        .unwrap();
+        assert_eq!(order, [two_waves, wave]);
+        assert_eq!(ids.len(), 1);
+        // `finalize` fails on a declared function that was not defined: `wave`'s entry was.
+        let finalized = jit.finalize().unwrap();
+        assert!(finalized.function_ptr(ids[0]).is_some());
+    }
+
+    #[test]
+    fn object_module_gets_every_entry_once() {
+        let ir = front_end();
+        let target = Target::host_aot(&CodegenOptions::default()).unwrap();
+        let builder = cranelift_object::ObjectBuilder::new(
+            target.owned_isa(),
+            "driver_test",
+            cranelift_module::default_libcall_names(),
+        )
+        .unwrap();
+        let mut module = cranelift_object::ObjectModule::new(builder);
+        let precise = PreciseImports::declare(&mut module, &PreciseFn::ALL).unwrap();
+        let env = LowerEnv::new(&ir, all_calls(), target.features(), &precise);
+        let (two_waves, wave) = (
+            ir.find_function("two_waves").unwrap(),
+            ir.find_function("wave").unwrap(),
+        );
+        // `wave` is requested and called: defined once, exported.
+        let mut count = 0;
+        let ids = define_entries(
+            &mut ModuleDefiner::new(&mut module),
+            &env,
+            &[wave, two_waves],
+            |_, _| count += 1,
+        )
+        .unwrap();
+        assert_eq!((ids.len(), count), (2, 2));
+        let object = module.finish().emit().unwrap();
+        for f in [wave, two_waves] {
+            let name = entry_symbol(f);
+            assert!(
+                object.windows(name.len()).any(|w| w == name.as_bytes()),
+                "{name} in the object"
+            );
+        }
+    }
+
+    #[test]
+    fn a_chain_of_calls_over_the_stack_bound_is_an_error_naming_the_entry() {
+        let ir = front_end();
+        let target = Target::host_jit(&CodegenOptions::default()).unwrap();
+        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
+        let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
+        let env = LowerEnv::new(&ir, all_calls(), jit.features(), &precise);
+        let bigger = ir.find_function("bigger").unwrap();
+        let err = define_entries(&mut jit, &env, &[bigger], |_, _| {}).unwrap_err();
+        match err {
+            CodegenError::Compile { function, message } => {
+                assert_eq!(function, "bigger");
+                assert!(message.contains("chain of calls"), "{message}");
+            }
+            other => panic!("unexpected error {other}"),
+        }
+    }
+}

@@ -38,20 +38,14 @@ pub use metasl_jit::{
     StateBlock, Unit,
 };
 pub use metasl_sema as sema;
+pub use metasl_sema::pipeline::Source;
 pub use metasl_syntax as syntax;
 
 use metasl_diagnostics::{Diagnostic, FileId, SourceMap, has_errors};
 use metasl_ir::{FunctionId, Module};
-use metasl_syntax::{SourceLoader, load_program, load_program_from_source, parse_expression};
-use std::path::{Path, PathBuf};
-
-/// Where a program's root source comes from.
-pub enum Source<'a> {
-    /// A file the loader reads.
-    Path(&'a Path),
-    /// Text given by the caller; the path names it (its folder is where relative imports start).
-    Text(&'a Path, &'a str),
-}
+use metasl_sema::pipeline;
+use metasl_syntax::{SourceLoader, parse_expression};
+use std::path::PathBuf;
 
 /// How to compile.
 #[derive(Default)]
@@ -62,25 +56,21 @@ pub struct FrontendOptions {
     pub sema: sema::Options,
 }
 
-/// Parses and checks a program: the validated module when there are no errors, plus all diagnostics.
+/// Parses and checks a program: the validated module when there are no errors, plus all diagnostics
+/// ([`sema::pipeline::front_end`]).
 pub fn compile(
     sources: &mut SourceMap,
     source: Source<'_>,
     loader: &dyn SourceLoader,
     options: &FrontendOptions,
 ) -> (Option<Module>, Vec<Diagnostic>) {
-    let (program, mut diags) = match source {
-        Source::Path(p) => load_program(sources, p, &options.include_dirs, loader),
-        Source::Text(p, text) => {
-            load_program_from_source(sources, p, text, &options.include_dirs, loader)
-        }
-    };
-    if has_errors(&diags) {
-        return (None, diags);
-    }
-    let (module, more) = sema::analyze(&program, &options.sema);
-    diags.extend(more);
-    (module, diags)
+    pipeline::front_end(
+        sources,
+        source,
+        &options.include_dirs,
+        loader,
+        &options.sema,
+    )
 }
 
 /// Compiles `expression` in the scope of a program's globals (functions, constants, types); `source`
@@ -94,10 +84,7 @@ pub fn compile_expression(
     options: &FrontendOptions,
 ) -> (Option<(Module, FunctionId)>, Vec<Diagnostic>) {
     let (program, mut diags) = match source {
-        Some(Source::Path(p)) => load_program(sources, p, &options.include_dirs, loader),
-        Some(Source::Text(p, text)) => {
-            load_program_from_source(sources, p, text, &options.include_dirs, loader)
-        }
+        Some(source) => pipeline::load(sources, source, &options.include_dirs, loader),
         None => (Default::default(), Vec::new()),
     };
     let id: FileId = sources.add("<expression>", expression);

@@ -11,9 +11,10 @@ use metasl_codegen::lower::{
 };
 use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenError, CodegenOptions, MathMode, OptLevel, Target, jit::Jit};
-use metasl_diagnostics::{SourceMap, has_errors, render};
+use metasl_diagnostics::{SourceMap, render};
 use metasl_ir::{FunctionId, FunctionKind, Module};
-use metasl_syntax::{NoImports, SourceLoader, load_program_from_source};
+use metasl_sema::pipeline::{Source, front_end};
+use metasl_syntax::{NoImports, SourceLoader};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -48,7 +49,7 @@ pub struct EngineConfig {
     /// In fast mode, fuse multiply-adds (`a * b + c` as written, and in `dot` and `lerp`) into one `fma`
     /// where the host has FMA: each is then the correctly rounded `a * b + c` (within 0.5 ulp of the exact
     /// value; two roundings without it). Ignored in precise mode, which rounds every step. Off by
-    /// default: on this project's benchmark machine fused phong ran slower (66 against 59 ns per point).
+    /// default: fusing did not pay on the project's benchmarks (`docs/benchmarks.md`).
     pub fuse_multiply_add: bool,
 }
 
@@ -112,15 +113,16 @@ impl Engine {
         loader: &dyn SourceLoader,
     ) -> Result<Unit, Error> {
         let mut sources = SourceMap::new();
-        let (program, mut diags) =
-            load_program_from_source(&mut sources, Path::new(name), source, include_dirs, loader);
-        if !has_errors(&diags) {
-            let (module, more) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
-            diags.extend(more);
-            if let Some(m) = module {
-                // `analyze` returns only modules that passed `metasl_ir::validate`.
-                return self.compile_validated(m);
-            }
+        let (module, diags) = front_end(
+            &mut sources,
+            Source::Text(Path::new(name), source),
+            include_dirs,
+            loader,
+            &metasl_sema::Options::default(),
+        );
+        if let Some(m) = module {
+            // The front end returns only modules that passed `metasl_ir::validate`.
+            return self.compile_validated(m);
         }
         let rendered = render(&sources, &diags);
         Err(Error::Compile {
@@ -129,7 +131,7 @@ impl Engine {
         })
     }
 
-    /// Compiles a validated IR module (e.g. from [`metasl_sema::analyze`]).
+    /// Compiles a validated IR module (e.g. from [`metasl_sema::pipeline::front_end`]).
     pub fn compile_module(&self, module: Module) -> Result<Unit, Error> {
         if let Err(e) = metasl_ir::validate(&module) {
             return Err(CodegenError::Compile {
@@ -141,8 +143,8 @@ impl Engine {
         self.compile_validated(module)
     }
 
-    /// [`Engine::compile_module`] for a module known to be valid (validation is a tenth of a small
-    /// shader's compile time, and `metasl_sema::analyze` has just done it).
+    /// [`Engine::compile_module`] for a module known to be valid (the front end has just validated it, and
+    /// validating again would repeat that work).
     fn compile_validated(&self, module: Module) -> Result<Unit, Error> {
         // Eagerly: each shader's `main()` and the input defaults that are not constants (what
         // instantiating and shading need). Other methods and global functions are compiled on their first

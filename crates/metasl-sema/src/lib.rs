@@ -23,6 +23,7 @@ mod body;
 pub mod consts;
 mod context;
 pub mod overload;
+pub mod pipeline;
 pub mod types;
 
 pub use context::{EVAL_FUNCTION, Options};

@@ -1,13 +1,16 @@
-//! The entry ABI of compiled code and the layout of the blocks it exchanges with the host, in one place.
+//! The entry ABI of compiled code and the layout of the blocks it exchanges with the host, in one
+//! place.
 //!
 //! Every lowered IR function is an exported entry `extern "C" fn(*mut CallContext) -> u32` named
-//! [`entry_symbol`] with [`entry_signature`]: the [`CallContext`] points to the runtime table and to the
-//! host blocks, and the returned status is [`STATUS_OK`] or [`STATUS_LOOP_LIMIT`]. The argument block of a
-//! function is [`arg_layout`], the instance block of a shader [`instance_layout`], and the byte layout of
-//! every value in any block is [`layout`]. Out-of-line calls between entries use the same ABI, on the
-//! stack limits [`MAX_STACK_BYTES`] and [`FRAME_ALLOWANCE`].
+//! [`entry_symbol`] with [`entry_signature`]: the [`CallContext`] points to the runtime table and
+//! to the host blocks, and the returned status is [`STATUS_OK`] or [`STATUS_LOOP_LIMIT`]. The
+//! argument block of a function is [`arg_layout`], the instance block of a shader
+//! [`instance_layout`], and the byte layout of every value in any block is [`layout`]. Out-of-line
+//! calls between entries use the same ABI, on the stack limits [`MAX_STACK_BYTES`] and
+//! [`FRAME_ALLOWANCE`].
 //!
-//! The paths `metasl_codegen::lower::{CallContext, ...}` and `metasl_codegen::layout` re-export these.
+//! The paths `metasl_codegen::lower::{CallContext, ...}` and `metasl_codegen::layout` re-export
+//! these.
 
 pub mod layout;
 
@@ -49,7 +52,7 @@ pub const STATUS_LOOP_LIMIT: u32 = 1;
 pub const MAX_STACK_BYTES: u32 = 1 << 20;
 
 /// Stack counted per frame of an out-of-line call on top of its own allocations: spill slots, saved
-/// registers and the return address ([`LowerEnv::check_stack`]).
+/// registers and the return address ([`LowerEnv::check_stack`](crate::lower::LowerEnv::check_stack)).
 pub const FRAME_ALLOWANCE: u32 = 1 << 10;
 
 /// The symbol of `f`'s entry, which out-of-line calls also call.

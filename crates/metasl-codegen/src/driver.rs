@@ -1,15 +1,15 @@
 //! Defining a module's entries: the one driver the JIT and the AOT path share.
 //!
 //! [`define_entries`] declares an exported entry ([`entry_symbol`], [`entry_signature`]) for each
-//! requested IR function and lowers it ([`lower_entry`]); then it defines every function the lowered
-//! code calls out of line ([`LowerEnv::take_called`]), and what those call in turn, as local entries of
-//! the same module; last it checks each requested entry's deepest chain of calls against the stack bound
-//! ([`LowerEnv::check_stack`]).
+//! requested IR function and lowers it ([`lower_entry`]); then it defines every function the
+//! lowered code calls out of line ([`LowerEnv::take_called`]), and what those call in turn, as
+//! local entries of the same module; last it checks each requested entry's deepest chain of calls
+//! against the stack bound ([`LowerEnv::check_stack`]).
 //!
 //! How a function is compiled into its module is the caller's [`DefineFunction`]:
 //! [`crate::jit::Jit`], which compiles each function itself and checks its relocations, or
-//! [`ModuleDefiner`] over any other `cranelift_module::Module` (`cranelift-object` for AOT). Both seal
-//! and finalize the builder and run [`crate::regions::assign_alias_regions`] before compiling.
+//! [`ModuleDefiner`] over any other `cranelift_module::Module` (`cranelift-object` for AOT). Both
+//! seal and finalize the builder and run [`crate::regions::assign_alias_regions`] before compiling.
 
 use std::collections::HashSet;
 

@@ -425,7 +425,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// Whether multiply-adds are fused: fast mode on a host with FMA (and AVX, see
-    /// [`Features::native_fma`]). Precise mode rounds every step,
+    /// [`Features::native_fma`](crate::isa::Features::native_fma)). Precise mode rounds every step,
     /// as the interpreter and the dialect's formulas do.
     pub(super) fn fuses(&self) -> bool {
         self.env.options.math == MathMode::Fast

@@ -20,7 +20,8 @@ use crate::lower::values::{Frame, LaneValues, LaneVars, Slot, Val, reg_ty};
 use crate::lower::{Lower, MAX_INLINED_EXPRS, unsupported};
 
 /// The IR expressions `f` expands to when everything it inlines is inlined, and whether each
-/// function is called out of line (see [`LowerOptions::inline_limit`]). Only global functions
+/// function is called out of line (see
+/// [`LowerOptions::inline_limit`](crate::lower::LowerOptions::inline_limit)). Only global functions
 /// qualify (methods see their instance's folded inputs when specialised), and not those with unsized
 /// array parameters (bound to the caller's memory by address).
 pub(super) fn out_of_line_functions(ir: &IrModule, inline_limit: usize) -> Vec<bool> {

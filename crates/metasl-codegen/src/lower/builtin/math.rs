@@ -139,8 +139,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
-    /// Transcendentals, `sqrt`, rounding, `saturate`, `degrees`/`radians`, `step`, `fmod`, `lerp`, `smoothstep`:
-    /// lane by lane.
+    /// Transcendentals, `sqrt`, rounding, `saturate`, `degrees`/`radians`, `step`, `fmod`, `lerp`,
+    /// `smoothstep`: lane by lane.
     pub(super) fn builtin_elementwise(&mut self, func: Builtin, a: &BuiltinArgs) -> Result<Val> {
         use Builtin::*;
         let n = a.n;

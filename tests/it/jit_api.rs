@@ -19,6 +19,7 @@
 //! The tests of this file take [`serial`] so the memory measurement sees no other test's
 //! allocations.
 
+use crate::support::ulp_distance;
 use metasl::interp::Value;
 use metasl::ir::{Annotation, ConstValue, StateVar, Type};
 use metasl::jit::Error;
@@ -849,18 +850,6 @@ fn fast_math_bounds_are_the_documented_ones() {
     }
 }
 
-fn ulp_distance(a: f32, b: f32) -> u64 {
-    let key = |x: f32| {
-        let i = x.to_bits() as i32;
-        if i < 0 {
-            i64::from(i32::MIN) - i64::from(i)
-        } else {
-            i64::from(i)
-        }
-    };
-    (key(a) - key(b)).unsigned_abs()
-}
-
 fn as_f32(v: Value) -> f32 {
     match v {
         Value::Float(f) => f,
@@ -1161,7 +1150,7 @@ shader Refl {
 "#;
 
 /// A function's name, parameters (name, type, mode) and result type.
-type Signature = (String, Vec<(String, String, &'static str)>, String);
+type Signature = (String, Vec<(String, Type, &'static str)>, Type);
 
 fn annotation<'a>(anns: &'a [Annotation], name: &str) -> &'a Annotation {
     anns.iter()
@@ -1178,20 +1167,16 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
     let s = &shaders[0];
     assert_eq!(s.name, "Refl");
     assert_eq!(s.kind, "shader");
-    let names: Vec<(&str, &str)> = s
-        .inputs
-        .iter()
-        .map(|v| (v.name.as_str(), v.ty.as_str()))
-        .collect();
+    let names: Vec<(&str, &Type)> = s.inputs.iter().map(|v| (v.name.as_str(), &v.ty)).collect();
     assert_eq!(
         names,
         vec![
-            ("shininess", "float"),
-            ("base", "Color"),
-            ("dir", "float3"),
-            ("level", "int"),
-            ("varies", "float"),
-            ("flag", "bool"),
+            ("shininess", &Type::FLOAT),
+            ("base", &Type::Color),
+            ("dir", &Type::FLOAT3),
+            ("level", &Type::INT),
+            ("varies", &Type::FLOAT),
+            ("flag", &Type::BOOL),
         ]
     );
     let shin = &s.inputs[0];
@@ -1235,24 +1220,26 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
     assert_eq!(s.inputs[3].default, Some(ConstValue::Int(5)));
     assert!(s.inputs[5].default.is_none(), "an input without a default");
     assert!(s.inputs[5].annotations.is_empty());
-    let outs: Vec<(&str, &str)> = s
-        .outputs
-        .iter()
-        .map(|v| (v.name.as_str(), v.ty.as_str()))
-        .collect();
-    assert_eq!(outs, vec![("result", "Color"), ("weight", "float")]);
+    let outs: Vec<(&str, &Type)> = s.outputs.iter().map(|v| (v.name.as_str(), &v.ty)).collect();
+    assert_eq!(
+        outs,
+        vec![("result", &Type::Color), ("weight", &Type::FLOAT)]
+    );
     let members: Vec<&str> = s.members.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(members, vec!["level_out", "dir_out"]);
     let methods: Vec<&str> = s.methods.iter().map(|f| f.name.as_str()).collect();
     assert_eq!(methods, vec!["main", "scaled"]);
     let scaled = &s.methods[1];
-    assert_eq!(scaled.ret, "float");
-    let params: Vec<(&str, &str, &str)> = scaled
+    assert_eq!(scaled.ret, Type::FLOAT);
+    let params: Vec<(&str, &Type, &str)> = scaled
         .params
         .iter()
-        .map(|p| (p.name.as_str(), p.ty.as_str(), p.mode))
+        .map(|p| (p.name.as_str(), &p.ty, p.mode))
         .collect();
-    assert_eq!(params, vec![("k", "float", "in"), ("n", "int", "inout")]);
+    assert_eq!(
+        params,
+        vec![("k", &Type::FLOAT, "in"), ("n", &Type::INT, "inout")]
+    );
     assert_eq!(
         annotation(&s.annotations, "description").args,
         vec![ConstValue::String("A test shader".into())]
@@ -1284,13 +1271,17 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
             (
                 s("helper"),
                 vec![
-                    (s("x"), s("float"), "in"),
-                    (s("y"), s("int"), "out"),
-                    (s("z"), s("float3"), "inout")
+                    (s("x"), Type::FLOAT, "in"),
+                    (s("y"), Type::INT, "out"),
+                    (s("z"), Type::FLOAT3, "inout")
                 ],
-                s("float")
+                Type::FLOAT
             ),
-            (s("count_it"), vec![(s("xs"), s("int[]"), "in")], s("int")),
+            (
+                s("count_it"),
+                vec![(s("xs"), Type::array(Type::INT, None), "in")],
+                Type::INT
+            ),
         ]
     );
 }

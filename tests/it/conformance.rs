@@ -3,6 +3,7 @@
 //! independently by `tests/conformance/gen.py`). Engines that land later (the JIT, quad kernels, AOT)
 //! join [`ENGINES`].
 
+use crate::support::ulp_distance;
 use metasl::diagnostics::{SourceMap, render};
 use metasl::interp::{Interpreter, Value, parse_value};
 use metasl::ir::{FunctionId, Module};
@@ -116,17 +117,6 @@ fn lanes(v: &Value, out: &mut Vec<Lane>) {
     }
 }
 
-fn ulp_distance(a: f32, b: f32) -> u64 {
-    let key = |x: f32| {
-        let i = x.to_bits() as i32;
-        if i < 0 {
-            i64::from(i32::MIN) - i64::from(i)
-        } else {
-            i64::from(i)
-        }
-    };
-    (key(a) - key(b)).unsigned_abs()
-}
 
 fn lane_ok(got: Lane, want: Lane, check: &Check) -> bool {
     match (got, want) {

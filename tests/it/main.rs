@@ -1,0 +1,10 @@
+//! The integration tests of the `metasl` facade, one binary: the conformance suite (data in
+//! `tests/conformance/`), the differential tests of the two engines over generated programs
+//! (`program_gen` is the generator, also used by the fuzz targets) and the embedding-API tests;
+//! `support` holds what they share. Layout and how to run one module: `docs/testing.md`.
+
+mod conformance;
+mod differential;
+mod jit_api;
+mod program_gen;
+mod support;

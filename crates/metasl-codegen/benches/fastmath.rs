@@ -8,7 +8,7 @@
 // criterion_group! generates an undocumented public function.
 #![allow(missing_docs)]
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/it/support.rs"]
 mod common;
 
 use std::hint::black_box;

@@ -3,9 +3,7 @@
 //! both on the SSE2 baseline ISA (where `MapOp::Round` must choose it) and, forced, on the
 //! native ISA.
 
-mod common;
-
-use common::{Kernels, Rng, targets};
+use crate::support::{Kernels, Rng, targets};
 use metasl_codegen::kernel::MapOp;
 use metasl_codegen::{Rounding, Width};
 

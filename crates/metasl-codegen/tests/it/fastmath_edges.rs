@@ -2,11 +2,9 @@
 //! overflow thresholds and out-of-range trigonometric arguments, checked at both widths on the
 //! native and baseline ISAs.
 
-mod common;
-
 use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
-use common::{Kernels, targets, ulp_diff};
+use crate::support::{Kernels, targets, ulp_diff};
 use metasl_codegen::Width;
 use metasl_codegen::fastmath::FastFn;
 use metasl_codegen::kernel::MapOp;

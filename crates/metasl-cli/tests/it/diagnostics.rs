@@ -9,7 +9,7 @@
 //!   folder (so paths in the output are the relative file name). Stdout must stay empty.
 //! - Files in subfolders (e.g. `_inc/`) are helpers imported by cases, not cases themselves.
 //!
-//! `METASL_BLESS=1 cargo test -p metasl-cli --test diagnostics` rewrites the `.stderr` files and the
+//! `METASL_BLESS=1 cargo test -p metasl-cli --test it diagnostics::` rewrites the `.stderr` files and the
 //! expected exit status from the current compiler; review the diff before committing it.
 
 use std::fs;

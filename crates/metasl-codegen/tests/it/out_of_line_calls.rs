@@ -217,7 +217,8 @@ fn a_call_tree_too_large_to_inline_compiles_with_calls() {
     // 6^6 = 46,656 copies of `t0` inlined: past the lowering's limit on expressions per entry.
     let inlined = engine(usize::MAX, None).compile(&src, "tree.msl").unwrap();
     match inlined.call("t6", &[Value::Float(0.5)]) {
-        Err(CallError::Codegen(msg)) => {
+        Err(CallError::Codegen(e)) => {
+            let msg = e.to_string();
             assert!(msg.contains("expressions after inlining"), "{msg}")
         }
         other => panic!("expected the inlining limit, got {other:?}"),
@@ -264,7 +265,10 @@ fn a_chain_of_calls_is_held_to_the_stack_bound_of_one_entry() {
     assert!(same(&want, &got), "interpreter {want:?}, JIT {got:?}");
     let deep = calls.compile(&stack_chain(12, 100), "stack.msl").unwrap();
     match deep.call("s11", &[Value::Float(1.0)]) {
-        Err(CallError::Codegen(msg)) => assert!(msg.contains("KiB of stack"), "{msg}"),
+        Err(CallError::Codegen(e)) => {
+            let msg = e.to_string();
+            assert!(msg.contains("KiB of stack"), "{msg}")
+        }
         other => panic!("expected the stack bound, got {other:?}"),
     }
 }

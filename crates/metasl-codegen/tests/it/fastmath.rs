@@ -2,9 +2,7 @@
 //! the native and SSE2-baseline ISAs. The bounds are read from the table in the
 //! `metasl_codegen::fastmath` module docs, so the documentation is what gets checked.
 
-mod common;
-
-use common::{Kernels, Rng, bit_sweep, linspace, targets, ulp_diff};
+use crate::support::{Kernels, Rng, bit_sweep, linspace, targets, ulp_diff};
 use metasl_codegen::Width;
 use metasl_codegen::fastmath::FastFn;
 use metasl_codegen::kernel::MapOp;
@@ -214,7 +212,7 @@ fn measure(k: &Kernels, sw: &Sweep) -> Stats {
 
 /// A row of the docs table: (function, domain, max ulp, max abs error).
 fn doc_bounds() -> Vec<(String, String, Option<u64>, Option<f64>)> {
-    let src = include_str!("../src/fastmath.rs");
+    let src = include_str!("../../src/fastmath.rs");
     let mut rows = Vec::new();
     for line in src.lines() {
         let Some(row) = line.strip_prefix("//! | ") else {

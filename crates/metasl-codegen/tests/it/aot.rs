@@ -1,12 +1,12 @@
-//! The lowering is generic over `cranelift_module::Module`: the same `lower_entry` that feeds the JIT
-//! builds an object file with `cranelift-object`, which the system `cc` links into a shared library that
-//! is loaded and called, and agrees with the reference interpreter. Calls that are not inlined go to the
-//! callee's entry symbol in the same object.
+//! The lowering is generic over `cranelift_module::Module`: the same driver (`driver::define_entries`)
+//! and `lower_entry` that feed the JIT build an object file with `cranelift-object`, which the system
+//! `cc` links into a shared library that is loaded and called, and agrees with the reference
+//! interpreter. Calls that are not inlined go to the callee's entry symbol in the same object.
 #![allow(unsafe_code)]
 
-use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
-use cranelift_module::{Linkage, Module, default_libcall_names};
+use cranelift_module::{Module, default_libcall_names};
 use cranelift_object::{ObjectBuilder, ObjectModule};
+use metasl_codegen::driver::{ModuleDefiner, define_entries};
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
     CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_signature, entry_symbol,
@@ -35,18 +35,16 @@ float two_waves(float x) {
 
 fn front_end() -> IrModule {
     let mut sm = SourceMap::new();
-    let id = sm.add("wave.msl", SOURCE);
-    let (ast, diags) = metasl_syntax::parse_text(id, SOURCE);
-    assert!(diags.is_empty(), "{diags:?}");
-    let program = metasl_syntax::Program {
-        files: vec![metasl_syntax::ParsedFile {
-            id,
-            path: "wave.msl".into(),
-            ast,
-        }],
-    };
-    let (module, diags) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
-    module.unwrap_or_else(|| panic!("{}", metasl_diagnostics::render(&sm, &diags)))
+    let (module, diags) = metasl_sema::pipeline::front_end(
+        &mut sm,
+        metasl_sema::pipeline::Source::Text(Path::new("wave.msl"), SOURCE),
+        &[],
+        &metasl_syntax::NoImports,
+        &metasl_sema::Options::default(),
+    );
+    let rendered = metasl_diagnostics::render(&sm, &diags);
+    assert!(diags.is_empty(), "{rendered}");
+    module.unwrap_or_else(|| panic!("{rendered}"))
 }
 
 #[test]
@@ -58,7 +56,6 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
         .expect("builder");
     let mut module = ObjectModule::new(builder);
     let precise = PreciseImports::declare(&mut module, &PreciseFn::ALL).expect("imports");
-    let sig = entry_signature(&module);
     // Every call a call (not inlined), so `two_waves` calls `wave`'s entry in the object.
     let options = LowerOptions {
         inline_limit: 0,
@@ -66,24 +63,13 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
     };
     let env = LowerEnv::new(&ir, options, target.features(), &precise);
     assert!(env.calls_out_of_line(func));
-    let mut ids = Vec::new();
-    for i in 0..ir.functions.len() {
-        let id = module
-            .declare_function(&entry_symbol(FunctionId(i as u32)), Linkage::Export, &sig)
-            .expect("declare");
-        let mut ctx = module.make_context();
-        ctx.func.signature = sig.clone();
-        let mut fbc = FunctionBuilderContext::new();
-        {
-            let mut b = FunctionBuilder::new(&mut ctx.func, &mut fbc);
-            lower_entry(&mut b, &mut module, &env, FunctionId(i as u32)).expect("lower");
-            b.seal_all_blocks();
-            b.finalize(module.target_config());
-            metasl_codegen::regions::assign_alias_regions(&mut ctx.func);
-        }
-        module.define_function(id, &mut ctx).expect("define");
-        ids.push(id);
-    }
+    // Every function exported, so the ones called out of line are defined (once) as requested entries.
+    let all: Vec<FunctionId> = (0..ir.functions.len())
+        .map(|i| FunctionId(i as u32))
+        .collect();
+    let ids = define_entries(&mut ModuleDefiner::new(&mut module), &env, &all, |_, _| {})
+        .expect("define");
+    assert_eq!(ids.len(), ir.functions.len());
     let object = module.finish().emit().expect("emit");
     assert!(object.len() > 100);
 

@@ -4,9 +4,7 @@
 
 #![allow(unsafe_code)]
 
-mod common;
-
-use common::{Kernels, Rng, targets, ulp_diff};
+use crate::support::{Kernels, Rng, targets, ulp_diff};
 use metasl_codegen::Width;
 use metasl_codegen::kernel::MapOp;
 use metasl_codegen::precise::{LIBM_SYMBOLS, PreciseFn};

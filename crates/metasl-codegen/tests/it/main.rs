@@ -1,0 +1,16 @@
+//! The integration tests of `metasl-codegen`, one binary: each module is one concern (see its docs);
+//! `support` holds the helpers they share. The modules from `alias_regions` to `out_of_line_calls`
+//! compile MetaSL through the embedding API (`metasl-jit`, a dev-dependency) and inspect what the
+//! lowering emits or compare it with the interpreter. Layout and how to run one module: `docs/testing.md`.
+
+mod alias_regions;
+mod aot;
+mod control_flow_shape;
+mod fastmath;
+mod fastmath_edges;
+mod inline_lowerings;
+mod jit;
+mod out_of_line_calls;
+mod precise;
+mod rounding;
+mod support;

@@ -24,7 +24,7 @@ mod lanes;
 pub mod math;
 
 pub use interp::{Instance, InterpError, Interpreter, Method, Options};
-pub use metasl_value::{ParseError, State, Value, format_value, parse_value};
+pub use metasl_value::{ParseError, State, TextureHandle, Value, format_value, parse_value};
 
 impl Instance {
     /// The value of the variable `name` (input, output or member).

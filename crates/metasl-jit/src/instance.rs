@@ -2,96 +2,54 @@
 //! per shading point, outputs read by name or through [`FloatOutput`] handles, and specialisation of
 //! `main()` to the instance's input values.
 
+use crate::binding::Bound;
 use crate::engine::build_entries_with;
 use crate::error::CallError;
-use crate::marshal::{Buffer, read_value, write_value};
+use crate::marshal::{Buffer, read_value};
 use crate::state_block::StateBlock;
 use crate::unit::{Unit, read_results};
 use cranelift_jit::JITModule;
-use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::Specialization;
-use metasl_interp::Value;
-use metasl_ir::{ConstValue, FunctionId, Module, ShaderId, StateVar, Type, VarRole};
-use metasl_runtime::{MslRuntimeTable, TextureHandle, TextureStore};
+use metasl_ir::{FunctionId, ShaderId, VarRole};
+use metasl_runtime::{MslRuntimeTable, TextureStore};
+use metasl_value::Value;
 use std::sync::{Arc, Mutex};
 
 impl Unit {
-    /// Creates an instance of a shader with inputs bound by name (defaults where unset). Texture inputs
-    /// take a file name (`Value::String`) or a texture already in the instance's store; defaults naming a
-    /// file are loaded now, so a file that cannot be read is reported here, with its path.
+    /// Creates an instance of a shader with inputs bound by name (defaults where unset), by the
+    /// instantiation plan both engines follow (`metasl_value::plan`, `docs/language.md`). Texture inputs
+    /// take a file name (`Value::String`) or `Value::Texture(TextureHandle::UNBOUND)`; defaults naming a
+    /// file are loaded now, so a file that cannot be read is reported here, with its path. To bind
+    /// textures made in memory, use [`Unit::instantiate_with_textures`].
     pub fn instantiate(
         &self,
         shader: &str,
         inputs: &[(&str, Value)],
     ) -> Result<Instance, CallError> {
+        self.instantiate_with_textures(shader, inputs, TextureStore::new())
+    }
+
+    /// [`Unit::instantiate`] with `textures` as the instance's texture store: a store the host filled
+    /// ([`TextureStore::insert`] of a [`metasl_runtime::Texture`] made in memory, or files it loaded
+    /// itself), whose handles texture inputs can be bound to (`Value::Texture(handle)`; a handle that is
+    /// not in the store, or is a texture of another kind, is a [`CallError::BadArguments`]). File names,
+    /// bound or defaults, are loaded into the same store, resolved against its search paths and then
+    /// the engine's. The store is the instance's (shared by its clones) and read-only from then on;
+    /// instances that sample the same textures with different inputs each need a store holding them.
+    pub fn instantiate_with_textures(
+        &self,
+        shader: &str,
+        inputs: &[(&str, Value)],
+        textures: TextureStore,
+    ) -> Result<Instance, CallError> {
+        let Bound {
+            shader: sid,
+            block,
+            textures: store,
+            from_state,
+        } = crate::binding::bind(self, shader, inputs, textures)?;
         let m = &self.inner.module;
-        let sid = m.find_shader(shader).ok_or_else(|| CallError::NotFound {
-            what: "shader",
-            name: shader.to_string(),
-        })?;
         let s = &m.shaders[sid.index()];
-        let layout = &self.inner.instance_layouts[sid.index()];
-        let mut block = Buffer::new(layout.size);
-        let mut store = TextureStore::with_search_paths(
-            self.inner
-                .engine
-                .config
-                .texture_search_paths
-                .iter()
-                .cloned(),
-        );
-        for (name, _) in inputs {
-            if !s
-                .vars
-                .iter()
-                .any(|v| v.name == *name && v.role == VarRole::Input)
-            {
-                return Err(CallError::NotFound {
-                    what: "input",
-                    name: name.to_string(),
-                });
-            }
-        }
-        for (i, var) in s.vars.iter().enumerate() {
-            let given = inputs
-                .iter()
-                .find(|(n, _)| *n == var.name)
-                .map(|(_, v)| v.clone());
-            let value = match (&var.ty, given) {
-                (Type::Texture(kind), Some(Value::String(file))) => {
-                    Value::Texture(load_texture(&mut store, &var.name, &file, *kind)?)
-                }
-                (Type::Texture(_), Some(v @ Value::Texture(_))) => v,
-                (t, Some(v)) => {
-                    if !v.has_type(t, m) {
-                        return Err(CallError::BadArguments {
-                            name: var.name.clone(),
-                            why: format!("input `{}` must be a `{}`", var.name, m.type_name(t)),
-                        });
-                    }
-                    v
-                }
-                (Type::Texture(kind), None) => match &var.default_value {
-                    Some(ConstValue::String(file)) if !file.is_empty() => {
-                        Value::Texture(load_texture(&mut store, &var.name, file, *kind)?)
-                    }
-                    _ => Value::Texture(TextureHandle::UNBOUND),
-                },
-                (_, None) => match (&var.default_value, var.default) {
-                    (Some(cv), _) => const_value(m, cv, &var.ty),
-                    (None, Some(init)) => self.call_id(init, &[], &StateBlock::new())?.0,
-                    (None, None) => Value::zero(&var.ty, m),
-                },
-            };
-            write_value(
-                m,
-                block.bytes_mut(),
-                layout.offsets[i] as usize,
-                &var.ty,
-                &value,
-            );
-        }
-        let from_state = state_defaults(m, s, layout, inputs, &block);
         let store = Arc::new(store);
         let table = SharedTable(MslRuntimeTable::builtin(&store));
         let main = s.methods.iter().copied().find(|id| {
@@ -116,86 +74,6 @@ impl Unit {
         }
         Ok(instance)
     }
-}
-
-/// A folded constant as a value of type `ty`.
-fn const_value(m: &Module, cv: &ConstValue, ty: &Type) -> Value {
-    let scalar = |c: &ConstValue| -> Value {
-        match c {
-            ConstValue::Bool(b) => Value::Bool(*b),
-            ConstValue::Int(i) => Value::Int(*i),
-            ConstValue::Float(f) => Value::Float(*f),
-            ConstValue::Double(d) => Value::Double(*d),
-            ConstValue::String(s) => Value::String(s.clone()),
-            ConstValue::Composite(..) => Value::Struct(Vec::new()),
-        }
-    };
-    match (cv, ty) {
-        (ConstValue::Int(i), Type::BsdfComponents) => Value::BsdfComponents(*i as u32),
-        (ConstValue::Composite(_, lanes), _) => {
-            let scalar_kind = ty.scalar().unwrap_or(metasl_ir::Scalar::Float);
-            match scalar_kind {
-                metasl_ir::Scalar::Bool => Value::Bools(
-                    lanes
-                        .iter()
-                        .map(|l| matches!(l, ConstValue::Bool(true)))
-                        .collect(),
-                ),
-                metasl_ir::Scalar::Int => Value::Ints(
-                    lanes
-                        .iter()
-                        .map(|l| if let ConstValue::Int(i) = l { *i } else { 0 })
-                        .collect(),
-                ),
-                metasl_ir::Scalar::Double => Value::Doubles(
-                    lanes
-                        .iter()
-                        .map(|l| {
-                            if let ConstValue::Double(d) = l {
-                                *d
-                            } else {
-                                0.0
-                            }
-                        })
-                        .collect(),
-                ),
-                _ => Value::Floats(
-                    lanes
-                        .iter()
-                        .map(|l| {
-                            if let ConstValue::Float(f) = l {
-                                *f
-                            } else {
-                                0.0
-                            }
-                        })
-                        .collect(),
-                ),
-            }
-        }
-        (c, t) if t.is_scalar() || matches!(t, Type::Enum(_)) => scalar(c),
-        _ => Value::zero(ty, m),
-    }
-}
-
-fn load_texture(
-    store: &mut TextureStore,
-    input: &str,
-    file: &str,
-    kind: metasl_ir::TextureKind,
-) -> Result<TextureHandle, CallError> {
-    let kind = match kind {
-        metasl_ir::TextureKind::Tex1D => metasl_runtime::TextureKind::Tex1D,
-        metasl_ir::TextureKind::Tex2D => metasl_runtime::TextureKind::Tex2D,
-        metasl_ir::TextureKind::Tex3D => metasl_runtime::TextureKind::Tex3D,
-        metasl_ir::TextureKind::Cube => metasl_runtime::TextureKind::Cube,
-    };
-    store
-        .load(file, kind, &Default::default())
-        .map_err(|e| CallError::Texture {
-            input: input.to_string(),
-            message: e.to_string(),
-        })
 }
 
 /// A runtime table whose host context is an instance's `Arc<TextureStore>`.
@@ -270,72 +148,6 @@ impl Drop for SpecializedMain {
             unsafe { code.free_memory() };
         }
     }
-}
-
-/// The copies that make unbound inputs annotated `default_to_state("state_var", "index_input")` read the
-/// state variable (element `index_input` of a per-texture-space one) on every call. Only float inputs
-/// following float state variables are supported; the first lanes are taken (`float2 uv` from the `float4`
-/// texture coordinate).
-fn state_defaults(
-    m: &Module,
-    s: &metasl_ir::Shader,
-    layout: &BlockLayout,
-    bound: &[(&str, Value)],
-    block: &Buffer,
-) -> Vec<(usize, usize, usize)> {
-    let state_layout = BlockLayout::state(m);
-    let mut out = Vec::new();
-    for (i, var) in s.vars.iter().enumerate() {
-        if var.role != VarRole::Input || bound.iter().any(|(n, _)| *n == var.name) {
-            continue;
-        }
-        let Some(ann) = var
-            .annotations
-            .iter()
-            .find(|a| a.name == "default_to_state")
-        else {
-            continue;
-        };
-        let Some(ConstValue::String(state_name)) = ann.args.first() else {
-            continue;
-        };
-        let Some(sv) = StateVar::from_name(state_name) else {
-            continue;
-        };
-        let (elem, base) = match sv.ty() {
-            Type::Array(e, Some(n)) => {
-                // The index comes from another input (bound or defaulted), read now: inputs are constant.
-                let k = match ann.args.get(1) {
-                    Some(ConstValue::String(idx)) => s
-                        .vars
-                        .iter()
-                        .position(|v| v.name == *idx && v.ty == Type::INT)
-                        .map(|j| {
-                            read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT)
-                        })
-                        .and_then(|v| if let Value::Int(k) = v { Some(k) } else { None })
-                        .unwrap_or(0),
-                    _ => 0,
-                };
-                let k = k.clamp(0, n as i32 - 1) as usize;
-                (
-                    *e.clone(),
-                    k * metasl_codegen::layout::array_stride(m, &e) as usize,
-                )
-            }
-            t => (t, 0),
-        };
-        let float_lanes = |t: &Type| {
-            (t.scalar() == Some(metasl_ir::Scalar::Float))
-                .then(|| t.component_count())
-                .flatten()
-        };
-        if let (Some(a), Some(b)) = (float_lanes(&var.ty), float_lanes(&elem)) {
-            let src = state_layout.offsets[sv.index()] as usize + base;
-            out.push((layout.offsets[i] as usize, src, 4 * a.min(b) as usize));
-        }
-    }
-    out
 }
 
 /// A method of a shader, looked up once by name ([`Instance::method`]) and then called with

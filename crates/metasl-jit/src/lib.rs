@@ -14,7 +14,7 @@
 //! is what makes specialisation sound: a specialised instance computes bit for bit what the generic code
 //! computes for it, only faster.
 //!
-//! Values are [`metasl_interp::Value`], the same as the reference interpreter's, so the two engines are
+//! Values are [`metasl_value::Value`], the same as the reference interpreter's, so the two engines are
 //! interchangeable in tests. A [`StateBlock`] holds every state variable (and its d/dx, d/dy) in the
 //! layout compiled code reads; fill it once and update fields per shading point.
 //!
@@ -25,6 +25,7 @@
 
 #![allow(unsafe_code)]
 
+mod binding;
 mod engine;
 mod error;
 mod instance;
@@ -38,8 +39,8 @@ pub use error::{CallError, Error};
 pub use instance::{FloatOutput, Instance, MethodHandle};
 pub use marshal::{read_value, write_value};
 pub use metasl_codegen::{MathMode, OptLevel};
-pub use metasl_interp::Value;
 pub use metasl_ir::{StateVar, Type};
+pub use metasl_value::Value;
 pub use reflection::{FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
 pub use state_block::{StateBlock, state_layout};
 pub use unit::{FunctionHandle, Unit};

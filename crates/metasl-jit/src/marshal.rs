@@ -1,9 +1,9 @@
 //! Values in and out of the byte blocks compiled code reads and writes ([`metasl_codegen::layout`]).
 
 use metasl_codegen::layout::{array_stride, field_offset, size_align};
-use metasl_interp::Value;
 use metasl_ir::{Module, Scalar, Type};
 use metasl_runtime::TextureHandle;
+use metasl_value::Value;
 
 fn put<const N: usize>(buf: &mut [u8], off: usize, bytes: [u8; N]) {
     if let Some(dst) = buf.get_mut(off..off + N) {

@@ -2,8 +2,8 @@
 
 use crate::marshal::{Buffer, read_value, write_value};
 use metasl_codegen::layout::BlockLayout;
-use metasl_interp::Value;
 use metasl_ir::{Module, StateVar};
+use metasl_value::Value;
 
 /// Every state variable with its d/dx and d/dy, laid out as compiled code reads them.
 #[derive(Clone, Debug)]
@@ -19,12 +19,12 @@ impl StateBlock {
     pub fn new() -> StateBlock {
         static DEFAULT: std::sync::OnceLock<StateBlock> = std::sync::OnceLock::new();
         DEFAULT
-            .get_or_init(|| StateBlock::from_state(&metasl_interp::State::default()))
+            .get_or_init(|| StateBlock::from_state(&metasl_value::State::default()))
             .clone()
     }
 
     /// The same values as an interpreter state.
-    pub fn from_state(state: &metasl_interp::State) -> StateBlock {
+    pub fn from_state(state: &metasl_value::State) -> StateBlock {
         let m = Module::default();
         let layout = BlockLayout::state(&m);
         let mut s = StateBlock {

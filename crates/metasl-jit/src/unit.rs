@@ -8,9 +8,9 @@ use crate::state_block::StateBlock;
 use cranelift_jit::JITModule;
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{CallContext, STATUS_OK};
-use metasl_interp::Value;
 use metasl_ir::{FunctionId, FunctionKind, Module, ParamMode, Type};
 use metasl_runtime::{MslRuntimeTable, TextureStore};
+use metasl_value::Value;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 

@@ -26,7 +26,8 @@
 //!   in the store, anything else is an error);
 //! - an unbound variable starts as its default folded to a constant when the front end folded it,
 //!   as its initialiser's result otherwise, and as zero without a default; a texture input's default
-//!   is its file name (an empty name leaves it unbound);
+//!   is its file name, a constant string (a literal or a global `const String`; an empty name leaves
+//!   it unbound, a name computed otherwise is an error when the input is left unbound);
 //! - an unbound input annotated `default_to_state("state_var")` or
 //!   `default_to_state("state_var", "index_input")` starts as its default and, before every method
 //!   call, takes the first float lanes of that state variable (element `index_input`, clamped, of a
@@ -36,7 +37,8 @@
 use crate::state::State;
 use crate::value::Value;
 use metasl_ir::{
-    ConstValue, FunctionId, Module, Scalar, ShaderId, StateVar, TextureKind, Type, VarRole,
+    ConstValue, Expr, FunctionId, Literal, Module, Scalar, ShaderId, StateVar, Stmt, TextureKind,
+    Type, VarRole,
 };
 use metasl_runtime::{TextureHandle, TextureStore};
 use std::fmt;
@@ -59,6 +61,9 @@ pub enum Fallback {
         /// The input's texture kind.
         kind: TextureKind,
     },
+    /// A texture input whose default file name is not a constant (it reads the state, say): neither
+    /// engine evaluates it, and leaving the input unbound is an error at instantiation.
+    TextureExpression(FunctionId),
 }
 
 /// An input annotated `default_to_state`: while the host leaves it unbound it takes the value of a
@@ -173,6 +178,11 @@ pub enum BindError {
         /// What is wrong with the handle.
         why: String,
     },
+    /// An unbound texture input whose default file name is not a constant string.
+    TextureDefault {
+        /// The input.
+        input: String,
+    },
 }
 
 impl fmt::Display for BindError {
@@ -183,6 +193,10 @@ impl fmt::Display for BindError {
                 write!(f, "input `{input}` must be a `{expected}`")
             }
             BindError::BadTexture { input, why } => write!(f, "input `{input}`: {why}"),
+            BindError::TextureDefault { input } => write!(
+                f,
+                "input `{input}`: the default file name is not a constant string; bind the input"
+            ),
         }
     }
 }
@@ -295,6 +309,11 @@ impl ShaderPlan {
                         Fallback::TextureFile { file, kind } => {
                             Source::LoadTexture { file, kind: *kind }
                         }
+                        Fallback::TextureExpression(_) => {
+                            return Err(BindError::TextureDefault {
+                                input: var.name.clone(),
+                            });
+                        }
                     }
                 }
             };
@@ -335,20 +354,44 @@ fn check_texture(
 
 /// What an unbound variable starts as.
 fn fallback(m: &Module, var: &metasl_ir::ShaderVar) -> Fallback {
-    match (&var.ty, &var.default_value, var.default) {
-        (Type::Texture(kind), Some(ConstValue::String(file)), _) => {
-            if file.is_empty() {
-                Fallback::Zero
-            } else {
-                Fallback::TextureFile {
-                    file: file.clone(),
-                    kind: *kind,
-                }
+    if let Type::Texture(kind) = var.ty {
+        let (file, init) = match (&var.default_value, var.default) {
+            (Some(ConstValue::String(file)), _) => (Some(file.clone()), None),
+            (_, Some(init)) => (const_string(m, init), Some(init)),
+            (_, None) => return Fallback::Zero,
+        };
+        return match (file, init) {
+            (Some(file), _) if file.is_empty() => Fallback::Zero,
+            (Some(file), _) => Fallback::TextureFile { file, kind },
+            (None, Some(init)) => Fallback::TextureExpression(init),
+            (None, None) => Fallback::Zero,
+        };
+    }
+    match (&var.default_value, var.default) {
+        (Some(cv), _) => Fallback::Constant(Value::from_const(cv, &var.ty, m)),
+        (None, Some(init)) => Fallback::Run(init),
+        (None, None) => Fallback::Zero,
+    }
+}
+
+/// The string an initialiser returns when it is a constant: a literal, a conversion of one, or a
+/// global `const String` (a call of its initialiser), followed through any chain of those.
+fn const_string(m: &Module, init: FunctionId) -> Option<String> {
+    let f = m.functions.get(init.index())?;
+    let [Stmt::Return(Some(e))] = f.body.as_slice() else {
+        return None;
+    };
+    let mut e = *e;
+    loop {
+        match &f.exprs.get(e.index())?.kind {
+            Expr::Literal(Literal::String(s)) => return Some(s.clone()),
+            Expr::Convert { arg } => e = *arg,
+            // Callees come before their callers in a validated module, so this ends.
+            Expr::Call { func, args } if args.is_empty() && func.index() < init.index() => {
+                return const_string(m, *func);
             }
+            _ => return None,
         }
-        (_, Some(cv), _) => Fallback::Constant(Value::from_const(cv, &var.ty, m)),
-        (_, None, Some(init)) => Fallback::Run(init),
-        (_, None, None) => Fallback::Zero,
     }
 }
 

@@ -1,0 +1,139 @@
+//! Binding a new instance's variables: the instantiation plan of `metasl_value::plan` (the rules the
+//! reference interpreter executes too) executed into an instance block.
+//!
+//! The plan checks the host's names and types and says, per variable, where its value comes from;
+//! here each value is produced (a folded default, an initialiser called as compiled code against the
+//! default state, a texture file loaded into the instance's store) and written at its offset of the
+//! instance layout. Inputs that follow a state variable (`default_to_state`) become byte copies from
+//! the state block, done before every call ([`Bound::from_state`]).
+
+use crate::error::CallError;
+use crate::marshal::{Buffer, read_value, write_value};
+use crate::state_block::StateBlock;
+use crate::unit::Unit;
+use metasl_codegen::layout::{BlockLayout, array_stride};
+use metasl_ir::{ShaderId, Type};
+use metasl_runtime::TextureStore;
+use metasl_value::Value;
+use metasl_value::plan::{BindError, Follow, ShaderPlan, Source, runtime_texture_kind};
+
+/// A new instance's variables, bound: what an [`crate::Instance`] is made of.
+pub(crate) struct Bound {
+    /// The shader.
+    pub(crate) shader: ShaderId,
+    /// The instance block with every variable written.
+    pub(crate) block: Buffer,
+    /// The instance's textures: the host's store with the files the binding loaded.
+    pub(crate) textures: TextureStore,
+    /// The unbound inputs that follow a state variable, as byte copies (instance offset, state offset,
+    /// length) done before every call.
+    pub(crate) from_state: Vec<(usize, usize, usize)>,
+}
+
+/// The JIT's error for a plan's binding error.
+fn bind_error(e: BindError) -> CallError {
+    match e {
+        BindError::NotAnInput { name } => CallError::NotFound {
+            what: "input",
+            name,
+        },
+        BindError::WrongType { input, expected } => CallError::BadArguments {
+            why: format!("input `{input}` must be a `{expected}`"),
+            name: input,
+        },
+        BindError::BadTexture { ref input, .. } => CallError::BadArguments {
+            name: input.clone(),
+            why: e.to_string(),
+        },
+        BindError::TextureDefault { ref input } => CallError::Texture {
+            input: input.clone(),
+            message: e.to_string(),
+        },
+    }
+}
+
+/// Binds `inputs` to a new instance of `shader`, with `textures` as its texture store (the engine's
+/// search paths are added after the store's own, for the files the binding loads).
+pub(crate) fn bind(
+    unit: &Unit,
+    shader: &str,
+    inputs: &[(&str, Value)],
+    mut textures: TextureStore,
+) -> Result<Bound, CallError> {
+    let m = &unit.inner.module;
+    let sid = m.find_shader(shader).ok_or_else(|| CallError::NotFound {
+        what: "shader",
+        name: shader.to_string(),
+    })?;
+    for path in &unit.inner.engine.config.texture_search_paths {
+        textures.add_search_path(path.clone());
+    }
+    let plan = ShaderPlan::new(m, sid);
+    let binding = plan.bind(m, inputs, &textures).map_err(bind_error)?;
+    let layout = &unit.inner.instance_layouts[sid.index()];
+    let mut block = Buffer::new(layout.size);
+    for (i, (var, source)) in plan.vars.iter().zip(&binding.sources).enumerate() {
+        let owned;
+        let value = match *source {
+            Source::Given(v) | Source::Constant(v) => v,
+            Source::LoadTexture { file, kind } => {
+                let handle = textures
+                    .load(file, runtime_texture_kind(kind), &Default::default())
+                    .map_err(|e| CallError::Texture {
+                        input: var.name.clone(),
+                        message: e.to_string(),
+                    })?;
+                owned = Value::Texture(handle);
+                &owned
+            }
+            Source::Run(init) => {
+                owned = unit.call_id(init, &[], &StateBlock::new())?.0;
+                &owned
+            }
+            Source::Zero => {
+                owned = Value::zero(&var.ty, m);
+                &owned
+            }
+        };
+        write_value(
+            m,
+            block.bytes_mut(),
+            layout.offsets[i] as usize,
+            &var.ty,
+            value,
+        );
+    }
+    // The index input of a per-texture-space follow is read now (bound or defaulted): inputs are constant.
+    let state_layout = BlockLayout::state(m);
+    let from_state = binding
+        .follows
+        .iter()
+        .map(|&(i, f)| {
+            let index = f
+                .elements
+                .and_then(|(_, index)| index)
+                .map(|j| read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT));
+            let follow = f.resolve(i, index.as_ref());
+            (
+                layout.offsets[i] as usize,
+                state_offset(m, &state_layout, &follow),
+                4 * follow.lanes as usize,
+            )
+        })
+        .collect();
+    Ok(Bound {
+        shader: sid,
+        block,
+        textures,
+        from_state,
+    })
+}
+
+/// Where the followed lanes start in the state block.
+fn state_offset(m: &metasl_ir::Module, state_layout: &BlockLayout, follow: &Follow) -> usize {
+    let base = state_layout.offsets[follow.state.index()] as usize;
+    match (follow.element, follow.state.ty()) {
+        (Some(k), Type::Array(elem, _)) => base + k * array_stride(m, &elem) as usize,
+        _ => base,
+    }
+}

@@ -4,11 +4,8 @@
 use crate::error::Error;
 use crate::unit::{Unit, UnitInner};
 use cranelift_jit::JITModule;
-use cranelift_module::Linkage;
-use metasl_codegen::lower::{
-    LowerEnv, LowerOptions, Specialization, arg_layout, entry_signature, entry_symbol,
-    instance_layout, lower_entry,
-};
+use metasl_codegen::driver::define_entries;
+use metasl_codegen::lower::{LowerEnv, LowerOptions, Specialization, arg_layout, instance_layout};
 use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenError, CodegenOptions, MathMode, OptLevel, Target, jit::Jit};
 use metasl_diagnostics::{SourceMap, render};
@@ -222,11 +219,6 @@ pub(crate) fn build_entries_with(
         .collect();
     let mut jit = Jit::new(target, &symbols)?;
     let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
-    let sig = entry_signature(jit.module());
-    let mut ids = Vec::with_capacity(funcs.len());
-    for f in funcs {
-        ids.push(jit.declare_function(&entry_symbol(*f), Linkage::Export, &sig)?);
-    }
     let options = LowerOptions {
         math: config.math,
         loop_bound: config.loop_bound.is_some(),
@@ -240,29 +232,13 @@ pub(crate) fn build_entries_with(
     if listing.is_some() {
         jit.keep_disassembly();
     }
-    let mut todo: Vec<(FunctionId, cranelift_module::FuncId)> =
-        funcs.iter().copied().zip(ids.iter().copied()).collect();
-    let mut defined: std::collections::HashSet<FunctionId> = funcs.iter().copied().collect();
-    // The requested entries, then every function they call out of line, and what those call.
-    while !todo.is_empty() {
-        for (f, id) in std::mem::take(&mut todo) {
-            jit.define_function(id, |b, m| lower_entry(b, m, &env, f))
-                .map_err(|e| name_function(e, &module.function(f).name))?;
-            if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
-                out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
-            }
+    // The requested entries, every function they call out of line and what those call, then the stack
+    // check of each requested entry.
+    let ids = define_entries(&mut jit, &env, funcs, |jit, f| {
+        if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
+            out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
         }
-        for f in env.take_called() {
-            if defined.insert(f) {
-                let id = jit.declare_function(&entry_symbol(f), Linkage::Local, &sig)?;
-                todo.push((f, id));
-            }
-        }
-    }
-    for f in funcs {
-        env.check_stack(*f)
-            .map_err(|e| name_function(e, &module.function(*f).name))?;
-    }
+    })?;
     let finalized = jit.finalize()?;
     let addrs = funcs
         .iter()
@@ -270,16 +246,4 @@ pub(crate) fn build_entries_with(
         .map(|(f, id)| (*f, finalized.function_ptr(*id).map_or(0, |p| p as usize)))
         .collect();
     Ok((finalized.into_module(), addrs))
-}
-
-fn name_function(e: CodegenError, name: &str) -> CodegenError {
-    match e {
-        CodegenError::Compile { function, message } if function.is_empty() => {
-            CodegenError::Compile {
-                function: name.to_string(),
-                message,
-            }
-        }
-        other => other,
-    }
 }

@@ -4,13 +4,12 @@
 //! interpreter. Calls that are not inlined go to the callee's entry symbol in the same object.
 #![allow(unsafe_code)]
 
-use cranelift_module::{Module, default_libcall_names};
+use cranelift_module::default_libcall_names;
 use cranelift_object::{ObjectBuilder, ObjectModule};
 use metasl_codegen::driver::{ModuleDefiner, define_entries};
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
-    CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_signature, entry_symbol,
-    lower_entry,
+    CallContext, LowerEnv, LowerOptions, STATUS_OK, arg_layout, entry_symbol,
 };
 use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenOptions, Target};

@@ -16,7 +16,8 @@
 //!    built, the diagnostics sink);
 //! 4. `body`: lowering of one body to IR (its submodules are `impl` blocks of one lowering state);
 //! 5. `analyze`: the global pass, which declares everything and lowers every body through `body`;
-//! 6. this root: the public entry points, which call `analyze`.
+//! 6. this root: the public entry points, which call `analyze`;
+//! 7. [`pipeline`]: loading with imports, then analysis through the root's entry points.
 
 mod analyze;
 mod body;

@@ -25,7 +25,7 @@ pub struct EngineConfig {
     pub opt_level: OptLevel,
     /// The fast-compile tier: no mid-end optimisation and the single-pass register allocator.
     pub fast_compile: bool,
-    /// Bound on loop iterations per call: a call that runs longer ends with [`CallError::LoopLimit`]
+    /// Bound on loop iterations per call: a call that runs longer ends with [`crate::CallError::LoopLimit`]
     /// instead of hanging the host (for untrusted shaders). `None`: no bound and no check emitted.
     pub loop_bound: Option<u64>,
     /// Folders where texture file names of input defaults are looked up.
@@ -33,7 +33,7 @@ pub struct EngineConfig {
     /// Run Cranelift's IR verifier (default: in debug builds only).
     pub verifier: bool,
     /// Compile each instance's `main()` with its input values as constants when it is created
-    /// ([`Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster (arithmetic
+    /// ([`crate::Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster (arithmetic
     /// on inputs folds, branches on them go away) at the price of one compile per instance; `compile`
     /// then leaves the generic `main()` to be compiled on first use.
     pub specialize: bool,

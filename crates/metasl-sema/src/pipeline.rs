@@ -33,7 +33,7 @@ pub fn load(
 }
 
 /// Loads and analyses a program: the validated module when there are no errors (it has passed
-/// [`metasl_ir::validate`]), plus every diagnostic of loading and analysis (warnings included). A
+/// [`metasl_ir::validate()`]), plus every diagnostic of loading and analysis (warnings included). A
 /// program that does not load cleanly is not analysed.
 pub fn front_end(
     sources: &mut SourceMap,

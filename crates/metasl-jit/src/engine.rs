@@ -33,9 +33,9 @@ pub struct EngineConfig {
     /// Run Cranelift's IR verifier (default: in debug builds only).
     pub verifier: bool,
     /// Compile each instance's `main()` with its input values as constants when it is created
-    /// ([`crate::Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster (arithmetic
-    /// on inputs folds, branches on them go away) at the price of one compile per instance; `compile`
-    /// then leaves the generic `main()` to be compiled on first use.
+    /// ([`crate::Instance::specialize`]; what OSL calls runtime optimisation). Shading gets faster
+    /// (arithmetic on inputs folds, branches on them go away) at the price of one compile per instance;
+    /// `compile` then leaves the generic `main()` to be compiled on first use.
     pub specialize: bool,
     /// A global function called from more than one place whose body (with what it inlines) exceeds
     /// this many IR expressions is compiled once and called, instead of inlined at every call

@@ -244,9 +244,10 @@ impl Instance {
     }
 
     /// Compiles `main()` again with this instance's input values as constants, and uses that code for
-    /// [`Instance::shade`] from now on (done at instantiation when [`crate::EngineConfig::specialize`] is set).
-    /// Inputs that follow a state variable (`default_to_state`) and texture inputs are not folded; the
-    /// results are those of the generic code, bit for bit.
+    /// [`Instance::shade`] from now on (done at instantiation when
+    /// [`crate::EngineConfig::specialize`] is set). Inputs that follow a state variable
+    /// (`default_to_state`) and texture inputs are not folded; the results are those of the generic
+    /// code, bit for bit.
     pub fn specialize(&mut self) -> Result<(), CallError> {
         let (code, entry) = self.compile_specialized(None)?;
         self.specialized = Some(Arc::new(SpecializedMain {

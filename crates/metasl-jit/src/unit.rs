@@ -211,11 +211,12 @@ impl Unit {
             loop_budget: budget,
         };
         // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
-        // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention); its
-        // code is alive while `self.inner` is (or, for a specialised `main`, while the calling instance). The context points to blocks of the sizes the layout of this
-        // module computes (argument block via `arg_layout`, instance block via `instance_layout`, state blocks
-        // via `BlockLayout::state`), which is all compiled code accesses besides its own stack and the
-        // runtime table, a valid `MslRuntimeTable` whose host context outlives the call.
+        // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention);
+        // its code is alive while `self.inner` is (or, for a specialised `main`, while the calling
+        // instance). The context points to blocks of the sizes the layout of this module computes
+        // (argument block via `arg_layout`, instance block via `instance_layout`, state blocks via
+        // `BlockLayout::state`), which is all compiled code accesses besides its own stack and the runtime
+        // table, a valid `MslRuntimeTable` whose host context outlives the call.
         let status = unsafe {
             let f: extern "C" fn(*mut CallContext) -> u32 = std::mem::transmute(entry);
             f(&mut ctx)

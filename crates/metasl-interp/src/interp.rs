@@ -225,7 +225,6 @@ impl<'m> Interpreter<'m> {
                     InterpError::BadArguments(format!("input `{input}` must be a {expected}"))
                 }
                 e @ BindError::BadTexture { .. } => InterpError::BadArguments(e.to_string()),
-                e @ BindError::TextureDefault { .. } => InterpError::Texture(e.to_string()),
             })?;
         let state = State::default();
         let mut vars = Vec::with_capacity(plan.vars.len());

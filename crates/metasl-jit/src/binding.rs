@@ -45,10 +45,6 @@ fn bind_error(e: BindError) -> CallError {
             name: input.clone(),
             why: e.to_string(),
         },
-        BindError::TextureDefault { ref input } => CallError::Texture {
-            input: input.clone(),
-            message: e.to_string(),
-        },
     }
 }
 

@@ -17,9 +17,9 @@ pub mod state;
 pub mod text;
 pub mod value;
 
+/// The handle of a texture in an engine's texture store, as [`Value::Texture`] holds it.
+pub use metasl_runtime::TextureHandle;
 pub use plan::{BindError, Binding, Fallback, Follow, Plan, ShaderPlan, Source, StateFollow};
 pub use state::State;
 pub use text::{ParseError, format_value, parse_value};
 pub use value::Value;
-/// The handle of a texture in an engine's texture store, as [`Value::Texture`] holds it.
-pub use metasl_runtime::TextureHandle;

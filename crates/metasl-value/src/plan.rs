@@ -26,8 +26,8 @@
 //!   in the store, anything else is an error);
 //! - an unbound variable starts as its default folded to a constant when the front end folded it,
 //!   as its initialiser's result otherwise, and as zero without a default; a texture input's default
-//!   is its file name, a constant string (a literal or a global `const String`; an empty name leaves
-//!   it unbound, a name computed otherwise is an error when the input is left unbound);
+//!   is its file name, loaded at instantiation (an empty name leaves it unbound; a name that is not a
+//!   literal or a global `const String` is left to the initialiser, which loads it when run);
 //! - an unbound input annotated `default_to_state("state_var")` or
 //!   `default_to_state("state_var", "index_input")` starts as its default and, before every method
 //!   call, takes the first float lanes of that state variable (element `index_input`, clamped, of a
@@ -61,9 +61,6 @@ pub enum Fallback {
         /// The input's texture kind.
         kind: TextureKind,
     },
-    /// A texture input whose default file name is not a constant (it reads the state, say): neither
-    /// engine evaluates it, and leaving the input unbound is an error at instantiation.
-    TextureExpression(FunctionId),
 }
 
 /// An input annotated `default_to_state`: while the host leaves it unbound it takes the value of a
@@ -178,11 +175,6 @@ pub enum BindError {
         /// What is wrong with the handle.
         why: String,
     },
-    /// An unbound texture input whose default file name is not a constant string.
-    TextureDefault {
-        /// The input.
-        input: String,
-    },
 }
 
 impl fmt::Display for BindError {
@@ -193,10 +185,6 @@ impl fmt::Display for BindError {
                 write!(f, "input `{input}` must be a `{expected}`")
             }
             BindError::BadTexture { input, why } => write!(f, "input `{input}`: {why}"),
-            BindError::TextureDefault { input } => write!(
-                f,
-                "input `{input}`: the default file name is not a constant string; bind the input"
-            ),
         }
     }
 }
@@ -309,11 +297,6 @@ impl ShaderPlan {
                         Fallback::TextureFile { file, kind } => {
                             Source::LoadTexture { file, kind: *kind }
                         }
-                        Fallback::TextureExpression(_) => {
-                            return Err(BindError::TextureDefault {
-                                input: var.name.clone(),
-                            });
-                        }
                     }
                 }
             };
@@ -363,7 +346,8 @@ fn fallback(m: &Module, var: &metasl_ir::ShaderVar) -> Fallback {
         return match (file, init) {
             (Some(file), _) if file.is_empty() => Fallback::Zero,
             (Some(file), _) => Fallback::TextureFile { file, kind },
-            (None, Some(init)) => Fallback::TextureExpression(init),
+            // A name computed otherwise: the initialiser converts it (and loads the file) when run.
+            (None, Some(init)) => Fallback::Run(init),
             (None, None) => Fallback::Zero,
         };
     }

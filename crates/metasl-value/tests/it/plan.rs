@@ -309,3 +309,54 @@ fn a_follow_takes_the_first_lanes_of_the_chosen_element() {
     normal(1).apply(&state, &mut x);
     assert_eq!(x, Value::Float(0.0));
 }
+
+#[test]
+fn a_texture_default_file_is_read_through_string_constants() {
+    let tex2d = Type::Texture(TextureKind::Tex2D);
+    // fn 0: `const String NAME = "wood.png";`
+    let mut name = FnBuilder::new("NAME", Type::String);
+    name.f.kind = FunctionKind::Init;
+    let lit = name.e(
+        metasl_ir::Expr::Literal(metasl_ir::Literal::String("wood.png".into())),
+        Type::String,
+    );
+    name.f.body = vec![Stmt::Return(Some(lit))];
+    // fn 1: `texture2D a = NAME;`
+    let mut a = FnBuilder::new("S.a", tex2d.clone());
+    a.f.kind = FunctionKind::Init;
+    let call = a.e(
+        metasl_ir::Expr::Call {
+            func: FunctionId(0),
+            args: Vec::new(),
+        },
+        Type::String,
+    );
+    let conv = a.e(metasl_ir::Expr::Convert { arg: call }, tex2d.clone());
+    a.f.body = vec![Stmt::Return(Some(conv))];
+    // fn 2: `texture2D b = state::ray_type;`
+    let mut b = FnBuilder::new("S.b", tex2d.clone());
+    b.f.kind = FunctionKind::Init;
+    let st = b.e(metasl_ir::Expr::State(StateVar::RayType), Type::String);
+    let conv = b.e(metasl_ir::Expr::Convert { arg: st }, tex2d.clone());
+    b.f.body = vec![Stmt::Return(Some(conv))];
+    let mut m = module(vec![name.f, a.f, b.f]);
+    m.shaders.push(shader(
+        "S",
+        vec![
+            shader_var("a", tex2d.clone(), VarRole::Input, Some(FunctionId(1))),
+            shader_var("b", tex2d.clone(), VarRole::Input, Some(FunctionId(2))),
+            shader_var("c", tex2d, VarRole::Input, None),
+        ],
+        Vec::new(),
+    ));
+    let p = ShaderPlan::new(&m, ShaderId(0));
+    assert_eq!(
+        var(&p, "a").fallback,
+        Fallback::TextureFile {
+            file: "wood.png".into(),
+            kind: TextureKind::Tex2D
+        }
+    );
+    assert_eq!(var(&p, "b").fallback, Fallback::Run(FunctionId(2)));
+    assert_eq!(var(&p, "c").fallback, Fallback::Zero);
+}

@@ -1,6 +1,6 @@
-//! [`Instance`]: a shader with its inputs bound (defaults, textures), its methods and `main()` called
-//! per shading point, outputs read by name or through [`FloatOutput`] handles, and specialisation of
-//! `main()` to the instance's input values.
+//! [`Instance`]: a shader with its inputs bound (defaults, textures), its methods (by name or through a
+//! [`MethodHandle`]) and `main()` called per shading point, outputs read by name or through
+//! [`FloatOutput`] handles, and specialisation of `main()` to the instance's input values.
 
 use crate::binding::Bound;
 use crate::engine::build_entries_with;

@@ -1,4 +1,5 @@
-//! Values in and out of the byte blocks compiled code reads and writes ([`metasl_codegen::layout`]).
+//! Values in and out of the byte blocks compiled code reads and writes ([`metasl_codegen::layout`]),
+//! and the aligned [`Buffer`] that holds a block.
 
 use metasl_codegen::layout::{array_stride, field_offset, size_align};
 use metasl_ir::{Module, Scalar, Type};

@@ -1,5 +1,5 @@
 //! [`Unit`]: a compiled program. Entries are compiled eagerly or on first call; global functions are
-//! called by name or id with marshalled arguments.
+//! called by name, by id, or through a [`FunctionHandle`] looked up once, with marshalled arguments.
 
 use crate::engine::{Engine, EngineConfig, build_entries, build_entries_with};
 use crate::error::{CallError, status_error};

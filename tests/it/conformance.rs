@@ -117,7 +117,6 @@ fn lanes(v: &Value, out: &mut Vec<Lane>) {
     }
 }
 
-
 fn lane_ok(got: Lane, want: Lane, check: &Check) -> bool {
     match (got, want) {
         (Lane::Bool(a), Lane::Bool(b)) => a == b,

@@ -29,6 +29,7 @@
 //! The hand-written shader tests at the end instantiate shaders (inputs bound and defaulted), call
 //! `main` and other methods in both engines and compare every output and member by name.
 
+use crate::program_gen::*;
 use crate::support::{
     Args, calling_engine, check_program, compile_text, engine, float_lanes_match, values_match,
 };
@@ -38,7 +39,6 @@ use metasl::{Engine, EngineConfig, StateBlock};
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 use std::sync::OnceLock;
-use crate::program_gen::*;
 
 // ---------------------------------------------------------------------------------------------
 // Argument strategies (the argument tuple and the comparison are in `support`)
@@ -105,7 +105,6 @@ fn args_strategy() -> impl Strategy<Value = Args> {
             q,
         })
 }
-
 
 proptest! {
     #![proptest_config(ProptestConfig {

@@ -1252,4 +1252,3 @@ pub struct Program {
     pub q_bound: Option<u32>,
     pub helpers: Vec<Helper>,
 }
-

@@ -58,8 +58,6 @@ pub fn values_match(x: &Value, y: &Value, bound: Option<u32>) -> bool {
     }
 }
 
-
-
 /// One argument tuple for `f`: `a b i j p u w k q` (`r` is `out`).
 #[derive(Clone, Debug)]
 pub struct Args {
@@ -101,7 +99,6 @@ impl Args {
         }
     }
 }
-
 
 pub fn engine() -> &'static Engine {
     static ENGINE: OnceLock<Engine> = OnceLock::new();
@@ -223,4 +220,3 @@ pub fn check_program_unit(
     }
     Ok(())
 }
-

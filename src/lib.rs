@@ -35,7 +35,7 @@ pub use metasl_ir as ir;
 pub use metasl_jit as jit;
 pub use metasl_jit::{
     CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, MathMode, MethodHandle,
-    StateBlock, Unit,
+    StateBlock, Texture, TextureHandle, TextureStore, Unit,
 };
 pub use metasl_sema as sema;
 pub use metasl_sema::pipeline::Source;

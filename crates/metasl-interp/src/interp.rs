@@ -527,7 +527,27 @@ impl<'m> Interpreter<'m> {
                 ret
             }
             Expr::Builtin { func, args } => crate::builtins::call(self, fr, *func, args, ty)?,
-            Expr::Derivative { axis, arg } => self.derivative(fr, *arg, *axis)?,
+            // Single-point: the form sema built from the argument (dialect section 8).
+            Expr::Derivative {
+                single_point: Some(d),
+                ..
+            } => self.eval(fr, *d)?,
+            Expr::Derivative {
+                arg,
+                single_point: None,
+                ..
+            } => {
+                return Err(InterpError::NonLinearDerivative(
+                    format!("{:?}", f.exprs[arg.index()].kind)
+                        .chars()
+                        .take(60)
+                        .collect(),
+                ));
+            }
+            Expr::StateDifferential { var, axis } => match axis {
+                Axis::X => fr.state.dx(*var).clone(),
+                Axis::Y => fr.state.dy(*var).clone(),
+            },
             Expr::Assign { place, op, value } => {
                 let (root, steps) = self.resolve(fr, place)?;
                 let v = self.eval(fr, *value)?;
@@ -827,117 +847,6 @@ impl<'m> Interpreter<'m> {
                 let n = to.component_count().expect("validated IR: lane conversion") as usize;
                 let kind = to.scalar().expect("validated IR: lane conversion");
                 v.lanes().convert(kind).broadcast(n).into_value(to)
-            }
-        })
-    }
-
-    /// Single-point `ddx`/`ddy`: forward-mode derivative using the state differentials.
-    fn derivative(&self, fr: &mut Frame<'_>, e: ExprId, axis: Axis) -> R<Value> {
-        let node = &fr.f.exprs[e.index()];
-        let ty = &node.ty;
-        let zero = || Value::zero(ty, self.m);
-        Ok(match &node.kind {
-            Expr::Literal(_) | Expr::Load(_) | Expr::Derivative { .. } => zero(),
-            Expr::State(v) => match axis {
-                Axis::X => fr.state.dx(*v).clone(),
-                Axis::Y => fr.state.dy(*v).clone(),
-            },
-            Expr::Unary {
-                op: UnaryOp::Neg,
-                arg,
-            } => {
-                let d = self.derivative(fr, *arg, axis)?;
-                unary(UnaryOp::Neg, &d, ty)
-            }
-            Expr::Binary {
-                op: op @ (BinaryOp::Add | BinaryOp::Sub),
-                lhs,
-                rhs,
-            } => {
-                let (da, db) = (
-                    self.derivative(fr, *lhs, axis)?,
-                    self.derivative(fr, *rhs, axis)?,
-                );
-                binary(*op, &da, self.ty(fr, *lhs), &db, self.ty(fr, *rhs), ty)
-            }
-            Expr::Binary {
-                op: op @ (BinaryOp::Mul | BinaryOp::MatMul),
-                lhs,
-                rhs,
-            } => {
-                // Product rule: d(a*b) = da*b + a*db.
-                let (lt, rt) = (self.ty(fr, *lhs), self.ty(fr, *rhs));
-                let (a, b) = (self.eval(fr, *lhs)?, self.eval(fr, *rhs)?);
-                let (da, db) = (
-                    self.derivative(fr, *lhs, axis)?,
-                    self.derivative(fr, *rhs, axis)?,
-                );
-                let t1 = binary(*op, &da, lt, &b, rt, ty);
-                let t2 = binary(*op, &a, lt, &db, rt, ty);
-                binary(BinaryOp::Add, &t1, ty, &t2, ty, ty)
-            }
-            Expr::Binary {
-                op: BinaryOp::Div,
-                lhs,
-                rhs,
-            } if !ty.is_int_based() => {
-                // Quotient rule: d(a/b) = (da*b - a*db) / (b*b).
-                let (lt, rt) = (self.ty(fr, *lhs), self.ty(fr, *rhs));
-                let (a, b) = (self.eval(fr, *lhs)?, self.eval(fr, *rhs)?);
-                let (da, db) = (
-                    self.derivative(fr, *lhs, axis)?,
-                    self.derivative(fr, *rhs, axis)?,
-                );
-                let num = binary(
-                    BinaryOp::Sub,
-                    &binary(BinaryOp::Mul, &da, lt, &b, rt, ty),
-                    ty,
-                    &binary(BinaryOp::Mul, &a, lt, &db, rt, ty),
-                    ty,
-                    ty,
-                );
-                let bb = binary(BinaryOp::Mul, &b, rt, &b, rt, rt);
-                binary(BinaryOp::Div, &num, ty, &bb, rt, ty)
-            }
-            Expr::Select { cond, then, else_ } => {
-                let c = self.eval(fr, *cond)?.b();
-                self.derivative(fr, if c { *then } else { *else_ }, axis)?
-            }
-            Expr::Convert { arg } if ty.is_float_based() => {
-                let from = self.ty(fr, *arg);
-                if from.is_float_based() {
-                    let d = self.derivative(fr, *arg, axis)?;
-                    self.convert(d, from, ty)?
-                } else {
-                    zero()
-                }
-            }
-            Expr::Construct { args } => {
-                let mut parts = Vec::with_capacity(args.len());
-                for a in args {
-                    parts.push(self.derivative(fr, *a, axis)?);
-                }
-                construct(parts, ty)
-            }
-            Expr::Swizzle { base, lanes } => {
-                let d = self.derivative(fr, *base, axis)?;
-                let idx: Vec<usize> = lanes.iter().map(|&l| usize::from(l)).collect();
-                d.lanes().select(&idx).into_value(ty)
-            }
-            Expr::Field { base, field } => match self.derivative(fr, *base, axis)? {
-                Value::Struct(mut fs) => fs.swap_remove(*field as usize),
-                _ => zero(),
-            },
-            Expr::Index { base, index } => {
-                let bt = self.ty(fr, *base);
-                let d = self.derivative(fr, *base, axis)?;
-                let i = self.eval(fr, *index)?.i();
-                self.child(&d, bt, &Step::Index(i)).unwrap_or_else(zero)
-            }
-            other => {
-                return Err(InterpError::NonLinearDerivative(
-                    format!("{other:?}").chars().take(60).collect(),
-                ));
             }
         })
     }

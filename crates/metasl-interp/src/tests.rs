@@ -546,10 +546,24 @@ fn single_point_derivatives_use_state_differentials() {
     let scaled = f.bin(BinaryOp::Mul, p, two3);
     let n = f.e(Expr::State(StateVar::Normal), Type::FLOAT3);
     let sum = f.bin(BinaryOp::Add, scaled, n);
+    // Its single-point form, as sema writes it: dx(p) * two3 + p * convert(0.0) + dx(n).
+    let differential =
+        |f: &mut B, var| f.e(Expr::StateDifferential { var, axis: Axis::X }, Type::FLOAT3);
+    let (dp, dn) = (
+        differential(&mut f, StateVar::Position),
+        differential(&mut f, StateVar::Normal),
+    );
+    let zero = f.float(0.0);
+    let zero3 = f.e(Expr::Convert { arg: zero }, Type::FLOAT3);
+    let t1 = f.bin(BinaryOp::Mul, dp, two3);
+    let t2 = f.bin(BinaryOp::Mul, p, zero3);
+    let dscaled = f.bin(BinaryOp::Add, t1, t2);
+    let dsum = f.bin(BinaryOp::Add, dscaled, dn);
     let d = f.e(
         Expr::Derivative {
             axis: Axis::X,
             arg: sum,
+            single_point: Some(dsum),
         },
         Type::FLOAT3,
     );

@@ -3,9 +3,11 @@
 //! One item per paragraph in module order. Expressions print as nested trees in MetaSL-like syntax
 //! with these markers so that the text is unambiguous: locals are `name#id`, shader variables
 //! `self.name`, user calls `name#fn(...)`, conversions `convert<T>(x)`, constructors `T{...}`,
-//! matrix products `matmul(a, b)`, place arguments `&place`. Literals carry a suffix when the node
-//! type is not the literal's default (`1.5h`, `2.0d`, `4 as Bsdf_components`). Tolerates invalid
-//! modules (out-of-range ids print as `?`), so it can be used to debug a validation failure.
+//! matrix products `matmul(a, b)`, place arguments `&place`, derivatives `ddx(arg; single_point:
+//! form)` (`none` without a form) and state differentials `dx(state::name)`. Literals carry a
+//! suffix when the node type is not the literal's default (`1.5h`, `2.0d`, `4 as Bsdf_components`).
+//! Tolerates invalid modules (out-of-range ids print as `?`), so it can be used to debug a
+//! validation failure.
 
 use crate::expr::{Arg, Block, Expr, ExprId, Literal, Place, PlaceRoot, Projection, Stmt, UnaryOp};
 use crate::module::{Annotation, ConstValue, Function, FunctionKind, Module, ShaderKind, VarRole};
@@ -406,12 +408,24 @@ impl Dumper<'_> {
                 format!("{}#{}({})", fn_name(m, func.0), func.0, self.args(args))
             }
             Expr::Builtin { func, args } => format!("{}({})", func.name(), self.args(args)),
-            Expr::Derivative { axis, arg } => {
+            Expr::Derivative {
+                axis,
+                arg,
+                single_point,
+            } => {
                 let n = match axis {
                     crate::Axis::X => "ddx",
                     crate::Axis::Y => "ddy",
                 };
-                format!("{n}({})", self.expr(*arg))
+                let form = single_point.map_or("none".to_owned(), |d| self.expr(d));
+                format!("{n}({}; single_point: {form})", self.expr(*arg))
+            }
+            Expr::StateDifferential { var, axis } => {
+                let n = match axis {
+                    crate::Axis::X => "dx",
+                    crate::Axis::Y => "dy",
+                };
+                format!("{n}(state::{})", var.name())
             }
             Expr::Assign { place, op, value } => {
                 let o = op.map_or("", |o| o.symbol());

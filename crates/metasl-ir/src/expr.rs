@@ -216,8 +216,23 @@ pub enum Expr {
     Derivative {
         /// Direction.
         axis: Axis,
-        /// Linear in state variables in single-point mode.
+        /// The expression differentiated, as written. Quad kernels differentiate it by lane
+        /// differences; single-point kernels do not evaluate it.
         arg: ExprId,
+        /// The single-point form sema built from `arg`: an ordinary expression of this node's type
+        /// computing the derivative from the state differentials ([`Expr::StateDifferential`]) by
+        /// the forward-mode rules. What single-point kernels evaluate. `None` when the argument is
+        /// outside the rules (only when sema allows non-linear derivatives): single-point kernels
+        /// fail there.
+        single_point: Option<ExprId>,
+    },
+    /// d/dx or d/dy of a state variable: the host's differential, typed like the variable. Sema
+    /// writes it into the single-point form of [`Expr::Derivative`].
+    StateDifferential {
+        /// A floating-point state variable (or an array of them).
+        var: StateVar,
+        /// `X` for d/dx, `Y` for d/dy.
+        axis: Axis,
     },
     /// Assignment (`op`: compound assignment); the value is the stored value.
     Assign {
@@ -244,7 +259,9 @@ pub type Operands = smallvec::SmallVec<[ExprId; 4]>;
 
 impl Expr {
     /// Every operand node this expression reads, in evaluation order (place index expressions
-    /// included). Inline up to four: the validator and the lowering ask for every node's.
+    /// included). Inline up to four: the validator and the lowering ask for every node's. A
+    /// `Derivative` lists its argument, then its single-point form: an engine evaluates one of
+    /// them.
     pub fn operands(&self) -> Operands {
         fn place(p: &Place, out: &mut Operands) {
             for proj in &p.path {
@@ -263,10 +280,14 @@ impl Expr {
         }
         let mut out = Operands::new();
         match self {
-            Expr::Literal(_) | Expr::State(_) => {}
+            Expr::Literal(_) | Expr::State(_) | Expr::StateDifferential { .. } => {}
             Expr::Load(p) | Expr::IncDec { place: p, .. } => place(p, &mut out),
-            Expr::Unary { arg, .. } | Expr::Convert { arg } | Expr::Derivative { arg, .. } => {
-                out.push(*arg)
+            Expr::Unary { arg, .. } | Expr::Convert { arg } => out.push(*arg),
+            Expr::Derivative {
+                arg, single_point, ..
+            } => {
+                out.push(*arg);
+                out.extend(*single_point);
             }
             Expr::Binary { lhs, rhs, .. } => out.extend([*lhs, *rhs]),
             Expr::Select { cond, then, else_ } => out.extend([*cond, *then, *else_]),

@@ -704,12 +704,32 @@ impl<'a> FnCheck<'a> {
                 })?;
                 want_with(sig.ret == *ty, &|| format!("builtin `{}`", func.name()))
             }
-            Expr::Derivative { arg, .. } => {
+            Expr::Derivative {
+                arg, single_point, ..
+            } => {
                 let a = self.ty(*arg)?;
                 want(
                     a == ty && crate::builtins::set_s().contains(a),
                     "derivative",
-                )
+                )?;
+                match single_point {
+                    Some(d) => want(self.ty(*d)? == ty, "single-point form of a derivative"),
+                    None => Ok(()),
+                }
+            }
+            Expr::StateDifferential { var, .. } => {
+                let vt = var.ty();
+                let float = match &vt {
+                    Type::Array(e, _) => e.is_float_based(),
+                    t => t.is_float_based(),
+                };
+                if !float {
+                    return Err(format!(
+                        "differential of `state::{}`, which is not floating-point",
+                        var.name()
+                    ));
+                }
+                want(vt == *ty, "state differential")
             }
             Expr::Assign { place, op, value } => {
                 let p = self.place_type(place, true)?;

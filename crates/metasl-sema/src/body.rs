@@ -9,13 +9,16 @@
 //! switches) and the entry point [`FnLower::lower`] live here; each submodule is one `impl FnLower`
 //! block for one concern: [`statements`] (blocks, control flow, `switch`), [`locals`] (local
 //! declarations), [`expressions`] (literals, names, operators, assignment), [`places`] (l-values,
-//! member and index reads), [`calls`] (user and builtin calls, derivatives), [`constructors`]
-//! (constructors and initialiser lists) and [`conversions`] (implicit conversions). Submodules share
-//! the types declared here and call each other's methods; none imports another.
+//! member and index reads), [`calls`] (user and builtin calls, the linearity of derivative
+//! arguments), [`derivative`] (the single-point form of `ddx`/`ddy`: the forward-mode rules written
+//! as IR nodes), [`constructors`] (constructors and initialiser lists) and [`conversions`] (implicit
+//! conversions). Submodules share the types declared here and call each other's methods; none
+//! imports another.
 
 mod calls;
 mod constructors;
 mod conversions;
+mod derivative;
 mod expressions;
 mod locals;
 mod places;

@@ -1,13 +1,13 @@
 //! The expression dispatch: one `match` over [`Expr`] sending each node to its lowering, plus the nodes
 //! lowered here directly (literals, unary operators, `?:` with a branch, swizzles, constructors,
-//! assignments and `++`/`--`, state variables).
+//! assignments and `++`/`--`, state variables and their differentials, single-point derivatives).
 
 use crate::error::Result;
 use crate::layout::{array_stride, field_offset, is_flat, lane_count, size_align};
 use cranelift_codegen::ir::condcodes::IntCC;
 use cranelift_codegen::ir::{Block, InstBuilder, Value, types};
 use cranelift_module::Module;
-use metasl_ir::{Expr, ExprId, Literal, Scalar, StateVar, Type, UnaryOp};
+use metasl_ir::{Axis, Expr, ExprId, Literal, Scalar, StateVar, Type, UnaryOp};
 use smallvec::smallvec;
 
 use crate::lower::place::{literal_index, struct_field};
@@ -113,7 +113,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Expr::Call { func, args } => self.call(*func, args),
             Expr::Builtin { func, args } => self.builtin(*func, args, ty),
-            Expr::Derivative { axis, arg } => self.derivative(*arg, *axis),
+            // Single-point: the form sema built from the argument (dialect section 8).
+            Expr::Derivative {
+                single_point: Some(d),
+                ..
+            } => self.expr(*d),
+            Expr::Derivative {
+                single_point: None, ..
+            } => Err(unsupported(
+                "derivative of a non-linear expression (needs a quad kernel)",
+            )),
+            Expr::StateDifferential { var, axis } => {
+                let block = match axis {
+                    Axis::X => self.state_dx,
+                    Axis::Y => self.state_dy,
+                };
+                self.state_var(*var, block)
+            }
             Expr::Assign { place, op, value } => {
                 let loc = self.place(place)?;
                 let v = self.expr(*value)?;

@@ -47,13 +47,15 @@
 //! - `place`: places (`read_loc`/`write_loc`), fields and indices, bounds checks;
 //! - `call`: inlined and out-of-line calls of IR functions, calls through the runtime table;
 //! - `arith`: operators, comparisons, conversions, guarded integer division, float helpers;
-//! - `builtin`: the builtin dispatch and one file per family (math, geometry, colour, BSDF, texture);
-//! - `derivative`: `ddx`/`ddy` by forward-mode differentiation.
+//! - `builtin`: the builtin dispatch and one file per family (math, geometry, colour, BSDF, texture).
+//!
+//! Single-point `ddx`/`ddy` need no rules here: an `Expr::Derivative` lowers its single-point form,
+//! which sema built from ordinary nodes and `Expr::StateDifferential` reads of the
+//! `state_dx`/`state_dy` blocks.
 
 mod arith;
 mod builtin;
 mod call;
-mod derivative;
 mod expr;
 mod place;
 mod stmt;

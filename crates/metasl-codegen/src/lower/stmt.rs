@@ -73,7 +73,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let ok = match &node.kind {
                 Expr::Literal(lit) => !matches!(lit, Literal::String(_)),
                 Expr::Load(place) => self.plain_place(place),
-                Expr::State(_) => true,
+                Expr::State(_) | Expr::StateDifferential { .. } => true,
                 Expr::Unary { .. } | Expr::Construct { .. } | Expr::Swizzle { .. } => true,
                 Expr::Field { .. } => true,
                 Expr::Convert { arg } => {

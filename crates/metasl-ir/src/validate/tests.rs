@@ -211,15 +211,138 @@ fn builtin_calls_must_match_an_overload() {
     // ... which is accepted.
     let mut f = baseline();
     let s = f.e(Expr::State(StateVar::Normal), Type::FLOAT3);
+    let ds = f.e(
+        Expr::StateDifferential {
+            var: StateVar::Normal,
+            axis: Axis::X,
+        },
+        Type::FLOAT3,
+    );
     let d = f.e(
         Expr::Derivative {
             axis: Axis::X,
             arg: s,
+            single_point: Some(ds),
         },
         Type::FLOAT3,
     );
     f.f.body.insert(0, Stmt::Expr(d));
     validate(&module(vec![f.f])).unwrap();
+}
+
+/// `ddx(state::position * k)` with its single-point form `dx(state::position) * k + state::position
+/// * 0`, as sema writes it; returns the function and the derivative node.
+fn derivative_of_product() -> (F, ExprId) {
+    let mut f = baseline();
+    let p = f.e(Expr::State(StateVar::Position), Type::FLOAT3);
+    let k = f.float(2.0);
+    let k3 = f.e(Expr::Convert { arg: k }, Type::FLOAT3);
+    let prod = f.bin(BinaryOp::Mul, p, k3);
+    let dp = f.e(
+        Expr::StateDifferential {
+            var: StateVar::Position,
+            axis: Axis::X,
+        },
+        Type::FLOAT3,
+    );
+    let zero = f.float(0.0);
+    let zero3 = f.e(Expr::Convert { arg: zero }, Type::FLOAT3);
+    let t1 = f.bin(BinaryOp::Mul, dp, k3);
+    let t2 = f.bin(BinaryOp::Mul, p, zero3);
+    let form = f.bin(BinaryOp::Add, t1, t2);
+    let d = f.e(
+        Expr::Derivative {
+            axis: Axis::X,
+            arg: prod,
+            single_point: Some(form),
+        },
+        Type::FLOAT3,
+    );
+    f.f.body.insert(0, Stmt::Expr(d));
+    (f, d)
+}
+
+#[test]
+fn derivatives_carry_a_single_point_form() {
+    let (f, d) = derivative_of_product();
+    // The form is an operand (after the argument), typed like the derivative.
+    let Expr::Derivative {
+        arg, single_point, ..
+    } = &f.f.exprs[d.index()].kind
+    else {
+        unreachable!()
+    };
+    let form = single_point.expect("a form");
+    assert_eq!(
+        f.f.exprs[d.index()].kind.operands().as_slice(),
+        &[*arg, form]
+    );
+    let m = module(vec![f.f.clone()]);
+    validate(&m).unwrap();
+    let text = crate::dump(&m);
+    assert!(
+        text.contains(
+            "ddx((state::position * convert<float3>(2.0)); single_point: \
+             ((dx(state::position) * convert<float3>(2.0)) + \
+             (state::position * convert<float3>(0.0))))"
+        ),
+        "{text}"
+    );
+
+    // Without a form (an argument outside the rules): still valid, and dumped as such.
+    let mut g = F { f: f.f.clone() };
+    if let Expr::Derivative { single_point, .. } = &mut g.f.exprs[d.index()].kind {
+        *single_point = None;
+    }
+    let m = module(vec![g.f]);
+    validate(&m).unwrap();
+    assert!(crate::dump(&m).contains("single_point: none)"));
+
+    // A form of another type.
+    let mut g = F { f: f.f.clone() };
+    let one = g.float(1.0);
+    if let Expr::Derivative { single_point, .. } = &mut g.f.exprs[d.index()].kind {
+        *single_point = Some(one);
+    }
+    rejects(&module(vec![g.f]), "single-point form of a derivative");
+
+    // A form out of range.
+    let mut g = F { f: f.f.clone() };
+    if let Expr::Derivative { single_point, .. } = &mut g.f.exprs[d.index()].kind {
+        *single_point = Some(ExprId(9999));
+    }
+    rejects(&module(vec![g.f]), "out of range");
+
+    // A form that is the derivative itself.
+    let mut g = F { f: f.f.clone() };
+    if let Expr::Derivative { single_point, .. } = &mut g.f.exprs[d.index()].kind {
+        *single_point = Some(d);
+    }
+    rejects(&module(vec![g.f]), "cycle");
+
+    // A differential typed unlike its state variable.
+    let mut g = F { f: f.f.clone() };
+    let bad = g.e(
+        Expr::StateDifferential {
+            var: StateVar::Position,
+            axis: Axis::Y,
+        },
+        Type::FLOAT2,
+    );
+    g.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![g.f]), "state differential");
+
+    // Differentials exist only for floating-point state variables.
+    let mut g = f;
+    let bad = g.e(
+        Expr::StateDifferential {
+            var: StateVar::RayType,
+            axis: Axis::X,
+        },
+        Type::String,
+    );
+    g.f.body.insert(0, Stmt::Expr(bad));
+    rejects(&module(vec![g.f]), "not floating-point");
 }
 
 #[test]

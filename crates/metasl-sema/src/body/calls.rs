@@ -1,6 +1,6 @@
 //! Calls: array constructors `T[N](...)`, methods of the current shader, global functions and
 //! builtins, overload resolution with `out`/`inout` arguments as places, and the linearity rule for
-//! `ddx`/`ddy` arguments.
+//! `ddx`/`ddy` arguments (their single-point form is built in `derivative`).
 
 use super::{FnLower, PlaceResult, Typed};
 use crate::context::suggest;
@@ -125,8 +125,17 @@ impl FnLower<'_> {
                     return None;
                 }
                 let axis = if b == Builtin::Ddx { Axis::X } else { Axis::Y };
+                let single_point = self.single_point(arg, axis);
                 return Some((
-                    self.push(Expr::Derivative { axis, arg }, ret.clone(), span),
+                    self.push(
+                        Expr::Derivative {
+                            axis,
+                            arg,
+                            single_point,
+                        },
+                        ret.clone(),
+                        span,
+                    ),
                     ret,
                 ));
             }

@@ -1,7 +1,7 @@
 //! Builtins: evaluating their arguments, and the one dispatch `match` over [`Builtin`] that sends each to
 //! the lowering of its family (`math`, `geometry`, `color`, `bsdf`, `texture`; `ddx`/`ddy` are
-//! `Expr::Derivative`, see `derivative`). The dispatch names every builtin and has no wildcard arm, so
-//! a new builtin without a lowering is a compile error. Which builtins are inline and which are calls,
+//! `Expr::Derivative`, lowered in `expr`). The dispatch names every builtin and has no wildcard arm,
+//! so a new builtin without a lowering is a compile error. Which builtins are inline and which are calls,
 //! and why, is tabled in `crates/metasl-codegen/README.md`.
 
 mod bsdf;

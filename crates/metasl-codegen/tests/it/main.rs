@@ -6,6 +6,7 @@
 mod alias_regions;
 mod aot;
 mod control_flow_shape;
+mod derivatives;
 mod fastmath;
 mod fastmath_edges;
 mod inline_lowerings;

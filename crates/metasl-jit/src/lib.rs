@@ -40,9 +40,9 @@ pub use instance::{FloatOutput, Instance, MethodHandle};
 pub use marshal::{read_value, write_value};
 pub use metasl_codegen::{MathMode, OptLevel};
 pub use metasl_ir::{StateVar, Type};
-pub use metasl_value::Value;
 /// Textures a host makes or loads itself and binds with [`Unit::instantiate_with_textures`].
 pub use metasl_runtime::{Texture, TextureHandle, TextureKind, TextureStore};
+pub use metasl_value::Value;
 pub use reflection::{FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
 pub use state_block::{StateBlock, state_layout};
 pub use unit::{FunctionHandle, Unit};

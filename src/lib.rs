@@ -34,8 +34,8 @@ pub use metasl_interp as interp;
 pub use metasl_ir as ir;
 pub use metasl_jit as jit;
 pub use metasl_jit::{
-    CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, MathMode, MethodHandle,
-    StateBlock, Texture, TextureHandle, TextureStore, Unit,
+    CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, InterruptHandle, MathMode,
+    MethodHandle, StateBlock, Texture, TextureHandle, TextureStore, Unit,
 };
 pub use metasl_sema as sema;
 pub use metasl_sema::pipeline::Source;

@@ -8,8 +8,9 @@
 //!   be 39 MiB);
 //! - errors instead of undefined behaviour: wrong argument counts and types, unknown names, compile
 //!   errors rendered as `FILE:LINE:COL: error:`;
-//! - the loop bound (`EngineConfig::loop_bound`): infinite and long loops end with
-//!   `CallError::LoopLimit`, loops within the bound complete, and without a bound long loops complete;
+//! - the budget (`EngineConfig::budget`): infinite and long loops end with
+//!   `CallError::BudgetExhausted`, loops within the budget complete, and without a budget long loops
+//!   complete (both engines at the budget's edge, call trees and interrupts: `budget`);
 //! - defined behaviour of compiled code (dialect section 10) with runtime operands;
 //! - fast math: `MathMode::Fast` sin/cos/exp/log/pow stay within the bounds of the accuracy table in
 //!   `crates/metasl-codegen/src/fastmath.rs` (checked against the table's text), and fast mode is bit
@@ -528,7 +529,7 @@ fn compile_errors_are_rendered_with_file_line_and_column() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Loop bound
+// Budget
 // ---------------------------------------------------------------------------------------------
 
 const LOOPS: &str = r#"
@@ -546,30 +547,30 @@ shader Spinner {
 "#;
 
 #[test]
-fn loop_bound_stops_infinite_and_long_loops() {
+fn budget_stops_infinite_and_long_loops() {
     let _g = serial();
     let bounded = compile_with(
         EngineConfig {
-            loop_bound: Some(10_000),
+            budget: Some(10_000),
             ..EngineConfig::default()
         },
         LOOPS,
     );
     assert_eq!(
         bounded.call("spin", &[]).unwrap_err(),
-        CallError::LoopLimit(10_000)
+        CallError::BudgetExhausted(10_000)
     );
     assert_eq!(
         bounded.call("nested", &[Value::Int(1000)]).unwrap_err(),
-        CallError::LoopLimit(10_000)
+        CallError::BudgetExhausted(10_000)
     );
     assert_eq!(
         bounded
             .call("counted", &[Value::Int(i32::MAX)])
             .unwrap_err(),
-        CallError::LoopLimit(10_000)
+        CallError::BudgetExhausted(10_000)
     );
-    // Within the bound: completes, and the budget is per call, not cumulative.
+    // Within the budget: completes, and the budget is per call, not cumulative.
     for _ in 0..5 {
         assert_eq!(
             call(&bounded, "nested", &[Value::Int(50)]),
@@ -580,12 +581,12 @@ fn loop_bound_stops_infinite_and_long_loops() {
             Value::Int(18000)
         );
     }
-    // A method too; the instance works again after hitting the limit.
+    // A method too; the instance works again after running out.
     let mut inst = bounded
         .instantiate("Spinner", &[("n", Value::Int(1 << 30))])
         .unwrap();
     let state = StateBlock::new();
-    assert_eq!(inst.shade(&state), Err(CallError::LoopLimit(10_000)));
+    assert_eq!(inst.shade(&state), Err(CallError::BudgetExhausted(10_000)));
     let mut ok = bounded.instantiate("Spinner", &[]).unwrap();
     ok.shade(&state).unwrap();
     assert_eq!(ok.get("out_n"), Some(Value::Int(5)));

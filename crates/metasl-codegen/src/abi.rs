@@ -3,7 +3,8 @@
 //!
 //! Every lowered IR function is an exported entry `extern "C" fn(*mut CallContext) -> u32` named
 //! [`entry_symbol`] with [`entry_signature`]: the [`CallContext`] points to the runtime table and
-//! to the host blocks, and the returned status is [`STATUS_OK`] or [`STATUS_LOOP_LIMIT`]. The
+//! to the host blocks, and the returned status is [`STATUS_OK`], [`STATUS_BUDGET_EXHAUSTED`] or
+//! [`STATUS_INTERRUPTED`] (the budget and interrupt checks, [`CallContext::budget`]). The
 //! argument block of a function is [`arg_layout`], the instance block of a shader
 //! [`instance_layout`], and the byte layout of every value in any block is [`layout`]. Out-of-line
 //! calls between entries use the same ABI, on the stack limits [`MAX_STACK_BYTES`] and
@@ -38,15 +39,27 @@ pub struct CallContext {
     pub instance: *mut u8,
     /// Argument block of the function ([`arg_layout`]).
     pub args: *mut u8,
-    /// Loop iterations left for this call (used when compiled with a loop bound).
-    pub loop_budget: u64,
+    /// Units of work left for this call, when compiled with budget checks
+    /// ([`LowerOptions::budget_checks`](crate::lower::LowerOptions::budget_checks)): one is spent on
+    /// entering any IR function but initialisers (inlined or not, the entry itself included) and one
+    /// on each loop back edge. The entry writes back what is left when it returns [`STATUS_OK`].
+    pub budget: u64,
+    /// The interrupt flag, when compiled with interrupt checks
+    /// ([`LowerOptions::interrupt_checks`](crate::lower::LowerOptions::interrupt_checks)): read at
+    /// every point where the budget is checked; once it is set (from any thread), the call ends with
+    /// [`STATUS_INTERRUPTED`]. Unused (and may be null) otherwise.
+    pub interrupt: *const std::sync::atomic::AtomicBool,
 }
 
 /// The call completed.
 pub const STATUS_OK: u32 = 0;
 
-/// The call ran out of loop iterations and was ended; its results are unspecified.
-pub const STATUS_LOOP_LIMIT: u32 = 1;
+/// The call ran out of budget ([`CallContext::budget`]) and was ended; its results are unspecified.
+pub const STATUS_BUDGET_EXHAUSTED: u32 = 1;
+
+/// The call found the interrupt flag ([`CallContext::interrupt`]) set and was ended; its results are
+/// unspecified.
+pub const STATUS_INTERRUPTED: u32 = 2;
 
 /// Largest stack use of one entry point (local arrays and temporaries), in bytes.
 pub const MAX_STACK_BYTES: u32 = 1 << 20;

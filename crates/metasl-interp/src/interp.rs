@@ -15,6 +15,8 @@ use metasl_runtime::{TextureStore, spectrum};
 use metasl_value::plan::{BindError, Follow, Plan, Source, runtime_texture_kind};
 use metasl_value::{State, Value};
 use std::cell::{Cell, RefCell};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Why a call failed. Validated IR never fails otherwise: every defined-behaviour case of dialect
 /// section 10 yields a value.
@@ -23,9 +25,14 @@ pub enum InterpError {
     /// The module did not validate.
     #[error(transparent)]
     Invalid(#[from] ValidationError),
-    /// More loop iterations than [`Options::max_loop_iterations`] in one host call.
-    #[error("loop iteration limit of {0} exceeded")]
-    LoopLimit(u64),
+    /// The host call would have spent more than its [`Options::budget`] of this many units (one per
+    /// function entered, one per loop iteration that goes round again). The JIT's
+    /// `CallError::BudgetExhausted` is the same failure, with the same message.
+    #[error("budget of {0} units exceeded (one per function entered and loop iteration)")]
+    BudgetExhausted(u64),
+    /// The [`Options::interrupt`] flag was set at a check point (a function entry or a loop back edge).
+    #[error("interrupted")]
+    Interrupted,
     /// The host passed arguments or inputs that do not fit.
     #[error("bad arguments: {0}")]
     BadArguments(String),
@@ -40,19 +47,22 @@ pub enum InterpError {
     Texture(String),
 }
 
-/// Interpreter settings.
-#[derive(Clone, Debug)]
+/// Interpreter settings. The defaults are the JIT's (`EngineConfig::default()`): no budget, no
+/// interrupt flag.
+#[derive(Clone, Debug, Default)]
 pub struct Options {
-    /// Loop iterations allowed per host call (all loops, nested calls included).
-    pub max_loop_iterations: u64,
-}
-
-impl Default for Options {
-    fn default() -> Options {
-        Options {
-            max_loop_iterations: 10_000_000,
-        }
-    }
+    /// The units of work each host call may spend (all of it: nested calls, loops, and for
+    /// [`Interpreter::instantiate`] each initialiser run on its own): one on entering any function or
+    /// method (the called one itself and every one it calls; initialisers, single expressions, spend
+    /// nothing) and one on every loop iteration that goes round again (a back edge; a loop left by
+    /// `break` or `return` spends nothing more). A call that would spend more fails with
+    /// [`InterpError::BudgetExhausted`]. These are the points and the order where the JIT checks
+    /// (`EngineConfig::budget`), so a program completes or fails alike in both engines. `None`:
+    /// unbounded.
+    pub budget: Option<u64>,
+    /// A flag read at every check point (after the budget): once another thread sets it, running and
+    /// later calls fail with [`InterpError::Interrupted`] until it is cleared.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// The reference interpreter for one module.
@@ -138,6 +148,34 @@ impl<'m> Interpreter<'m> {
         self.m
     }
 
+    /// Changes [`Options::budget`] for the calls that follow.
+    pub fn set_budget(&mut self, budget: Option<u64>) {
+        self.options.budget = budget;
+    }
+
+    /// A new host call starts with the whole budget.
+    fn refill_budget(&self) {
+        self.budget.set(self.options.budget.unwrap_or(0));
+    }
+
+    /// A check point: a function entry or a loop back edge. Spends one unit of the budget, then reads
+    /// the interrupt flag (the JIT's order, `metasl_codegen::lower`).
+    fn check_point(&self) -> R<()> {
+        if let Some(total) = self.options.budget {
+            let left = self.budget.get();
+            if left == 0 {
+                return Err(InterpError::BudgetExhausted(total));
+            }
+            self.budget.set(left - 1);
+        }
+        if let Some(flag) = &self.options.interrupt
+            && flag.load(Ordering::Relaxed)
+        {
+            return Err(InterpError::Interrupted);
+        }
+        Ok(())
+    }
+
     /// The texture store (to insert textures and bind their handles as inputs).
     pub fn textures(&self) -> std::cell::RefMut<'_, TextureStore> {
         self.textures.borrow_mut()
@@ -168,7 +206,7 @@ impl<'m> Interpreter<'m> {
                 func.name
             )));
         }
-        self.budget.set(self.options.max_loop_iterations);
+        self.refill_budget();
         self.host_call(func, args, None, state)
     }
 
@@ -240,7 +278,7 @@ impl<'m> Interpreter<'m> {
                     Value::Texture(handle)
                 }
                 Source::Run(init) => {
-                    self.budget.set(self.options.max_loop_iterations);
+                    self.refill_budget();
                     self.invoke(self.m.function(init), Vec::new(), None, &state)?
                         .0
                 }
@@ -306,7 +344,7 @@ impl<'m> Interpreter<'m> {
         for f in &inst.follows {
             f.apply(state, &mut inst.vars[f.var]);
         }
-        self.budget.set(self.options.max_loop_iterations);
+        self.refill_budget();
         self.host_call(
             self.m.function(id),
             args,
@@ -323,6 +361,11 @@ impl<'m> Interpreter<'m> {
         shader: Option<(ShaderId, &mut Vec<Value>)>,
         state: &State,
     ) -> R<(Value, Vec<Value>)> {
+        // Initialisers (global constants and defaults) are single expressions: no check point of
+        // their own, as in the JIT.
+        if func.kind != FunctionKind::Init {
+            self.check_point()?;
+        }
         let mut locals: Vec<Value> = func
             .locals
             .iter()
@@ -377,11 +420,6 @@ impl<'m> Interpreter<'m> {
                 return self.block(fr, if c { then } else { else_ });
             }
             Stmt::Loop { body, continuing } => loop {
-                let left = self.budget.get();
-                if left == 0 {
-                    return Err(InterpError::LoopLimit(self.options.max_loop_iterations));
-                }
-                self.budget.set(left - 1);
                 match self.block(fr, body)? {
                     Flow::Break => break,
                     Flow::Return(v) => return Ok(Flow::Return(v)),
@@ -390,6 +428,8 @@ impl<'m> Interpreter<'m> {
                 if let Flow::Return(v) = self.block(fr, continuing)? {
                     return Ok(Flow::Return(v));
                 }
+                // Going round again: the back edge, where the JIT checks.
+                self.check_point()?;
             },
             Stmt::Switch { selector, cases } => {
                 let sel = self.eval(fr, *selector)?.i();

@@ -1,10 +1,12 @@
-//! Interpreter tests on hand-built IR: dialect section 10, control flow, out/inout, loop bound,
+//! Interpreter tests on hand-built IR: dialect section 10, control flow, out/inout, budget and interrupt,
 //! derivatives, builtins and shader instances (the text form's tests are in `metasl-value`).
 
 use crate::lanes::ValueExt;
 use crate::*;
 use metasl_ir::builder::{module, shader, shader_var};
 use metasl_ir::*;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// A one-function module under construction.
 type B = metasl_ir::builder::FnBuilder;
@@ -213,25 +215,51 @@ fn loops_continue_break() {
 }
 
 #[test]
-fn loop_bound_is_an_error() {
+fn budget_is_spent_on_function_entries_and_back_edges() {
+    fn with(
+        m: &Module,
+        budget: Option<u64>,
+        interrupt: Option<Arc<AtomicBool>>,
+    ) -> Interpreter<'_> {
+        Interpreter::with_options(m, Options { budget, interrupt }, Default::default()).unwrap()
+    }
+    // An empty function spends one unit: entering it.
+    let empty = module(vec![B::new("f", Type::Void).f]);
+    assert!(matches!(
+        with(&empty, Some(0), None).call_function(FunctionId(0), &[]),
+        Err(InterpError::BudgetExhausted(0))
+    ));
+    assert!(
+        with(&empty, Some(1), None)
+            .call_function(FunctionId(0), &[])
+            .is_ok()
+    );
+    // An endless loop spends one per back edge, and every call starts with the whole budget again.
     let mut f = B::new("f", Type::Void);
     f.f.body = vec![Stmt::Loop {
         body: vec![],
         continuing: vec![],
     }];
-    let m = module(vec![f.f]);
-    let it = Interpreter::with_options(
-        &m,
-        Options {
-            max_loop_iterations: 1000,
-        },
-        Default::default(),
-    )
-    .unwrap();
+    let spin = module(vec![f.f]);
+    let it = with(&spin, Some(1000), None);
+    for _ in 0..2 {
+        assert!(matches!(
+            it.call_function(FunctionId(0), &[]),
+            Err(InterpError::BudgetExhausted(1000))
+        ));
+    }
+    // A set interrupt flag stops it without a budget, at the entry already; cleared, calls run again.
+    let flag = Arc::new(AtomicBool::new(true));
     assert!(matches!(
-        it.call_function(FunctionId(0), &[]),
-        Err(InterpError::LoopLimit(1000))
+        with(&spin, None, Some(flag.clone())).call_function(FunctionId(0), &[]),
+        Err(InterpError::Interrupted)
     ));
+    flag.store(false, std::sync::atomic::Ordering::Relaxed);
+    assert!(
+        with(&empty, None, Some(flag))
+            .call_function(FunctionId(0), &[])
+            .is_ok()
+    );
 }
 
 /// switch (x) { case 1: r += 1; case 2: r += 10; break; case 3: r += 100; default: r += 1000; }

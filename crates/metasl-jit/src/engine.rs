@@ -25,9 +25,18 @@ pub struct EngineConfig {
     pub opt_level: OptLevel,
     /// The fast-compile tier: no mid-end optimisation and the single-pass register allocator.
     pub fast_compile: bool,
-    /// Bound on loop iterations per call: a call that runs longer ends with [`crate::CallError::LoopLimit`]
-    /// instead of hanging the host (for untrusted shaders). `None`: no bound and no check emitted.
-    pub loop_bound: Option<u64>,
+    /// The units of work each call may spend (for untrusted shaders): one on entering any function or
+    /// method (the called entry itself and every one it calls, inlined or not; not initialisers, which
+    /// are single expressions) and one on every loop iteration that goes round again. A call that would spend more ends with [`crate::CallError::BudgetExhausted`]
+    /// instead of hanging the host; the interpreter counts the same units
+    /// (`metasl_interp::Options::budget`), so a program fails or completes alike in both. `None`
+    /// (the default): no budget and no check emitted. [`crate::Unit::with_budget`] changes the amount per
+    /// unit without compiling again.
+    pub budget: Option<u64>,
+    /// Emit interrupt checks at the same points as the budget's: [`crate::Unit::interrupt_handle`] then
+    /// gives a handle that stops the unit's running and future calls from any thread
+    /// ([`crate::InterruptHandle`]). Off by default: no check emitted.
+    pub interruptible: bool,
     /// Folders where texture file names of input defaults are looked up.
     pub texture_search_paths: Vec<PathBuf>,
     /// Run Cranelift's IR verifier (default: in debug builds only).
@@ -56,7 +65,8 @@ impl Default for EngineConfig {
             math: MathMode::Precise,
             opt_level: OptLevel::Speed,
             fast_compile: false,
-            loop_bound: None,
+            budget: None,
+            interruptible: false,
             texture_search_paths: Vec::new(),
             verifier: cfg!(debug_assertions),
             specialize: false,
@@ -172,6 +182,7 @@ impl Engine {
             entries[f.index()].store(addr, Ordering::Release);
         }
         Ok(Unit {
+            budget: self.config.budget.unwrap_or(u64::MAX),
             inner: Arc::new(UnitInner {
                 arg_layouts: module
                     .functions
@@ -188,6 +199,10 @@ impl Engine {
                 code: Mutex::new(vec![code]),
                 engine: self.clone(),
                 serial: crate::unit::next_serial(),
+                interrupt: self
+                    .config
+                    .interruptible
+                    .then(crate::interrupt::InterruptHandle::new),
             }),
         })
     }
@@ -221,7 +236,8 @@ pub(crate) fn build_entries_with(
     let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
     let options = LowerOptions {
         math: config.math,
-        loop_bound: config.loop_bound.is_some(),
+        budget_checks: config.budget.is_some(),
+        interrupt_checks: config.interruptible,
         inline_limit: config.inline_limit,
         fuse_multiply_add: config.fuse_multiply_add,
     };

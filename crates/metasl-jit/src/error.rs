@@ -2,7 +2,7 @@
 //! complete.
 
 use metasl_codegen::CodegenError;
-use metasl_codegen::lower::STATUS_LOOP_LIMIT;
+use metasl_codegen::lower::{STATUS_BUDGET_EXHAUSTED, STATUS_INTERRUPTED};
 use metasl_diagnostics::Diagnostic;
 
 /// Everything that can go wrong.
@@ -46,9 +46,15 @@ pub enum CallError {
         /// What is wrong.
         why: String,
     },
-    /// The loop bound of the engine was exceeded.
-    #[error("the call ran more than {0} loop iterations and was stopped")]
-    LoopLimit(u64),
+    /// The call would have spent more than its budget of this many units of work (function entries and
+    /// loop iterations, [`crate::EngineConfig::budget`]) and was stopped; the interpreter's
+    /// `InterpError::BudgetExhausted` is the same failure, with the same message.
+    #[error("budget of {0} units exceeded (one per function entered and loop iteration)")]
+    BudgetExhausted(u64),
+    /// The unit's [`crate::InterruptHandle`] was set, and the call stopped at a check point (or did not
+    /// start); the interpreter's `InterpError::Interrupted` is the same failure.
+    #[error("interrupted")]
+    Interrupted,
     /// Code generation of a function compiled on its first call (or of a specialised `main`, or a
     /// listing) failed.
     #[error("code generation failed: {0}")]
@@ -83,7 +89,8 @@ impl PartialEq for CallError {
             (BadArguments { name: n1, why: y1 }, BadArguments { name: n2, why: y2 }) => {
                 n1 == n2 && y1 == y2
             }
-            (LoopLimit(a), LoopLimit(b)) => a == b,
+            (BudgetExhausted(a), BudgetExhausted(b)) => a == b,
+            (Interrupted, Interrupted) => true,
             (Codegen(a), Codegen(b)) => a.to_string() == b.to_string(),
             (LazyCompilePanicked, LazyCompilePanicked) => true,
             (ForeignHandle { what: a }, ForeignHandle { what: b }) => a == b,
@@ -107,7 +114,8 @@ impl PartialEq for CallError {
 #[inline(never)]
 pub(crate) fn status_error(status: u32, budget: u64) -> CallError {
     match status {
-        STATUS_LOOP_LIMIT => CallError::LoopLimit(budget),
+        STATUS_BUDGET_EXHAUSTED => CallError::BudgetExhausted(budget),
+        STATUS_INTERRUPTED => CallError::Interrupted,
         other => CallError::BadArguments {
             name: String::new(),
             why: format!("unexpected status {other}"),

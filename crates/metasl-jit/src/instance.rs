@@ -439,6 +439,13 @@ impl Instance {
         &self.store
     }
 
+    /// The unit's [`InterruptHandle`] ([`Unit::interrupt_handle`]): interrupting stops this instance's
+    /// calls and those of every other instance and clone of the unit. `None` unless the engine was
+    /// configured `interruptible`.
+    pub fn interrupt_handle(&self) -> Option<crate::InterruptHandle> {
+        self.unit.interrupt_handle()
+    }
+
     /// The unit this instance belongs to.
     pub fn unit(&self) -> &Unit {
         &self.unit

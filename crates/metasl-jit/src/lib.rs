@@ -1,7 +1,7 @@
 //! The embedding API of MetaSL: compile shaders to native code with Cranelift and call them.
 //!
 //! ```text
-//! Engine (configuration: math mode, opt level, loop bound, specialisation)
+//! Engine (configuration: math mode, opt level, budget and interrupts, specialisation)
 //!   └─ compile(source, name) -> Unit          compiled code + reflection; Clone, Send + Sync
 //!        ├─ call(function, &[Value])           any global function, typed arguments
 //!        └─ instantiate(shader, inputs) -> Instance    inputs bound (defaults where unset)
@@ -29,6 +29,7 @@ mod binding;
 mod engine;
 mod error;
 mod instance;
+mod interrupt;
 mod marshal;
 mod reflection;
 mod state_block;
@@ -37,6 +38,7 @@ mod unit;
 pub use engine::{Engine, EngineConfig};
 pub use error::{CallError, Error};
 pub use instance::{FloatOutput, Instance, MethodHandle};
+pub use interrupt::InterruptHandle;
 pub use marshal::{read_value, write_value};
 pub use metasl_codegen::{MathMode, OptLevel};
 pub use metasl_ir::{StateVar, Type};
@@ -54,5 +56,6 @@ const _: () = {
     send_sync::<Unit>();
     send_sync::<Engine>();
     send_sync::<StateBlock>();
+    send_sync::<InterruptHandle>();
     send::<Instance>();
 };

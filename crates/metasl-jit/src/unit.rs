@@ -3,6 +3,7 @@
 
 use crate::engine::{Engine, EngineConfig, build_entries, build_entries_with};
 use crate::error::{CallError, status_error};
+use crate::interrupt::InterruptHandle;
 use crate::marshal::{self, Buffer, read_value, write_value};
 use crate::state_block::StateBlock;
 use cranelift_jit::JITModule;
@@ -28,6 +29,8 @@ pub(crate) struct UnitInner {
     pub(crate) engine: Engine,
     /// A number no other unit of this process has ([`next_serial`]), which handles carry.
     pub(crate) serial: u64,
+    /// The flag the code reads at its check points, when compiled `interruptible`.
+    pub(crate) interrupt: Option<InterruptHandle>,
 }
 
 /// A new unit serial number (a counter, so a unit allocated where a dropped one was is still told apart).
@@ -54,6 +57,8 @@ impl Drop for UnitInner {
 #[derive(Clone)]
 pub struct Unit {
     pub(crate) inner: Arc<UnitInner>,
+    /// The units each call starts with ([`Unit::with_budget`]); unused without budget checks.
+    pub(crate) budget: u64,
 }
 
 /// A global function of a unit, looked up once by name and parameter types ([`Unit::function`]) and then
@@ -80,6 +85,30 @@ impl Unit {
     /// The configuration of the engine that compiled this unit.
     pub fn engine_config(&self) -> &EngineConfig {
         &self.inner.engine.config
+    }
+
+    /// The units of work each call of this handle starts with ([`EngineConfig::budget`], or what
+    /// [`Unit::with_budget`] set); `None` when the unit was compiled without budget checks.
+    pub fn budget(&self) -> Option<u64> {
+        self.inner.engine.config.budget.map(|_| self.budget)
+    }
+
+    /// A handle to the same code whose calls (and those of instances made from it) start with `units`
+    /// units of work instead of [`EngineConfig::budget`]: the budget is read per call, so changing it
+    /// compiles nothing. `None` when the unit was compiled without budget checks (`budget: None`), where
+    /// a budget could not be enforced.
+    pub fn with_budget(&self, units: u64) -> Option<Unit> {
+        self.inner.engine.config.budget.map(|_| Unit {
+            inner: self.inner.clone(),
+            budget: units,
+        })
+    }
+
+    /// The handle that interrupts this unit's calls from any thread ([`InterruptHandle`]; every clone
+    /// of the unit shares it); `None` unless the engine was configured
+    /// [`interruptible`](EngineConfig::interruptible).
+    pub fn interrupt_handle(&self) -> Option<InterruptHandle> {
+        self.inner.interrupt.clone()
     }
 
     /// The entry address of `func`, compiling it now if it was not compiled eagerly and not called before.
@@ -200,7 +229,11 @@ impl Unit {
         table: &MslRuntimeTable,
     ) -> Result<(), CallError> {
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
-        let budget = self.inner.engine.config.loop_bound.unwrap_or(u64::MAX);
+        let interrupt = self
+            .inner
+            .interrupt
+            .as_ref()
+            .map_or(std::ptr::null(), InterruptHandle::flag_ptr);
         let mut ctx = CallContext {
             runtime: table,
             state: state.values.0.as_ptr().cast(),
@@ -208,15 +241,18 @@ impl Unit {
             state_dy: state.dy.0.as_ptr().cast(),
             instance: instance_ptr,
             args: args.ptr(),
-            loop_budget: budget,
+            budget: self.budget,
+            interrupt,
         };
         // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
         // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention);
         // its code is alive while `self.inner` is (or, for a specialised `main`, while the calling
         // instance). The context points to blocks of the sizes the layout of this module computes
         // (argument block via `arg_layout`, instance block via `instance_layout`, state blocks via
-        // `BlockLayout::state`), which is all compiled code accesses besides its own stack and the runtime
-        // table, a valid `MslRuntimeTable` whose host context outlives the call.
+        // `BlockLayout::state`), which is all compiled code accesses besides its own stack, the runtime
+        // table (a valid `MslRuntimeTable` whose host context outlives the call) and, when compiled
+        // interruptible, the interrupt flag, which `self.inner` keeps alive (null otherwise, and then
+        // never read).
         let status = unsafe {
             let f: extern "C" fn(*mut CallContext) -> u32 = std::mem::transmute(entry);
             f(&mut ctx)
@@ -224,7 +260,7 @@ impl Unit {
         if status == STATUS_OK {
             Ok(())
         } else {
-            Err(status_error(status, budget))
+            Err(status_error(status, self.budget))
         }
     }
 

@@ -105,6 +105,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 "programs larger than {MAX_INLINED_EXPRS} expressions after inlining"
             )));
         }
+        // Entering a function is a check point, so a call tree without loops is bounded too. Not that
+        // of a global constant's initialiser, read at every use: it is one expression (no loop), and
+        // what it calls checks at its own entry.
+        if f.kind != FunctionKind::Init {
+            self.check_point();
+        }
         let ret_vars = if f.ret == Type::Void {
             None
         } else {
@@ -228,8 +234,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// A call of `func`'s entry: the arguments go to an argument block on this function's stack, the
     /// callee gets a copy of this call's context pointing to it, and the results (the return value, then
     /// every `out`/`inout` parameter in order, as [`Lower::inline_call`] gives them) are read back from
-    /// the block. The callee's loop budget is this call's: what it used is taken over, and when it ran
-    /// out this call ends too.
+    /// the block. The callee's budget and interrupt flag are this call's: it starts with the units left
+    /// here and this call continues with what it leaves; when it ends early, this call ends with its
+    /// status.
     pub(super) fn out_of_line_call(
         &mut self,
         func: FunctionId,
@@ -257,10 +264,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         ] {
             self.b.ins().store(flags, value, child, field as i32);
         }
-        let budget = offset_of!(CallContext, loop_budget) as i32;
-        if self.env.options.loop_bound {
-            let left = self.b.ins().load(types::I64, flags, self.ctx, budget);
+        let budget = offset_of!(CallContext, budget) as i32;
+        if let Some(var) = self.budget_left {
+            let left = self.b.use_var(var);
             self.b.ins().store(flags, left, child, budget);
+        }
+        if let Some(flag) = self.interrupt_flag {
+            let at = offset_of!(CallContext, interrupt) as i32;
+            self.b.ins().store(flags, flag, child, at);
         }
         let sig = entry_signature(self.module);
         let id = self
@@ -272,12 +283,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let callee = self.module.declare_func_in_func(id, self.b.func);
         let call = self.b.ins().call(callee, &[child]);
         let status = self.b.inst_results(call)[0];
-        if self.env.options.loop_bound {
+        if let Some(var) = self.budget_left {
             let left = self.b.ins().load(types::I64, flags, child, budget);
-            self.b.ins().store(flags, left, self.ctx, budget);
+            self.b.def_var(var, left);
+        }
+        if self.budget_left.is_some() || self.interrupt_flag.is_some() {
             let go = self.b.create_block();
             let abort = self.abort;
-            self.b.ins().brif(status, abort, &[], go, &[]);
+            self.b.ins().brif(status, abort, &[status.into()], go, &[]);
             self.enter(go);
         }
         let ret = if f.ret == Type::Void {

@@ -17,8 +17,17 @@
 //!
 //! Defined behaviour (dialect section 10) is emitted inline: integer division and remainder guard zero
 //! and `INT_MIN / -1`, float-to-int conversion saturates (NaN gives 0), array accesses are bounds-checked
-//! (reads give zero, writes are dropped), locals start at zero. With a loop bound, every loop back-edge
-//! decrements `CallContext::loop_budget` and ends the call with [`STATUS_LOOP_LIMIT`] when it runs out.
+//! (reads give zero, writes are dropped), locals start at zero.
+//!
+//! Bounded execution ([`LowerOptions::budget_checks`], [`LowerOptions::interrupt_checks`]): a
+//! *check point* is every entry into an IR function other than an initialiser (the entry itself and
+//! every call, inlined or out of line) and every loop back edge, the same points where the
+//! interpreter counts (`metasl_interp::Options::budget`). With a budget, each check point spends one
+//! unit of `CallContext::budget` (kept in a register within an entry, passed through out-of-line
+//! calls) and ends the call with [`STATUS_BUDGET_EXHAUSTED`] when none is left; with interrupts, each
+//! check point reads the flag `CallContext::interrupt` points to and ends the call with
+//! [`STATUS_INTERRUPTED`] when it is set. A call tree without loops is caught too, since every call is
+//! a check point. Without either, no check is emitted.
 //!
 //! Each builtin is lowered either inline or as a call (through the runtime table or to libm); which,
 //! and the measurements behind each choice, are tabled in `crates/metasl-codegen/README.md` ("How
@@ -42,7 +51,7 @@
 //!
 //! - this module: the entry ([`lower_entry`]), [`LowerEnv`], [`LowerOptions`], the `Lower` state;
 //! - `values`: lowered values and local slots, loads and stores, stack allocation, constants;
-//! - `stmt`: statements and control flow, if-conversion and speculation, the loop budget;
+//! - `stmt`: statements and control flow, if-conversion and speculation, the check points;
 //! - `expr`: the expression dispatch, `?:` with branches, constructors;
 //! - `place`: places (`read_loc`/`write_loc`), fields and indices, bounds checks;
 //! - `call`: inlined and out-of-line calls of IR functions, calls through the runtime table;
@@ -62,8 +71,8 @@ mod stmt;
 mod values;
 
 pub use crate::abi::{
-    CallContext, FRAME_ALLOWANCE, MAX_STACK_BYTES, STATUS_LOOP_LIMIT, STATUS_OK, arg_layout,
-    entry_signature, entry_symbol, instance_layout,
+    CallContext, FRAME_ALLOWANCE, MAX_STACK_BYTES, STATUS_BUDGET_EXHAUSTED, STATUS_INTERRUPTED,
+    STATUS_OK, arg_layout, entry_signature, entry_symbol, instance_layout,
 };
 
 use crate::error::{CodegenError, Result};
@@ -74,7 +83,7 @@ use crate::width::{Emit, Width};
 use cranelift_codegen::ir::{
     Block, InstBuilder, MemFlagsData, SigRef, Type as ClifType, Value, types,
 };
-use cranelift_frontend::FunctionBuilder;
+use cranelift_frontend::{FunctionBuilder, Variable};
 use cranelift_module::Module;
 use metasl_ir::{
     ExprId, Function, FunctionId, FunctionKind, Module as IrModule, ParamMode, ShaderId, Type,
@@ -100,8 +109,12 @@ pub enum MathMode {
 pub struct LowerOptions {
     /// Precise or fast transcendentals.
     pub math: MathMode,
-    /// Emit the loop-iteration budget check on every loop back-edge.
-    pub loop_bound: bool,
+    /// Spend one unit of `CallContext::budget` at every check point (function entries, loop back
+    /// edges) and end the call with [`STATUS_BUDGET_EXHAUSTED`] when it runs out.
+    pub budget_checks: bool,
+    /// Read the interrupt flag (`CallContext::interrupt`) at every check point and end the call with
+    /// [`STATUS_INTERRUPTED`] when it is set.
+    pub interrupt_checks: bool,
     /// A global function called from more than one place whose body, with what it inlines, exceeds this
     /// many IR expressions is called, not inlined ([`DEFAULT_INLINE_LIMIT`]). 0 calls every global function
     /// that can be called, also from a single place (the smallest code; and what tests use to run every
@@ -118,7 +131,8 @@ impl Default for LowerOptions {
     fn default() -> Self {
         LowerOptions {
             math: MathMode::default(),
-            loop_bound: false,
+            budget_checks: false,
+            interrupt_checks: false,
             inline_limit: DEFAULT_INLINE_LIMIT,
             fuse_multiply_add: false,
         }
@@ -303,7 +317,25 @@ pub fn lower_entry<M: Module>(
     let state_dy = field(offset_of!(CallContext, state_dy));
     let instance = field(offset_of!(CallContext, instance));
     let args = field(offset_of!(CallContext, args));
+    let interrupt = env
+        .options
+        .interrupt_checks
+        .then(|| field(offset_of!(CallContext, interrupt)));
+    // Every way a call ends early goes through here with its status.
     let abort = b.create_block();
+    b.append_block_param(abort, types::I32);
+    b.set_cold_block(abort);
+    let budget_left = env.options.budget_checks.then(|| {
+        let var = b.declare_var(types::I64);
+        let left = b.ins().load(
+            types::I64,
+            MemFlagsData::trusted(),
+            ctx,
+            offset_of!(CallContext, budget) as i32,
+        );
+        b.def_var(var, left);
+        var
+    });
     // Folded inputs are constants defined here, in the entry block, which dominates every use.
     let mut spec_inputs = Vec::new();
     if let (Some(spec), FunctionKind::Method(sid)) = (&env.specialization, f.kind)
@@ -339,6 +371,8 @@ pub fn lower_entry<M: Module>(
         inlined_exprs: 0,
         sigs: Vec::new(),
         abort,
+        budget_left,
+        interrupt_flag: interrupt,
         spec_inputs,
         consts: vec![None; 256],
         dead: None,
@@ -397,11 +431,17 @@ pub fn lower_entry<M: Module>(
     env.frames
         .borrow_mut()
         .insert(func, (lw.stack_bytes, callees));
+    // What is left goes back to the caller (an out-of-line caller continues with it).
+    if let Some(var) = lw.budget_left {
+        let left = lw.b.use_var(var);
+        let at = offset_of!(CallContext, budget) as i32;
+        lw.b.ins().store(MemFlagsData::trusted(), left, lw.ctx, at);
+    }
     let ok = lw.b.ins().iconst(types::I32, i64::from(STATUS_OK));
     lw.b.ins().return_(&[ok]);
     lw.enter(abort);
-    let limit = lw.b.ins().iconst(types::I32, i64::from(STATUS_LOOP_LIMIT));
-    lw.b.ins().return_(&[limit]);
+    let status = lw.b.block_params(abort)[0];
+    lw.b.ins().return_(&[status]);
     Ok(())
 }
 
@@ -421,7 +461,12 @@ struct Lower<'a, 'b, 'c, M: Module> {
     stack_bytes: u32,
     inlined_exprs: usize,
     sigs: Vec<(&'static str, SigRef)>,
+    /// Where a call ending early returns from, with its status as the block parameter.
     abort: Block,
+    /// The units left (`CallContext::budget`), when compiled with a budget.
+    budget_left: Option<Variable>,
+    /// The address of the interrupt flag, when compiled with interrupt checks.
+    interrupt_flag: Option<Value>,
     /// Per shader variable of the specialised shader: its folded lanes (entry-block constants).
     spec_inputs: Vec<Option<LaneValues>>,
     /// Constants recently made in a block, by type and bits, direct-mapped ([`Lower::konst`]): reused

@@ -1,6 +1,7 @@
 //! Statements and control flow: blocks, `if` (with if-conversion to selects when both sides are short and
-//! pure), loops with `break`/`continue` and the loop budget check on each back edge, `switch`, `return`;
-//! and the speculation rules that decide when both arms of a choice are computed instead of branching.
+//! pure), loops with `break`/`continue` and a check point on each back edge, `switch`, `return`; the
+//! check point itself (budget and interrupt, [`Lower::check_point`]); and the speculation rules that
+//! decide when both arms of a choice are computed instead of branching.
 
 use crate::error::Result;
 use crate::layout::is_flat;
@@ -11,9 +12,8 @@ use cranelift_module::Module;
 use metasl_ir::{
     Arg, BinaryOp, Builtin, Expr, ExprId, Literal, Place, PlaceRoot, Projection, Scalar, Stmt, Type,
 };
-use std::mem::offset_of;
 
-use crate::abi::CallContext;
+use crate::abi::{STATUS_BUDGET_EXHAUSTED, STATUS_INTERRUPTED};
 use crate::lower::Lower;
 use crate::lower::values::Slot;
 
@@ -257,7 +257,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.block(continuing)?;
                 self.frames.last_mut().expect("frame").targets.pop();
                 if !self.is_filled() {
-                    self.loop_budget_check();
+                    self.check_point();
                     self.b.ins().jump(header, &[]);
                 }
                 // The back edge is the header's last predecessor.
@@ -375,23 +375,38 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok(())
     }
 
-    pub(super) fn loop_budget_check(&mut self) {
-        if !self.env.options.loop_bound {
-            return;
-        }
-        let off = offset_of!(CallContext, loop_budget) as i32;
-        let left = self
-            .b
-            .ins()
-            .load(types::I64, MemFlagsData::trusted(), self.ctx, off);
-        let out = self.b.ins().icmp_imm_s(IntCC::Equal, left, 0);
-        let go = self.b.create_block();
+    /// A check point (a loop back edge or a function entry): with a budget, spends one unit or ends the
+    /// call with [`STATUS_BUDGET_EXHAUSTED`] when none is left; then, with interrupts, ends it with
+    /// [`STATUS_INTERRUPTED`] when the flag is set. The interpreter checks in the same order.
+    pub(super) fn check_point(&mut self) {
         let abort = self.abort;
-        self.b.ins().brif(out, abort, &[], go, &[]);
-        self.enter(go);
-        let next = self.b.ins().iadd_imm_s(left, -1);
-        self.b
-            .ins()
-            .store(MemFlagsData::trusted(), next, self.ctx, off);
+        if let Some(var) = self.budget_left {
+            let left = self.b.use_var(var);
+            let out = self.b.ins().icmp_imm_s(IntCC::Equal, left, 0);
+            let status = self
+                .b
+                .ins()
+                .iconst(types::I32, i64::from(STATUS_BUDGET_EXHAUSTED));
+            let go = self.b.create_block();
+            self.b.ins().brif(out, abort, &[status.into()], go, &[]);
+            self.enter(go);
+            let next = self.b.ins().iadd_imm_s(left, -1);
+            self.b.def_var(var, next);
+        }
+        if let Some(flag) = self.interrupt_flag {
+            // An atomic load: Cranelift may neither merge it with an earlier read of the flag nor move
+            // it out of a loop, as it could a plain load of memory the code never writes.
+            let set = self
+                .b
+                .ins()
+                .atomic_load(types::I8, MemFlagsData::trusted(), flag);
+            let status = self
+                .b
+                .ins()
+                .iconst(types::I32, i64::from(STATUS_INTERRUPTED));
+            let go = self.b.create_block();
+            self.b.ins().brif(set, abort, &[status.into()], go, &[]);
+            self.enter(go);
+        }
     }
 }

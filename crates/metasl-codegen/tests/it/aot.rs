@@ -124,7 +124,8 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
                 state_dy: state.as_ptr().cast(),
                 instance: std::ptr::null_mut(),
                 args: args.as_mut_ptr().cast(),
-                loop_budget: u64::MAX,
+                budget: u64::MAX,
+                interrupt: std::ptr::null(),
             };
             assert_eq!(entry(&mut ctx), STATUS_OK);
             let bytes = unsafe_bytes(&mut args);

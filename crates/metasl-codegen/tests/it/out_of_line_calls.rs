@@ -70,17 +70,17 @@ float twice(int n) {
 }
 "#;
 
-fn engine(inline_limit: usize, loop_bound: Option<u64>) -> Engine {
+fn engine(inline_limit: usize, budget: Option<u64>) -> Engine {
     Engine::new(EngineConfig {
         inline_limit,
-        loop_bound,
+        budget,
         ..EngineConfig::default()
     })
     .unwrap()
 }
 
-fn unit(inline_limit: usize, loop_bound: Option<u64>) -> Unit {
-    engine(inline_limit, loop_bound)
+fn unit(inline_limit: usize, budget: Option<u64>) -> Unit {
+    engine(inline_limit, budget)
         .compile(SOURCE, "calls.msl")
         .unwrap_or_else(|e| panic!("{e}"))
 }
@@ -171,10 +171,10 @@ fn called_and_inlined_code_agree_with_the_interpreter() {
 }
 
 #[test]
-fn a_callee_spends_the_callers_loop_budget() {
+fn a_callee_spends_the_callers_budget() {
     for limit in [0, usize::MAX] {
         let unit = unit(limit, Some(100));
-        // Two calls of 40 iterations each (and one more test per loop) fit in 100.
+        // Two calls of 40 iterations each and three function entries (83 units) fit in 100.
         assert_eq!(
             unit.call("twice", &[Value::Int(40)]).unwrap().0,
             Value::Float(80.0)
@@ -186,9 +186,16 @@ fn a_callee_spends_the_callers_loop_budget() {
         );
         assert_eq!(
             unit.call("twice", &[Value::Int(60)]).unwrap_err(),
-            CallError::LoopLimit(100),
+            CallError::BudgetExhausted(100),
             "inline limit {limit}"
         );
+        // Exactly 83, inlined or called: the callee's units are the caller's.
+        let twice = |units: u64| {
+            let unit = unit.with_budget(units).expect("compiled with a budget");
+            unit.call("twice", &[Value::Int(40)]).map(|(v, _)| v)
+        };
+        assert_eq!(twice(83), Ok(Value::Float(80.0)), "inline limit {limit}");
+        assert_eq!(twice(82), Err(CallError::BudgetExhausted(82)));
     }
 }
 

@@ -91,6 +91,10 @@ enum Command {
         /// Use the fast (approximate) math mode (JIT engine only).
         #[arg(long)]
         fast_math: bool,
+        /// Units of work the evaluation may spend, one per function entered and per loop iteration
+        /// (both engines count alike), or `none` for no bound.
+        #[arg(long, value_name = "N|none", default_value = DEFAULT_EVAL_BUDGET, value_parser = parse_budget)]
+        budget: Budget,
         /// A MetaSL file whose functions, constants and types the expression may use.
         #[arg(long)]
         file: Option<PathBuf>,
@@ -176,6 +180,23 @@ fn compile_file(file: &Path, common: &Common) -> Option<metasl_ir::Module> {
     module
 }
 
+/// The `--budget` of `eval` when none is given: the interpreter spends it in seconds, and a loop that
+/// does not end stops instead of hanging the terminal.
+const DEFAULT_EVAL_BUDGET: &str = "10000000";
+
+/// A `--budget`: `Some(units)`, or `None` for no bound (`none`).
+#[derive(Clone, Copy)]
+struct Budget(Option<u64>);
+
+fn parse_budget(text: &str) -> Result<Budget, String> {
+    if text == "none" {
+        return Ok(Budget(None));
+    }
+    text.parse()
+        .map(|n| Budget(Some(n)))
+        .map_err(|_| format!("`{text}` is neither a number of units nor `none`"))
+}
+
 fn math_mode(fast_math: bool) -> metasl::MathMode {
     if fast_math {
         metasl::MathMode::Fast
@@ -253,6 +274,7 @@ fn main() -> ExitCode {
         Command::Eval {
             engine,
             fast_math,
+            budget: Budget(budget),
             file,
             expression,
             common,
@@ -276,13 +298,21 @@ fn main() -> ExitCode {
             };
             let ty = module.function(func).ret.clone();
             let result = match engine {
-                Engine::Interp => metasl_interp::Interpreter::new(&module)
-                    .and_then(|i| i.call_function(func, &[]))
-                    .map(|(v, _)| v)
-                    .map_err(|e| e.to_string()),
+                Engine::Interp => metasl_interp::Interpreter::with_options(
+                    &module,
+                    metasl_interp::Options {
+                        budget,
+                        ..Default::default()
+                    },
+                    Default::default(),
+                )
+                .and_then(|i| i.call_function(func, &[]))
+                .map(|(v, _)| v)
+                .map_err(|e| e.to_string()),
                 Engine::Jit => {
                     let config = metasl::EngineConfig {
                         math: math_mode(fast_math),
+                        budget,
                         ..Default::default()
                     };
                     metasl::Engine::new(config)

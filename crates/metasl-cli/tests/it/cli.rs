@@ -1,6 +1,7 @@
 //! Behaviour of the `metaslc` binary as a user sees it: exit statuses (0 clean, 1 errors, 2 usage),
 //! `--quiet`, `--format json` (one JSON object per diagnostic), several files in one run, `-I`
-//! import folders, `eval` value printing and `--file` scope, `emit-ir`, and that every shader in
+//! import folders, `eval` value printing and `--file` scope, `eval` under its budget (the default stops
+//! an endless loop, `--budget N|none`, both engines alike), `emit-ir`, and that every shader in
 //! `examples/` checks cleanly and lowers to IR.
 
 use serde_json::Value;
@@ -523,6 +524,102 @@ fn eval_accepts_a_leading_minus() {
     let (code, out, err) = eval("-2.5 * 2.0");
     assert_eq!(code, 0, "{err}");
     assert_eq!(out.trim_end(), "-5");
+}
+
+// ---------------------------------------------------------------------------------------------
+// eval under a budget
+
+const BUDGETED: &str = "int spin() { while (true) {} return 0; }\n\
+    int count(int n) { int s = 0; for (int k = 0; k < n; k++) s += k; return s; }\n";
+
+/// `levels` functions without loops, each calling the one below twice.
+fn call_tree(levels: usize) -> String {
+    let mut s = String::from("float t0(float x) { return x * 0.5 + 1.0; }\n");
+    for i in 1..levels {
+        s.push_str(&format!(
+            "float t{i}(float x) {{ return t{p}(x) + t{p}(x * 0.5); }}\n",
+            p = i - 1
+        ));
+    }
+    s
+}
+
+/// `metaslc eval --file FILE ARGS... EXPR` on both engines: (exit status, stdout, stderr) of each.
+fn eval_both(s: &Scratch, file: &str, args: &[&str], expr: &str) -> Vec<(i32, String, String)> {
+    ["jit", "interp"]
+        .iter()
+        .map(|engine| {
+            let mut all = vec!["eval", "--engine", engine, "--file", file];
+            all.extend_from_slice(args);
+            all.push(expr);
+            let out = metaslc(&all, s.path());
+            (code(&out), stdout(&out), stderr(&out))
+        })
+        .collect()
+}
+
+#[test]
+fn eval_stops_an_endless_loop_with_the_default_budget_on_both_engines() {
+    let s = Scratch::new();
+    s.write("budgeted.msl", BUDGETED);
+    let runs = eval_both(&s, "budgeted.msl", &[], "spin()");
+    for (code, out, err) in &runs {
+        assert_eq!(*code, 1, "{err}");
+        assert!(out.is_empty(), "{out}");
+        assert_eq!(
+            err,
+            "<expression>: error: budget of 10000000 units exceeded (one per function entered and \
+             loop iteration)\n"
+        );
+    }
+}
+
+#[test]
+fn eval_budget_none_and_exact_budgets_agree_on_both_engines() {
+    let s = Scratch::new();
+    s.write("budgeted.msl", BUDGETED);
+    // No bound: a terminating program runs as without the flag.
+    for (code, out, err) in eval_both(&s, "budgeted.msl", &["--budget", "none"], "count(1000)") {
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(out, "499500\n");
+    }
+    // `count(10)` needs 12 units: the expression's function, `count`, and 10 back edges. With 12 both
+    // engines give the result, with 11 both fail alike.
+    for (code, out, err) in eval_both(&s, "budgeted.msl", &["--budget", "12"], "count(10)") {
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(out, "45\n");
+    }
+    let short = eval_both(&s, "budgeted.msl", &["--budget", "11"], "count(10)");
+    for (code, _, err) in &short {
+        assert_eq!(*code, 1, "{err}");
+        assert!(err.contains("budget of 11 units exceeded"), "{err}");
+    }
+    assert_eq!(short[0], short[1]);
+    // Neither a number nor `none`: a usage error.
+    let out = metaslc(&["eval", "--budget", "lots", "1"], s.path());
+    assert_eq!(code(&out), 2, "{}", stderr(&out));
+    assert!(stderr(&out).contains("neither a number of units nor `none`"));
+}
+
+#[test]
+fn eval_of_a_sixty_level_call_tree_fails_alike_under_a_budget() {
+    let s = Scratch::new();
+    s.write("tree.msl", &call_tree(60));
+    // 2^60 calls and no loop: the budget counts function entries, so both engines stop.
+    let runs = eval_both(&s, "tree.msl", &["--budget", "100000"], "t59(1.0)");
+    for (code, out, err) in &runs {
+        assert_eq!(*code, 1, "{err}");
+        assert!(out.is_empty(), "{out}");
+        assert!(err.contains("budget of 100000 units exceeded"), "{err}");
+    }
+    assert_eq!(runs[0], runs[1]);
+    // A smaller tree completes alike: 2^11 - 1 entries for t10, one more for the expression.
+    let runs = eval_both(&s, "tree.msl", &["--budget", "2048"], "t10(1.0)");
+    assert_eq!(runs[0], runs[1]);
+    assert_eq!(runs[0].0, 0, "{}", runs[0].2);
+    let runs = eval_both(&s, "tree.msl", &["--budget", "2047"], "t10(1.0)");
+    assert_eq!(runs[0], runs[1]);
+    assert_eq!(runs[0].0, 1, "{}", runs[0].2);
 }
 
 // ---------------------------------------------------------------------------------------------

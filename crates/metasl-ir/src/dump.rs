@@ -202,6 +202,10 @@ impl Dumper<'_> {
     }
 
     fn stmt(&mut self, s: &Stmt, depth: usize) {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.stmt_inner(s, depth));
+    }
+
+    fn stmt_inner(&mut self, s: &Stmt, depth: usize) {
         self.indent(depth);
         match s {
             Stmt::Expr(e) => {
@@ -340,7 +344,13 @@ impl Dumper<'_> {
         v.join(", ")
     }
 
+    /// One expression as text. A chain of operators nests as deep as it is long: grow the stack on
+    /// demand.
     fn expr(&self, id: ExprId) -> String {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.expr_inner(id))
+    }
+
+    fn expr_inner(&self, id: ExprId) -> String {
         let Some(node) = self.f.exprs.get(id.index()) else {
             return format!("?e{}", id.0);
         };

@@ -38,3 +38,7 @@ pub use types::{Scalar, TextureKind, Type};
 pub use validate::{ValidationError, swizzle_type, validate};
 
 pub use metasl_diagnostics::Span;
+
+/// The resource limits of every stage, in one place (the `metasl-limits` crate, which the syntax
+/// crate also sees).
+pub use metasl_limits as limits;

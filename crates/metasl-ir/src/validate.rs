@@ -15,9 +15,7 @@ use crate::module::{ConstValue, Function, FunctionKind, Module, ParamMode};
 use crate::types::{Scalar, Type};
 use std::collections::HashSet;
 
-/// Largest number of scalar slots one value may hold; bounds the memory an engine allocates for
-/// zero values and copies.
-pub const MAX_VALUE_SLOTS: u64 = 1 << 24;
+pub use metasl_limits::MAX_VALUE_SLOTS;
 
 /// Why a module is invalid: where, and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -833,7 +831,13 @@ impl<'a> FnCheck<'a> {
         Ok(())
     }
 
+    /// Checks one statement. An `else if` chain nests `If`s as deep as it is long (chains are not
+    /// nesting, `metasl_limits::MAX_NESTING`): grow the stack on demand.
     fn check_stmt(&self, stmt: &Stmt, flow: Flow) -> FnRes {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.check_stmt_inner(stmt, flow))
+    }
+
+    fn check_stmt_inner(&self, stmt: &Stmt, flow: Flow) -> FnRes {
         let f = self.f;
         let err = |e: Option<ExprId>, m: &str| Err((e, m.to_string()));
         match stmt {

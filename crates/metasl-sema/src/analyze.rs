@@ -12,6 +12,8 @@ use crate::consts::{coerce, fold_int, fold_value};
 use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
+use metasl_ir::limits::{MAX_CALL_DEPTH, MAX_CALL_STORAGE_SLOTS, MAX_VALUE_SLOTS};
+use metasl_ir::validate::slot_count;
 use metasl_ir::{
     Annotation, Builtin, EnumDef, EnumId, Expr, Field, FunctionId, FunctionKind, GlobalConst,
     GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, ShaderVar, StructDef, StructId,
@@ -345,6 +347,25 @@ fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
                     }
                 }
             }
+        }
+    }
+    // Now that no struct contains itself, every struct has a size: one past the limit no engine holds.
+    for i in 0..n {
+        let slots = slot_count(&cx.module, &Type::Struct(StructId(i as u32)));
+        if slots > MAX_VALUE_SLOTS {
+            let def = &cx.module.structs[i];
+            let (name, span) = (def.name.clone(), def.span);
+            cx.error(
+                Diagnostic::error(
+                    format!(
+                        "struct `{name}` is too large: {slots} scalar values (the limit is {MAX_VALUE_SLOTS})"
+                    ),
+                    span,
+                )
+                .with_span_label("too large")
+                .with_note("a value may hold at most this many floats, ints or bools"),
+            );
+            cx.module.structs[i].fields.clear();
         }
     }
 }
@@ -931,9 +952,28 @@ fn order_functions(cx: &mut Ctx) -> Option<Vec<FunctionId>> {
     if !ok {
         return None;
     }
-    // Engines inline or recurse along call chains: bound their depth so no input can exhaust a stack.
+    // Engines inline or recurse along call chains: bound their depth so no input can exhaust a stack,
+    // and what one call holds at once so no input can exhaust memory (`MAX_CALL_STORAGE_SLOTS`).
     let mut depth = vec![0usize; n];
+    let mut storage = vec![0u64; n];
     for f in &order {
+        let slots = call_storage(cx, *f, &storage);
+        storage[f.index()] = slots;
+        if slots > MAX_CALL_STORAGE_SLOTS {
+            let sig = &cx.sigs[f.index()];
+            cx.diags.push(
+                Diagnostic::error(
+                    format!(
+                        "`{}` needs too much memory: {slots} scalar values in one call, with what it calls (the limit is {MAX_CALL_STORAGE_SLOTS})",
+                        sig.name
+                    ),
+                    sig.span,
+                )
+                .with_span_label("too much local storage")
+                .with_note("arrays in locals, array temporaries and each call's callee count"),
+            );
+            return None;
+        }
         let d = callees[f.index()]
             .iter()
             .map(|c| depth[c.index()])
@@ -956,5 +996,27 @@ fn order_functions(cx: &mut Ctx) -> Option<Vec<FunctionId>> {
     Some(order)
 }
 
-/// The deepest chain of nested function calls a program may have.
-pub const MAX_CALL_DEPTH: usize = 64;
+/// What one call of `f` holds at once at most, in scalar slots ([`MAX_CALL_STORAGE_SLOTS`]): its
+/// locals, one temporary per node of array or struct type (what an engine may copy), and what the
+/// callee that holds most holds (`storage`, filled callees first): calls run one after the other, so
+/// the deepest chain is what is live. Saturating.
+fn call_storage(cx: &Ctx, f: FunctionId, storage: &[u64]) -> u64 {
+    let Some(body) = &cx.bodies[f.index()] else {
+        return 0;
+    };
+    let m = &cx.module;
+    let mut own = 0u64;
+    let mut deepest_callee = 0u64;
+    for l in &body.locals {
+        own = own.saturating_add(slot_count(m, &l.ty));
+    }
+    for e in &body.exprs {
+        if let t @ (Type::Array(..) | Type::Struct(_)) = &e.ty {
+            own = own.saturating_add(slot_count(m, t));
+        }
+        if let Expr::Call { func, .. } = &e.kind {
+            deepest_callee = deepest_callee.max(storage.get(func.index()).copied().unwrap_or(0));
+        }
+    }
+    own.saturating_add(deepest_callee)
+}

@@ -295,6 +295,11 @@ fn always_returns(block: &Block) -> bool {
 }
 
 fn stmt_returns(s: &Stmt) -> bool {
+    // An `else if` chain nests `If`s as deep as it is long.
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || stmt_returns_inner(s))
+}
+
+fn stmt_returns_inner(s: &Stmt) -> bool {
     match s {
         Stmt::Return(_) => true,
         Stmt::Block(b) => always_returns(b),
@@ -311,10 +316,12 @@ fn stmt_returns(s: &Stmt) -> bool {
 
 /// Whether a `break` in `block` leaves the enclosing loop or switch (not one nested inside).
 fn contains_break(block: &Block) -> bool {
-    block.iter().any(|s| match s {
-        Stmt::Break => true,
-        Stmt::Block(b) => contains_break(b),
-        Stmt::If { then, else_, .. } => contains_break(then) || contains_break(else_),
-        _ => false,
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+        block.iter().any(|s| match s {
+            Stmt::Break => true,
+            Stmt::Block(b) => contains_break(b),
+            Stmt::If { then, else_, .. } => contains_break(then) || contains_break(else_),
+            _ => false,
+        })
     })
 }

@@ -17,6 +17,11 @@ pub trait ConstEnv {
 
 /// The value of an integer constant expression (computed in i64, then checked against i32 by the caller).
 pub fn fold_int(e: &Expr, env: &dyn ConstEnv) -> Option<i64> {
+    // A chain of operators is as deep as it is long: grow the stack on demand.
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || fold_int_inner(e, env))
+}
+
+fn fold_int_inner(e: &Expr, env: &dyn ConstEnv) -> Option<i64> {
     match &e.kind {
         ExprKind::Int { value, .. } => Some(*value as i64),
         ExprKind::Name(id) => env.int_value(&id.name),
@@ -49,6 +54,10 @@ pub fn fold_int(e: &Expr, env: &dyn ConstEnv) -> Option<i64> {
 
 /// Folds an annotation argument or a default value to a constant.
 pub fn fold_value(e: &Expr, env: &dyn ConstEnv) -> Option<ConstValue> {
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || fold_value_inner(e, env))
+}
+
+fn fold_value_inner(e: &Expr, env: &dyn ConstEnv) -> Option<ConstValue> {
     match &e.kind {
         ExprKind::Int { value, decimal } => {
             if *decimal && *value > i32::MAX as u64 {

@@ -6,6 +6,8 @@
 use crate::consts::{ConstEnv, fold_int};
 use crate::types::{builtin_type, builtin_type_names};
 use metasl_diagnostics::{Diagnostic, Span};
+use metasl_ir::limits::{MAX_ARRAY_LENGTH, MAX_VALUE_SLOTS};
+use metasl_ir::validate::slot_count;
 use metasl_ir::{
     EnumId, Function, FunctionId, FunctionKind, GlobalId, Module, ParamMode, Signature, Type,
 };
@@ -141,11 +143,13 @@ impl Ctx {
                     return None;
                 }
                 Some(e) => match fold_int(e, self) {
-                    Some(n) if (1..=65_536).contains(&n) => Some(n as u32),
+                    Some(n) if (1..=i64::from(MAX_ARRAY_LENGTH)).contains(&n) => Some(n as u32),
                     Some(n) => {
                         self.error(
                             Diagnostic::error(format!("array size {n} is out of range"), e.span)
-                                .with_span_label("must be between 1 and 65536"),
+                                .with_span_label(format!(
+                                    "must be between 1 and {MAX_ARRAY_LENGTH}"
+                                )),
                         );
                         return None;
                     }
@@ -159,6 +163,23 @@ impl Ctx {
                 },
             };
             t = Type::array(t, size);
+            // An array of structs holding arrays can pass the length bound and still be more than any
+            // engine holds.
+            let slots = slot_count(&self.module, &t);
+            if slots > MAX_VALUE_SLOTS {
+                self.error(
+                    Diagnostic::error(
+                        format!(
+                            "array of type `{}` is too large: {slots} scalar values (the limit is {MAX_VALUE_SLOTS})",
+                            self.module.type_name(&t)
+                        ),
+                        d.span,
+                    )
+                    .with_span_label("too large")
+                    .with_note("a value may hold at most this many floats, ints or bools"),
+                );
+                return None;
+            }
         }
         Some(t)
     }

@@ -465,3 +465,70 @@ pub enum ExprKind {
     /// An expression that could not be parsed (already reported).
     Error,
 }
+
+// Chains (`a + b + ...`, `a = b = ...`, `else if`) are not nesting for the parser, so a tree can be as
+// deep as a chain is long. The compiler-made drop would recurse once per level and could exhaust a small
+// stack; these take the children out first and drop them from a list.
+
+impl Drop for Expr {
+    fn drop(&mut self) {
+        let mut pending = Vec::new();
+        take_operands(&mut self.kind, &mut pending);
+        while let Some(mut e) = pending.pop() {
+            // Emptied before it drops, so its own drop finds no children.
+            take_operands(&mut e.kind, &mut pending);
+        }
+    }
+}
+
+/// Moves the operands of `kind` to `out`, leaving `kind` without any.
+fn take_operands(kind: &mut ExprKind, out: &mut Vec<Expr>) {
+    let has_operands = matches!(
+        kind,
+        ExprKind::Unary(..)
+            | ExprKind::Binary(..)
+            | ExprKind::Assign(..)
+            | ExprKind::Ternary(..)
+            | ExprKind::Call(..)
+            | ExprKind::Member(..)
+            | ExprKind::Index(..)
+            | ExprKind::InitList(_)
+    );
+    if !has_operands {
+        return;
+    }
+    match std::mem::replace(kind, ExprKind::Error) {
+        ExprKind::Unary(_, a) | ExprKind::Member(a, _) => out.push(*a),
+        ExprKind::Binary(_, a, b) | ExprKind::Assign(_, a, b) | ExprKind::Index(a, b) => {
+            out.push(*a);
+            out.push(*b);
+        }
+        ExprKind::Ternary(a, b, c) => {
+            out.push(*a);
+            out.push(*b);
+            out.push(*c);
+        }
+        ExprKind::Call(callee, args) => {
+            out.push(*callee);
+            out.extend(args);
+        }
+        ExprKind::InitList(items) => out.extend(items),
+        _ => {}
+    }
+}
+
+impl Drop for Stmt {
+    fn drop(&mut self) {
+        // An `else if` chain: each `if`'s `else` is the next `if`; unlink them one by one.
+        let StmtKind::If(_, _, else_) = &mut self.kind else {
+            return;
+        };
+        let mut next = else_.take();
+        while let Some(mut s) = next {
+            next = match &mut s.kind {
+                StmtKind::If(_, _, else_) => else_.take(),
+                _ => None,
+            };
+        }
+    }
+}

@@ -78,7 +78,12 @@ fn var_decl(s: &mut String, d: &VarDecl) {
     s.push(')');
 }
 
+/// Chains (`a + b + ...`, `else if`) make trees as deep as they are long: grow the stack on demand.
 fn expr(s: &mut String, e: &Expr) {
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || expr_inner(s, e));
+}
+
+fn expr_inner(s: &mut String, e: &Expr) {
     match &e.kind {
         ExprKind::Int { value, .. } => {
             let _ = write!(s, "{value}");
@@ -310,6 +315,10 @@ impl Dumper {
     }
 
     fn stmt(&mut self, s: &Stmt) {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.stmt_inner(s));
+    }
+
+    fn stmt_inner(&mut self, s: &Stmt) {
         match &s.kind {
             StmtKind::Empty => self.line(";"),
             StmtKind::Block(b) => {

@@ -7,8 +7,9 @@
 //! - [`dump`]: a stable text form of the tree for tests.
 //!
 //! **Invariant:** parsing never fails and never panics: every entry point returns a tree plus
-//! diagnostics. Tree depth is bounded by [`MAX_NESTING`], so passes that recurse over it cannot overflow
-//! the stack. This crate knows nothing of types, the IR or Cranelift, and does no I/O.
+//! diagnostics. Real nesting is bounded by [`MAX_NESTING`] (chains of operators, `else if` and
+//! assignments are not nesting, and are parsed in loops); the limits live in `metasl-limits`, which
+//! every stage sees. This crate knows nothing of types, the IR or Cranelift, and does no I/O.
 
 pub mod ast;
 pub mod dump;

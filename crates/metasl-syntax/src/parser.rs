@@ -2,8 +2,11 @@
 //!
 //! The parser never fails: it always returns a tree (with [`ExprKind::Error`] / [`StmtKind::Error`] where
 //! the source was malformed) plus diagnostics, and it recovers at statement and item boundaries so one run
-//! reports several mistakes. Nesting is bounded by [`MAX_NESTING`]: deeper input gets one clear error
-//! instead of a stack overflow, and every later pass that recurses over the tree inherits the bound.
+//! reports several mistakes. Real nesting is bounded by [`MAX_NESTING`]: deeper input gets one clear
+//! error instead of a stack overflow. Chains are not nesting: left-associated binary operators, `else
+//! if` chains, the `else` arms of chained `?:` and chained assignments are read in loops, so the
+//! parser's recursion is bounded however long they are; the trees they make are as deep as they are
+//! long, and the later passes that recurse over trees grow their stack on demand.
 //!
 //! The parser state, token access, error reporting and recovery, and the nesting bound live here;
 //! each submodule is one `impl Parser` block: `declarations` (files, items, shaders, functions,
@@ -19,11 +22,7 @@ use crate::ast::*;
 use crate::lexer::{Keyword, Punct, Token, TokenKind, describe};
 use metasl_diagnostics::{Diagnostic, Span};
 
-/// The deepest nesting of expressions and statements the parser accepts.
-pub const MAX_NESTING: u32 = 200;
-
-/// After this many errors in one file the parser stops reporting.
-pub const MAX_ERRORS: usize = 50;
+pub use metasl_limits::{MAX_ERRORS, MAX_NESTING};
 
 pub(crate) struct Parser<'a> {
     tokens: Vec<Token>,

@@ -9,8 +9,7 @@ use crate::{ast, parse_text};
 use metasl_diagnostics::{Diagnostic, FileId, SourceMap, Span};
 use std::path::{Component, Path, PathBuf};
 
-/// Largest source file accepted, in bytes.
-pub const MAX_SOURCE_BYTES: usize = 16 * 1024 * 1024;
+pub use metasl_limits::MAX_SOURCE_BYTES;
 
 /// Where source text comes from.
 pub trait SourceLoader {

@@ -45,7 +45,13 @@ impl FnLower<'_> {
         Some(id)
     }
 
+    /// Lowers one statement into `out`. An `else if` chain nests as deep as it is long (the parser
+    /// does not count chains as nesting): grow the stack on demand.
     pub(super) fn stmt(&mut self, s: &ast::Stmt, out: &mut Block) {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.stmt_inner(s, out));
+    }
+
+    fn stmt_inner(&mut self, s: &ast::Stmt, out: &mut Block) {
         use ast::StmtKind as K;
         match &s.kind {
             K::Empty | K::Error => {}

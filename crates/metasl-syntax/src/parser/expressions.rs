@@ -63,59 +63,66 @@ impl Parser<'_> {
         }
     }
 
+    /// An expression with assignments: `a = b = c` is a chain, read in a loop and built from the right
+    /// (`a = (b = c)`), so however many targets it has it is one level of nesting.
     pub(super) fn parse_assign(&mut self) -> Expr {
         if !self.enter() {
             return self.error_expr();
         }
-        let lhs = self.parse_ternary();
-        let result = match self.kind() {
-            TokenKind::Punct(p) if assign_op(*p).is_some() => {
-                let op = assign_op(*p).flatten();
-                self.bump();
-                let rhs = self.parse_assign();
-                let span = lhs.span.to(rhs.span);
-                Expr {
-                    kind: ExprKind::Assign(op, Box::new(lhs), Box::new(rhs)),
-                    span,
-                }
-            }
-            _ => lhs,
-        };
+        let mut targets = Vec::new();
+        let mut value = self.parse_ternary();
+        while let TokenKind::Punct(p) = self.kind() {
+            let Some(op) = assign_op(*p) else { break };
+            self.bump();
+            targets.push((value, op));
+            value = self.parse_ternary();
+        }
+        while let Some((lhs, op)) = targets.pop() {
+            let span = lhs.span.to(value.span);
+            value = Expr {
+                kind: ExprKind::Assign(op, Box::new(lhs), Box::new(value)),
+                span,
+            };
+        }
         self.leave();
-        result
+        value
     }
 
+    /// `c ? a : b`. The `else` arm of one `?:` may be another (`c1 ? a : c2 ? b : d`): that chain is
+    /// read in a loop and built from the right, so only each `then` arm is a level of nesting.
     pub(super) fn parse_ternary(&mut self) -> Expr {
-        let cond = self.parse_binary(1);
-        if !self.is(Punct::Question) {
-            return cond;
+        let mut arms = Vec::new();
+        let mut last = self.parse_binary(1);
+        while self.is(Punct::Question) {
+            if !self.enter() {
+                return self.error_expr();
+            }
+            self.bump();
+            let then = self.parse_assign();
+            self.leave();
+            self.expect(Punct::Colon);
+            arms.push((last, then));
+            last = self.parse_binary(1);
         }
-        if !self.enter() {
-            return self.error_expr();
+        while let Some((cond, then)) = arms.pop() {
+            let span = cond.span.to(last.span);
+            last = Expr {
+                kind: ExprKind::Ternary(Box::new(cond), Box::new(then), Box::new(last)),
+                span,
+            };
         }
-        self.bump();
-        let then = self.parse_assign();
-        self.expect(Punct::Colon);
-        let else_ = self.parse_ternary();
-        self.leave();
-        let span = cond.span.to(else_.span);
-        Expr {
-            kind: ExprKind::Ternary(Box::new(cond), Box::new(then), Box::new(else_)),
-            span,
-        }
+        last
     }
 
+    /// Binary operators by precedence climbing. A left-associated chain (`a + b + c`) is a loop here,
+    /// not nesting: only the right operand of an operator of higher precedence recurses, at most once
+    /// per precedence level.
     fn parse_binary(&mut self, min_prec: Prec) -> Expr {
         let mut lhs = self.parse_unary();
-        let depth_before = self.depth;
         while let Some((op, prec)) = match self.kind() {
             TokenKind::Punct(p) => binary_op(*p).filter(|x| x.1 >= min_prec),
             _ => None,
         } {
-            // Each operator of a left-associative chain nests the tree one level deeper.
-            if !self.enter() {
-                break;
-            }
             self.bump();
             let rhs = self.parse_binary(prec + 1);
             let span = lhs.span.to(rhs.span);
@@ -124,7 +131,6 @@ impl Parser<'_> {
                 span,
             };
         }
-        self.depth = depth_before;
         lhs
     }
 
@@ -278,12 +284,12 @@ impl Parser<'_> {
                     return self.error_expr();
                 }
                 self.bump();
-                let inner = self.parse_expr();
+                let mut inner = self.parse_expr();
                 self.expect(Punct::RParen);
                 self.leave();
                 // Keep the parenthesised span so diagnostics underline what the author wrote.
                 return Expr {
-                    kind: inner.kind,
+                    kind: std::mem::replace(&mut inner.kind, ExprKind::Error),
                     span: start.to(self.prev_span()),
                 };
             }

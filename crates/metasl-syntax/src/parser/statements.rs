@@ -68,17 +68,7 @@ impl Parser<'_> {
                 StmtKind::Empty
             }
             TokenKind::Punct(Punct::LBrace) => StmtKind::Block(self.parse_block()),
-            TokenKind::Keyword(Keyword::If) => {
-                self.bump();
-                let cond = self.parse_paren_expr();
-                let then = Box::new(self.parse_stmt());
-                let else_ = if self.eat_kw(Keyword::Else) {
-                    Some(Box::new(self.parse_stmt()))
-                } else {
-                    None
-                };
-                StmtKind::If(cond, then, else_)
-            }
+            TokenKind::Keyword(Keyword::If) => self.parse_if(),
             TokenKind::Keyword(Keyword::While) => {
                 self.bump();
                 let cond = self.parse_paren_expr();
@@ -179,6 +169,40 @@ impl Parser<'_> {
                 StmtKind::Expr(e)
             }
         }
+    }
+
+    /// `if (c) s [else s]`, at the `if`. An `else if` chain is read in a loop and built from the
+    /// right, so however many branches it has it is one level of nesting; each branch's statement is
+    /// a level, as any statement body is.
+    fn parse_if(&mut self) -> StmtKind {
+        // Per `if` of the chain: where it starts, its condition and its `then` statement.
+        let mut branches = Vec::new();
+        let mut else_ = None;
+        loop {
+            let start = self.span();
+            self.bump();
+            let cond = self.parse_paren_expr();
+            let then = self.parse_stmt();
+            branches.push((start, cond, then));
+            if !self.eat_kw(Keyword::Else) {
+                break;
+            }
+            if !self.is_kw(Keyword::If) {
+                else_ = Some(self.parse_stmt());
+                break;
+            }
+            // What `parse_stmt` would do on entering the `else`'s statement.
+            self.quiet = false;
+        }
+        let end = self.prev_span();
+        let (_, cond, then) = branches.remove(0);
+        while let Some((start, cond, then)) = branches.pop() {
+            else_ = Some(Stmt {
+                kind: StmtKind::If(cond, Box::new(then), else_.map(Box::new)),
+                span: start.to(end),
+            });
+        }
+        StmtKind::If(cond, Box::new(then), else_.map(Box::new))
     }
 
     fn parse_paren_expr(&mut self) -> Expr {

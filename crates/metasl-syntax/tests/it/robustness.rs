@@ -133,20 +133,107 @@ fn deep_parentheses_are_an_error_not_a_crash() {
 }
 
 #[test]
-fn deep_blocks_unary_chains_and_else_if_chains_are_bounded() {
+fn deep_blocks_unary_and_postfix_chains_are_bounded() {
     let blocks = format!("void f() {}{}", "{".repeat(5_000), "}".repeat(5_000));
     assert!(errors_of(&blocks)[0].starts_with("nesting is too deep"));
     let unary = format!("int f() {{ return {}1; }}", "-".repeat(20_000));
     assert!(errors_of(&unary)[0].starts_with("nesting is too deep"));
-    let chain = format!(
-        "void f(int x) {{ {} }}",
-        "if (x == 1) x = 2; else ".repeat(3_000)
-    );
-    assert!(errors_of(&chain)[0].starts_with("nesting is too deep"));
-    let sum = format!("float f(float x) {{ return x{}; }}", " + x".repeat(50_000));
-    assert!(errors_of(&sum)[0].starts_with("nesting is too deep"));
     let postfix = format!("float f(float3 v) {{ return v{}; }}", ".x".repeat(50_000));
     assert!(errors_of(&postfix)[0].starts_with("nesting is too deep"));
+}
+
+fn parses_cleanly(text: &str) -> metasl_syntax::ast::File {
+    let (ast, diags) = metasl_syntax::parse_text(FileId(0), text);
+    let msgs: Vec<&str> = diags.iter().map(|d| d.message.as_str()).collect();
+    assert!(diags.is_empty(), "{msgs:?}");
+    ast
+}
+
+/// Chains are not nesting (`MAX_NESTING`): a sum of 50,000 terms, 3,000 `else if`s, 10,000 chained
+/// assignments and 5,000 chained `?:` parse without a diagnostic (and their trees drop without
+/// recursing on the test thread's stack).
+#[test]
+fn chains_of_operators_else_if_assignments_and_conditionals_are_not_nesting() {
+    parses_cleanly(&format!(
+        "float f(float x) {{ return x{}; }}",
+        " + x".repeat(50_000)
+    ));
+    parses_cleanly(&format!(
+        "float f(float x) {{ return x{}; }}",
+        " * x - x / x".repeat(20_000)
+    ));
+    parses_cleanly(&format!(
+        "void f(int x) {{ {} x = 0; }}",
+        "if (x == 1) x = 2; else ".repeat(3_000)
+    ));
+    parses_cleanly(&format!(
+        "void f(float x) {{ float a; {} = x; }}",
+        vec!["a"; 10_000].join(" = ")
+    ));
+    parses_cleanly(&format!(
+        "float f(float x) {{ return {}0.0; }}",
+        "x > 1.0 ? 1.0 : ".repeat(5_000)
+    ));
+}
+
+/// Real nesting inside or around a chain still counts: parentheses around each term of a long sum
+/// are fine one level deep, but a chain whose operands nest past the limit is refused.
+#[test]
+fn nesting_inside_chains_still_counts() {
+    parses_cleanly(&format!(
+        "float f(float x) {{ return (x){}; }}",
+        " + (x * (x - 1.0))".repeat(10_000)
+    ));
+    let deep_term = format!(
+        "float f(float x) {{ return x + x + {}x{} + x; }}",
+        "(".repeat(300),
+        ")".repeat(300)
+    );
+    assert!(errors_of(&deep_term)[0].starts_with("nesting is too deep"));
+    let deep_branch = format!(
+        "void f(int x) {{ if (x == 0) x = 1; else if (x == 1) {}x = 2;{} }}",
+        "{".repeat(300),
+        "}".repeat(300)
+    );
+    assert!(errors_of(&deep_branch)[0].starts_with("nesting is too deep"));
+}
+
+/// The loops build the trees the grammar says: binary chains left-associated, precedence kept,
+/// assignments and `?:` right-associated, `else if` as the `else` statement of the `if` before, each
+/// nested `if` spanning from its keyword to the end of the chain.
+#[test]
+fn chains_build_the_trees_of_the_grammar() {
+    use metasl_syntax::dump::dump_expr;
+    let expr = |text: &str| {
+        let (e, diags) = metasl_syntax::parse_expression(FileId(0), text);
+        assert!(diags.is_empty(), "{text}");
+        dump_expr(&e)
+    };
+    assert_eq!(expr("a - b - c"), expr("(a - b) - c"));
+    assert_eq!(expr("a + b * c + d"), expr("(a + (b * c)) + d"));
+    assert_eq!(expr("a = b = c += d"), expr("a = (b = (c += d))"));
+    assert_eq!(expr("a ? b : c ? d : e"), expr("a ? b : (c ? d : e)"));
+    assert_eq!(expr("a ? b = 1 : c"), expr("a ? (b = 1) : c"));
+    assert_eq!(expr("x = a || b ? c : d"), expr("x = ((a || b) ? c : d)"));
+
+    use metasl_syntax::ast::{Item, StmtKind};
+    let text = "void f(int x) { if (x == 1) x = 2; else if (x == 2) x = 3; else x = 4; }";
+    let file = parses_cleanly(text);
+    let Item::Function(f) = &file.items[0] else {
+        panic!("a function")
+    };
+    let body = &f.body.as_ref().unwrap().stmts;
+    let StmtKind::If(_, _, Some(second)) = &body[0].kind else {
+        panic!("if with else")
+    };
+    let StmtKind::If(_, _, Some(last)) = &second.kind else {
+        panic!("else if")
+    };
+    assert!(matches!(last.kind, StmtKind::Expr(_)));
+    let at = |s: &str| text.find(s).unwrap() as u32;
+    assert_eq!(second.span.start, at("if (x == 2)"));
+    assert_eq!(second.span.end, at(" }"));
+    assert_eq!(body[0].span.end, at(" }"));
 }
 
 #[test]

@@ -26,6 +26,13 @@
 //! The choice sequence the generator consumes is the proptest input, so shrinking (fewer choices,
 //! smaller numbers) shrinks the program: choice 0 is always the simplest alternative.
 //!
+//! Budgets: each program is also compiled with budget and interrupt checks (inlined and called out of
+//! line), and every call is run at the edge of its budget (`support::compare_budgets`): the interpreter
+//! finds the fewest units the call completes with, the JIT must complete with exactly those and give
+//! the same results, and one unit short, and at half of them, both engines must fail with the same
+//! budget error. The generator's loops with argument-dependent bounds make the need differ between
+//! argument tuples.
+//!
 //! The hand-written shader tests at the end instantiate shaders (inputs bound and defaulted), call
 //! `main` and other methods in both engines and compare every output and member by name.
 
@@ -151,6 +158,8 @@ fn generator_produces_valid_programs_with_every_construct() {
     }
     for needle in [
         "for (",
+        "min(i, 7)",
+        "(j & 7)",
         "while (",
         "do {",
         "switch (",

@@ -12,10 +12,10 @@
 //! round fmod sqrt dot cross normalize lerp step smoothstep sign length distance any all isnan
 //! isfinite`, int `pow`, and the transcendental ones `sin cos exp log pow atan2`), and statements
 //! (declarations with and without initialisers, assignments, compound assignments, swizzle writes,
-//! `if`/`else`, `for` loops with constant bounds, `while` and `do`/`while` loops with a counter,
-//! `break`, `continue`, early `return`, `switch` with fall-through and `default`, arrays with
-//! initialiser lists, constant in-bounds and variable (in- or out-of-bounds) indices, calls of helpers
-//! with `out`/`inout` arguments).
+//! `if`/`else`, `for` loops with constant bounds or (in `f`) bounds that depend on the arguments,
+//! `while` and `do`/`while` loops with a counter, `break`, `continue`, early `return`, `switch` with
+//! fall-through and `default`, arrays with initialiser lists, constant in-bounds and variable (in- or
+//! out-of-bounds) indices, calls of helpers with `out`/`inout` arguments).
 //!
 //! Each result carries the ulp bound the engines may differ by on it; how the bound is tracked
 //! through the tree is described in `differential`, which compares with it.
@@ -938,7 +938,7 @@ impl Gen {
             }
             6 if nest < 3 => {
                 let k = self.fresh("k");
-                let bound = self.pick(5);
+                let bound = self.loop_bound();
                 let step = if self.pick(3) == 0 { "k += 2" } else { "k++" };
                 let step = step.replace('k', &k);
                 Self::line(
@@ -1034,6 +1034,17 @@ impl Gen {
                 Self::line(out, indent, &format!("if ({}) return {};", c.s, v.s));
             }
             _ => self.declare(out, indent),
+        }
+    }
+
+    /// The bound of a `for` loop: a constant, or in `f` one that depends on the arguments (at most 7
+    /// whatever the loop body writes), so the units a call spends differ from one argument tuple to the
+    /// next and a budget near them is exceeded by some calls and not by others.
+    fn loop_bound(&mut self) -> String {
+        if self.trans && self.pick(4) == 0 {
+            ["min(i, 7)", "(j & 7)"][self.pick(2)].to_string()
+        } else {
+            self.pick(5).to_string()
         }
     }
 

@@ -1,14 +1,15 @@
 //! Helpers shared by the facade's integration tests: distances between floats, the lane-by-lane
 //! comparison of engine results, and running a generated program (`program_gen`) in both engines
-//! and comparing every call. Only `std`, the facade and `program_gen`, so the fuzz targets include
-//! this file too (`#[path]`) and check generated programs exactly as `differential` does.
+//! and comparing every call, also at the edge of its budget (`check_budgets`). Only `std`, the facade
+//! and `program_gen`, so the fuzz targets include this file too (`#[path]`) and check generated
+//! programs exactly as `differential` does.
 
 use crate::program_gen::{K, Program, Ty};
 use metasl::diagnostics::{SourceMap, render};
-use metasl::interp::{Interpreter, Value};
+use metasl::interp::{InterpError, Interpreter, Options, Value};
 use metasl::ir::{FunctionId, Module};
 use metasl::syntax::NoImports;
-use metasl::{Engine, EngineConfig, FrontendOptions, Source, StateBlock, compile};
+use metasl::{CallError, Engine, EngineConfig, FrontendOptions, Source, StateBlock, compile};
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -106,16 +107,142 @@ pub fn engine() -> &'static Engine {
 }
 
 /// An engine that calls, rather than inlines, every global function it can (`EngineConfig::inline_limit`
-/// 0), so the generated helpers and the shaders' functions cross real calls.
+/// 0), so the generated helpers and the shaders' functions cross real calls; with budget and interrupt
+/// checks, so the budget crosses them too (its calls start with `u64::MAX` units: unbounded in effect,
+/// [`check_budgets`] sets others per call).
 pub fn calling_engine() -> &'static Engine {
     static ENGINE: OnceLock<Engine> = OnceLock::new();
     ENGINE.get_or_init(|| {
         Engine::new(EngineConfig {
             inline_limit: 0,
+            budget: Some(u64::MAX),
+            interruptible: true,
             ..EngineConfig::default()
         })
         .expect("host JIT engine")
     })
+}
+
+/// The default engine with budget and interrupt checks (see [`calling_engine`]).
+pub fn checked_engine() -> &'static Engine {
+    static ENGINE: OnceLock<Engine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        Engine::new(EngineConfig {
+            budget: Some(u64::MAX),
+            interruptible: true,
+            ..EngineConfig::default()
+        })
+        .expect("host JIT engine")
+    })
+}
+
+/// The most units [`check_budgets`] searches for a call's need: generated programs need far fewer.
+pub const BUDGET_SEARCH_CAP: u64 = 1 << 20;
+
+/// The fewest units `completes` is true for, if at most `cap` (it must be monotonic, as the budget of a
+/// deterministic call is): doubling, then bisecting.
+pub fn fewest_units(cap: u64, mut completes: impl FnMut(u64) -> bool) -> Option<u64> {
+    let mut hi = 1;
+    while !completes(hi) {
+        if hi >= cap {
+            return None;
+        }
+        hi = (hi * 2).min(cap);
+    }
+    // `lo` fails (or is below every success), `hi` completes.
+    let mut lo = hi / 2;
+    if lo == 0 && completes(0) {
+        return Some(0);
+    }
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if completes(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
+}
+
+/// Runs `name` on `args` at the edge of its budget in both engines: `bounded` (an interpreter with a
+/// budget) finds the fewest units the call completes with; then the JIT (`unit`, compiled with budget
+/// checks) must complete with exactly as many, giving the interpreter's results, and both engines must
+/// fail with the same budget error, one unit short and at half the need (where the failure is somewhere
+/// in the middle of the call: inside a loop, a helper, a call out of line). A call needing more than
+/// [`BUDGET_SEARCH_CAP`] must fail in both at the cap. Returns the need (`None`: beyond the cap).
+pub fn compare_budgets(
+    m: &Module,
+    bounded: &mut Interpreter<'_>,
+    unit: &metasl::Unit,
+    name: &str,
+    args: &[Value],
+    ret_bound: Option<u32>,
+    out_bounds: &[Option<u32>],
+) -> Result<Option<u64>, String> {
+    let fid = function_id(m, name);
+    let mut interp_at = |units: u64| {
+        bounded.set_budget(Some(units));
+        bounded.call_function(fid, args)
+    };
+    let jit_at = |units: u64| {
+        let unit = unit.with_budget(units).expect("a unit with budget checks");
+        unit.call_id(fid, args, &StateBlock::new())
+    };
+    let fails_alike = |units: u64, interp: Result<(Value, Vec<Value>), InterpError>| {
+        let jit = jit_at(units);
+        match (&interp, &jit) {
+            (Err(InterpError::BudgetExhausted(a)), Err(CallError::BudgetExhausted(b)))
+                if *a == units && *b == units =>
+            {
+                let a = interp.as_ref().map(|_| ()).unwrap_err().to_string();
+                let b = jit.as_ref().map(|_| ()).unwrap_err().to_string();
+                if a == b {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "{name}{args:?}: the budget errors read differently: {a} / {b}"
+                    ))
+                }
+            }
+            _ => Err(format!(
+                "{name}{args:?} with a budget of {units} units: interpreter {interp:?}, JIT {jit:?}                  (both should exceed it)"
+            )),
+        }
+    };
+    let need = fewest_units(BUDGET_SEARCH_CAP, |units| match interp_at(units) {
+        Ok(_) => true,
+        Err(InterpError::BudgetExhausted(_)) => false,
+        Err(e) => panic!("interpreter failed on {name}{args:?}: {e}"),
+    });
+    let Some(need) = need else {
+        let at_cap = interp_at(BUDGET_SEARCH_CAP);
+        return fails_alike(BUDGET_SEARCH_CAP, at_cap).map(|()| None);
+    };
+    let want = interp_at(need).expect("completes with what it needs");
+    let got = jit_at(need).map_err(|e| {
+        format!("{name}{args:?} needs {need} units in the interpreter, but the JIT: {e}")
+    })?;
+    let ok_outs = want.1.len() == got.1.len()
+        && want
+            .1
+            .iter()
+            .zip(&got.1)
+            .enumerate()
+            .all(|(i, (a, b))| values_match(a, b, out_bounds.get(i).copied().flatten()));
+    if !values_match(&want.0, &got.0, ret_bound) || !ok_outs {
+        return Err(format!(
+            "engines differ on {name}{args:?} at a budget of {need} units:
+  interpreter: {:?} outs              {:?}
+  JIT:         {:?} outs {:?}",
+            want.0, want.1, got.0, got.1
+        ));
+    }
+    for short in [need - 1, need / 2] {
+        let interp = interp_at(short);
+        fails_alike(short, interp)?;
+    }
+    Ok(Some(need))
 }
 
 pub fn compile_text(text: &str) -> Result<Module, String> {
@@ -174,16 +301,67 @@ pub fn compare_call(
     }
 }
 
-/// Compiles a generated program once and compares `f` and every helper on each argument tuple.
+/// Compiles a generated program once per engine and compares `f` and every helper on each argument
+/// tuple: without budget checks ([`engine`]), and with them, inlined ([`checked_engine`]) and called
+/// ([`calling_engine`]), where every call is also compared at the edge of its budget ([`check_budgets`]).
 pub fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
     let module = compile_text(&p.text)
         .map_err(|d| format!("generated program does not compile:\n{}\n{d}", p.text))?;
     let interp = Interpreter::new(&module).map_err(|e| format!("interpreter: {e}"))?;
-    for engine in [engine(), calling_engine()] {
+    let mut bounded = Interpreter::with_options(
+        &module,
+        Options {
+            budget: Some(0),
+            interrupt: None,
+        },
+        Default::default(),
+    )
+    .map_err(|e| format!("interpreter: {e}"))?;
+    for (engine, checked) in [
+        (engine(), false),
+        (checked_engine(), true),
+        (calling_engine(), true),
+    ] {
         let unit = engine
             .compile_module(module.clone())
             .map_err(|e| format!("JIT compile failed: {e}\n{}", p.text))?;
         check_program_unit(p, &module, &interp, &unit, tuples)?;
+        if checked {
+            check_budgets(p, &module, &mut bounded, &unit, tuples)?;
+        }
+    }
+    Ok(())
+}
+
+/// [`compare_budgets`] of `f` and every helper of a generated program on each argument tuple.
+pub fn check_budgets(
+    p: &Program,
+    module: &Module,
+    bounded: &mut Interpreter<'_>,
+    unit: &metasl::Unit,
+    tuples: &[Args],
+) -> Result<(), String> {
+    for t in tuples {
+        compare_budgets(
+            module,
+            bounded,
+            unit,
+            "f",
+            &t.main_values(),
+            p.ret_bound,
+            &[p.q_bound, None],
+        )
+        .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
+        for h in &p.helpers {
+            let args: Vec<Value> = h
+                .params
+                .iter()
+                .enumerate()
+                .map(|(n, (ty, _))| t.value_of(*ty, n))
+                .collect();
+            compare_budgets(module, bounded, unit, &h.name, &args, None, &[])
+                .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
+        }
     }
     Ok(())
 }

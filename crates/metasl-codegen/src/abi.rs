@@ -8,7 +8,8 @@
 //! argument block of a function is [`arg_layout`], the instance block of a shader
 //! [`instance_layout`], and the byte layout of every value in any block is [`layout`]. Out-of-line
 //! calls between entries use the same ABI, on the stack limits [`MAX_STACK_BYTES`] and
-//! [`FRAME_ALLOWANCE`].
+//! [`FRAME_ALLOWANCE`]; large locals live in the scratch memory the context points to
+//! ([`CallContext::scratch`]), not on the stack.
 //!
 //! The paths `metasl_codegen::lower::{CallContext, ...}` and `metasl_codegen::layout` re-export
 //! these.
@@ -39,6 +40,21 @@ pub struct CallContext {
     pub instance: *mut u8,
     /// Argument block of the function ([`arg_layout`]).
     pub args: *mut u8,
+    /// Scratch memory: where compiled code keeps its large locals and temporaries (those of at least
+    /// [`SCRATCH_THRESHOLD_BYTES`], and any that would take a frame's stack past
+    /// [`MAX_FRAME_STACK_BYTES`]) instead of the machine stack, at offsets fixed at compile time.
+    /// 16-byte aligned, at least [`scratch_size`](Self::scratch_size) bytes, not shared with any other
+    /// call running at the same time; its contents need not be zero and are garbage afterwards. The
+    /// JIT keeps one buffer per unit and instance, sized for the entry it calls; an entry needing none
+    /// never reads it (null is fine).
+    pub scratch: *mut u8,
+    /// Bytes at [`scratch`](Self::scratch): what
+    /// [`LowerEnv::scratch_bytes`](crate::lower::LowerEnv::scratch_bytes) reports for the entry (the JIT
+    /// always gives that). Each frame checks its own area before using it, so less memory is never
+    /// overrun: an entry whose own area does not fit ends with [`STATUS_SCRATCH_TOO_SMALL`] (a callee
+    /// called out of line that ends so is reported by its caller only when compiled with budget or
+    /// interrupt checks; otherwise the caller's results are unspecified).
+    pub scratch_size: u64,
     /// Units of work left for this call, when compiled with budget checks
     /// ([`LowerOptions::budget_checks`](crate::lower::LowerOptions::budget_checks)): one is spent on
     /// entering any IR function but initialisers (inlined or not, the entry itself included) and one
@@ -61,12 +77,17 @@ pub const STATUS_BUDGET_EXHAUSTED: u32 = 1;
 /// unspecified.
 pub const STATUS_INTERRUPTED: u32 = 2;
 
-/// Largest stack use of one entry point (local arrays and temporaries), in bytes.
-pub const MAX_STACK_BYTES: u32 = 1 << 20;
+/// The call was given less scratch memory ([`CallContext::scratch_size`]) than its code needs and ended
+/// before using any; its results are unspecified.
+pub const STATUS_SCRATCH_TOO_SMALL: u32 = 3;
 
-/// Stack counted per frame of an out-of-line call on top of its own allocations: spill slots, saved
-/// registers and the return address ([`LowerEnv::check_stack`](crate::lower::LowerEnv::check_stack)).
-pub const FRAME_ALLOWANCE: u32 = 1 << 10;
+/// The stack and scratch bounds of compiled code, from the one set of limits (`metasl_ir::limits`):
+/// the stack of a chain of frames, the allowance per frame, the stack one frame gives its locals, the
+/// size from which a local lives in scratch memory, and the scratch memory of one call.
+pub use metasl_ir::limits::{
+    FRAME_ALLOWANCE, MAX_FRAME_STACK_BYTES, MAX_SCRATCH_BYTES, MAX_STACK_BYTES,
+    SCRATCH_THRESHOLD_BYTES,
+};
 
 /// The symbol of `f`'s entry, which out-of-line calls also call.
 pub fn entry_symbol(f: FunctionId) -> String {

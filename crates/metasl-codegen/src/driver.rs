@@ -202,19 +202,53 @@ float two_waves(float x) {
 }
 
 float big(float x) {
-    float a[65536];
-    float c[65536];
+    float a[30000];
+    float c[30000];
+    float e[30000];
+    float g[30000];
     a[1] = x;
     c[1] = a[1];
-    return c[1];
+    e[1] = c[1];
+    g[1] = e[1];
+    return g[1];
 }
 
 float bigger(float x) {
-    float b[65536];
-    float d[65536];
+    float b[30000];
+    float d[30000];
+    float f[30000];
+    float h[30000];
     b[2] = big(x) + big(x * 2.0);
     d[2] = b[2];
-    return d[2];
+    f[2] = d[2];
+    h[2] = f[2];
+    return h[2];
+}
+
+float biggest(float x) {
+    float b[30000];
+    float d[30000];
+    float f[30000];
+    float h[30000];
+    b[3] = bigger(x) + bigger(x * 2.0);
+    d[3] = b[3];
+    f[3] = d[3];
+    h[3] = f[3];
+    return h[3];
+}
+
+float huge(float x) {
+    float4 a[65536];
+    float4 b[65536];
+    a[65535] = float4(x);
+    b[0] = a[65535] + float4(big(x));
+    return b[0].y;
+}
+
+float huger(float x) {
+    float4 c[65536];
+    c[7] = float4(huge(x) + huge(x + 1.0));
+    return c[7].w;
 }
 "#;
 
@@ -312,21 +346,58 @@ float bigger(float x) {
         }
     }
 
+    /// Frames of small arrays (each under the scratch threshold, the frame under its stack share)
+    /// stay on the stack: two of 480 KB fit the bound, a chain of three does not.
     #[test]
     fn a_chain_of_calls_over_the_stack_bound_is_an_error_naming_the_entry() {
         let ir = front_end();
         let target = Target::host_jit(&CodegenOptions::default()).unwrap();
-        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
         let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
+        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
         let env = LowerEnv::new(&ir, all_calls(), jit.features(), &precise);
         let bigger = ir.find_function("bigger").unwrap();
-        let err = define_entries(&mut jit, &env, &[bigger], |_, _| {}).unwrap_err();
+        define_entries(&mut jit, &env, &[bigger], |_, _| {}).unwrap();
+        assert_eq!(
+            env.scratch_bytes(bigger),
+            0,
+            "small arrays stay on the stack"
+        );
+        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
+        let env = LowerEnv::new(&ir, all_calls(), jit.features(), &precise);
+        let biggest = ir.find_function("biggest").unwrap();
+        let err = define_entries(&mut jit, &env, &[biggest], |_, _| {}).unwrap_err();
         match err {
             CodegenError::Compile { function, message } => {
-                assert_eq!(function, "bigger");
+                assert_eq!(function, "biggest");
                 assert!(message.contains("chain of calls"), "{message}");
             }
             other => panic!("unexpected error {other}"),
         }
+    }
+
+    /// Arrays of the scratch threshold or more live in scratch memory: a chain of out-of-line calls
+    /// holding 3 MiB of them compiles, and needs the caller's area plus the deepest callee's, each
+    /// frame's area after its caller's.
+    #[test]
+    fn large_arrays_take_scratch_memory_along_the_chain_of_calls() {
+        let ir = front_end();
+        let target = Target::host_jit(&CodegenOptions::default()).unwrap();
+        let precise = PreciseImports::on_first_use(&PreciseFn::ALL);
+        let mut jit = Jit::new(&target, &jit_symbols()).unwrap();
+        let env = LowerEnv::new(&ir, all_calls(), jit.features(), &precise);
+        let (huge, huger) = (
+            ir.find_function("huge").unwrap(),
+            ir.find_function("huger").unwrap(),
+        );
+        define_entries(&mut jit, &env, &[huger], |_, _| {}).unwrap();
+        let array = 65536 * 16;
+        // `huge`: its two arrays (and no more than a copy of one as a temporary); `big` needs none.
+        let own = env.scratch_bytes(huge);
+        assert!((2 * array..=3 * array).contains(&own), "{own}");
+        let total = env.scratch_bytes(huger);
+        assert!(
+            (own + array..=own + 2 * array).contains(&total),
+            "{total} {own}"
+        );
     }
 }

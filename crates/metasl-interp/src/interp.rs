@@ -393,7 +393,13 @@ impl<'m> Interpreter<'m> {
         Ok((ret, outs))
     }
 
+    /// Runs a block. An `else if` chain nests blocks as deep as it is long (the front end does not count
+    /// chains as nesting): grow the stack on demand.
     fn block(&self, fr: &mut Frame<'_>, b: &Block) -> R<Flow> {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.block_inner(fr, b))
+    }
+
+    fn block_inner(&self, fr: &mut Frame<'_>, b: &Block) -> R<Flow> {
         for s in b {
             match self.stmt(fr, s)? {
                 Flow::Normal => {}
@@ -814,10 +820,58 @@ impl<'m> Interpreter<'m> {
         }
     }
 
+    /// The value a shader variable or local holds, for reading.
+    fn root_ref<'a>(&self, fr: &'a Frame<'_>, root: PlaceRoot) -> &'a Value {
+        match root {
+            PlaceRoot::Local(l) => &fr.locals[l.index()],
+            PlaceRoot::ShaderVar(v) => {
+                &fr.shader
+                    .as_ref()
+                    .expect("validated IR: method has an instance")
+                    .1[v.index()]
+            }
+        }
+    }
+
+    /// The type of the field or element one step below a value of type `ty`, for the steps that reach
+    /// a value held in its own right (a struct's field, an array's element); `None` for lane steps.
+    fn member_type<'t>(&self, ty: &'t Type, step: &Step) -> Option<&'t Type>
+    where
+        'm: 't,
+    {
+        match (ty, step) {
+            (Type::Struct(id), Step::Field(k)) => Some(&self.m.structs[id.index()].fields[*k].ty),
+            (Type::Array(e, _), Step::Index(_)) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// Reads a place. Fields and elements are followed by reference, so reading one element of an
+    /// array copies that element, not the array; only lane steps (vector indices, swizzles) below
+    /// that work on a copy, of a small value.
     fn read(&self, fr: &mut Frame<'_>, root: PlaceRoot, steps: &[Step], result_ty: &Type) -> Value {
-        let mut ty = self.root_type(fr, root).clone();
-        let mut v = self.root_value(fr, root).clone();
-        for s in steps {
+        let mut ty = self.root_type(fr, root);
+        let mut v = self.root_ref(fr, root);
+        let mut rest = steps;
+        while let Some((s, more)) = rest.split_first() {
+            let Some(member_ty) = self.member_type(ty, s) else {
+                break;
+            };
+            let member = match (v, s) {
+                (Value::Struct(fs), Step::Field(k)) => fs.get(*k),
+                (Value::Array(items), Step::Index(i)) => {
+                    usize::try_from(*i).ok().and_then(|i| items.get(i))
+                }
+                _ => unreachable!("validated IR: {s:?} of {ty}"),
+            };
+            let Some(member) = member else {
+                return Value::zero(result_ty, self.m);
+            };
+            (ty, v, rest) = (member_ty, member, more);
+        }
+        let mut ty = ty.clone();
+        let mut v = v.clone();
+        for s in rest {
             match self.child(&v, &ty, s) {
                 Some(c) => v = c,
                 None => return Value::zero(result_ty, self.m),
@@ -827,10 +881,31 @@ impl<'m> Interpreter<'m> {
         v
     }
 
+    /// Writes a place: fields and elements are reached by reference (writing one element of an array
+    /// touches that element only); lane steps below them update a copy of the small value holding the
+    /// lanes. An index out of bounds drops the write.
     fn write(&self, fr: &mut Frame<'_>, root: PlaceRoot, steps: &[Step], new: Value) {
-        let ty = self.root_type(fr, root).clone();
-        let slot = self.root_value(fr, root);
-        self.write_at(slot, &ty, steps, new);
+        let mut ty = self.root_type(fr, root);
+        let mut v = self.root_value(fr, root);
+        let mut rest = steps;
+        while let Some((s, more)) = rest.split_first() {
+            let Some(member_ty) = self.member_type(ty, s) else {
+                break;
+            };
+            let member = match (v, s) {
+                (Value::Struct(fs), Step::Field(k)) => &mut fs[*k],
+                (Value::Array(items), Step::Index(i)) => {
+                    match usize::try_from(*i).ok().and_then(|i| items.get_mut(i)) {
+                        Some(item) => item,
+                        None => return,
+                    }
+                }
+                (_, s) => unreachable!("validated IR: {s:?} of {ty}"),
+            };
+            (ty, v, rest) = (member_ty, member, more);
+        }
+        let ty = ty.clone();
+        self.write_at(v, &ty, rest, new);
     }
 
     fn write_at(&self, v: &mut Value, ty: &Type, steps: &[Step], new: Value) {

@@ -178,7 +178,11 @@ impl Engine {
         let entries: Vec<AtomicUsize> = (0..module.functions.len())
             .map(|_| AtomicUsize::new(0))
             .collect();
-        for (f, addr) in compiled {
+        let scratch_needs: Vec<AtomicUsize> = (0..module.functions.len())
+            .map(|_| AtomicUsize::new(0))
+            .collect();
+        for (f, addr, scratch) in compiled {
+            scratch_needs[f.index()].store(scratch, Ordering::Relaxed);
             entries[f.index()].store(addr, Ordering::Release);
         }
         Ok(Unit {
@@ -197,6 +201,8 @@ impl Engine {
                 module,
                 entries,
                 code: Mutex::new(vec![code]),
+                scratch_needs,
+                scratch_pool: Mutex::new(Vec::new()),
                 engine: self.clone(),
                 serial: crate::unit::next_serial(),
                 interrupt: self
@@ -208,13 +214,18 @@ impl Engine {
     }
 }
 
-/// Compiles entries for `funcs` into one new JIT module; returns it with each function's address.
+/// One compiled entry: the IR function, its address, and the scratch memory a call of it needs
+/// (`CallContext::scratch_size`).
+pub(crate) type Compiled = (FunctionId, usize, usize);
+
+/// Compiles entries for `funcs` into one new JIT module; returns it with each function's address and
+/// the scratch memory a call of it needs (`CallContext::scratch_size`, 0 for most).
 pub(crate) fn build_entries(
     target: &Target,
     config: &EngineConfig,
     module: &Module,
     funcs: &[FunctionId],
-) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
     build_entries_with(target, config, module, funcs, None, None)
 }
 
@@ -227,7 +238,7 @@ pub(crate) fn build_entries_with(
     funcs: &[FunctionId],
     spec: Option<Specialization<'_>>,
     mut listing: Option<&mut String>,
-) -> Result<(JITModule, Vec<(FunctionId, usize)>), CodegenError> {
+) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
     let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
         .iter()
         .map(|s| (s.name, s.address))
@@ -255,11 +266,19 @@ pub(crate) fn build_entries_with(
             out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
         }
     })?;
+    let scratch: Vec<usize> = funcs
+        .iter()
+        .map(|f| usize::try_from(env.scratch_bytes(*f)).unwrap_or(usize::MAX))
+        .collect();
     let finalized = jit.finalize()?;
     let addrs = funcs
         .iter()
         .zip(&ids)
-        .map(|(f, id)| (*f, finalized.function_ptr(*id).map_or(0, |p| p as usize)))
+        .zip(scratch)
+        .map(|((f, id), scratch)| {
+            let addr = finalized.function_ptr(*id).map_or(0, |p| p as usize);
+            (*f, addr, scratch)
+        })
         .collect();
     Ok((finalized.into_module(), addrs))
 }

@@ -7,7 +7,7 @@ use crate::engine::build_entries_with;
 use crate::error::CallError;
 use crate::marshal::{Buffer, read_value};
 use crate::state_block::StateBlock;
-use crate::unit::{Unit, read_results};
+use crate::unit::{Scratch, Unit, read_results};
 use cranelift_jit::JITModule;
 use metasl_codegen::lower::Specialization;
 use metasl_ir::{FunctionId, ShaderId, VarRole};
@@ -66,8 +66,10 @@ impl Unit {
             from_state,
             main,
             scratch,
+            arrays: Scratch::default(),
             specialized: None,
             shade_entry: 0,
+            shade_scratch: 0,
         };
         if self.inner.engine.config.specialize && main.is_some() {
             instance.specialize()?;
@@ -128,11 +130,18 @@ pub struct Instance {
     /// The address `shade` calls (the specialised or the generic `main`), 0 until first resolved: the
     /// per-point path then reads no `Arc` and no entry table.
     shade_entry: usize,
+    /// The scratch memory a call at `shade_entry` needs (0 for most shaders).
+    shade_scratch: usize,
+    /// Scratch memory for `shade`'s large arrays (`CallContext::scratch`), the instance's own so the
+    /// per-point path allocates nothing after the first call (and takes no lock).
+    arrays: Scratch,
 }
 
 /// Code of one instance's specialised `main()`: its entry address and the module holding it.
 struct SpecializedMain {
     entry: usize,
+    /// The scratch memory a call at `entry` needs.
+    scratch: usize,
     /// In a mutex only to make the `Arc` shareable; it is touched once, when dropped.
     code: Mutex<Option<JITModule>>,
 }
@@ -249,12 +258,14 @@ impl Instance {
     /// (`default_to_state`) and texture inputs are not folded; the results are those of the generic
     /// code, bit for bit.
     pub fn specialize(&mut self) -> Result<(), CallError> {
-        let (code, entry) = self.compile_specialized(None)?;
+        let (code, entry, scratch) = self.compile_specialized(None)?;
         self.specialized = Some(Arc::new(SpecializedMain {
             entry,
+            scratch,
             code: Mutex::new(Some(code)),
         }));
         self.shade_entry = entry;
+        self.shade_scratch = scratch;
         Ok(())
     }
 
@@ -262,7 +273,7 @@ impl Instance {
     /// [`Instance::specialize`] compiles; `metaslc emit-asm --specialize`), compiled afresh and discarded.
     pub fn disassemble_specialized(&self) -> Result<String, CallError> {
         let mut listing = String::new();
-        let (code, _) = self.compile_specialized(Some(&mut listing))?;
+        let (code, _, _) = self.compile_specialized(Some(&mut listing))?;
         // SAFETY: the entry address of `code` was dropped unused.
         unsafe { code.free_memory() };
         Ok(listing)
@@ -272,7 +283,7 @@ impl Instance {
     fn compile_specialized(
         &self,
         listing: Option<&mut String>,
-    ) -> Result<(JITModule, usize), CallError> {
+    ) -> Result<(JITModule, usize, usize), CallError> {
         let Some(main) = self.main else {
             return Err(CallError::NotFound {
                 what: "method",
@@ -304,8 +315,8 @@ impl Instance {
             Some(spec),
             listing,
         )?;
-        let entry = compiled.first().map_or(0, |c| c.1);
-        Ok((code, entry))
+        let (entry, scratch) = compiled.first().map_or((0, 0), |c| (c.1, c.2));
+        Ok((code, entry, scratch))
     }
 
     /// Whether `shade` runs code specialised to this instance's inputs.
@@ -325,6 +336,8 @@ impl Instance {
             Some(&mut self.block),
             state,
             &self.table.0,
+            &mut self.arrays,
+            self.shade_scratch,
         )
     }
 
@@ -341,9 +354,9 @@ impl Instance {
         };
         self.follow_state(state);
         if self.shade_entry == 0 {
-            self.shade_entry = match &self.specialized {
-                Some(spec) => spec.entry,
-                None => self.unit.entry(main)?,
+            (self.shade_entry, self.shade_scratch) = match &self.specialized {
+                Some(spec) => (spec.entry, spec.scratch),
+                None => (self.unit.entry(main)?, self.unit.scratch_need(main)),
             };
         }
         self.unit.run_entry(
@@ -352,6 +365,8 @@ impl Instance {
             Some(&mut self.block),
             state,
             &self.table.0,
+            &mut self.arrays,
+            self.shade_scratch,
         )
     }
 

@@ -25,12 +25,54 @@ pub(crate) struct UnitInner {
     /// The code memory of every module compiled for this unit (the first eagerly, more as global
     /// functions are first called), freed on drop. The lock also serialises those lazy compiles.
     pub(crate) code: Mutex<Vec<JITModule>>,
+    /// Per IR function: the scratch memory a call of its entry needs (`CallContext::scratch_size`; 0
+    /// for most), stored before its entry address is published.
+    pub(crate) scratch_needs: Vec<AtomicUsize>,
+    /// Scratch buffers for calls by function ([`Unit::run`]): a call takes one (or makes one, when every
+    /// buffer is in use by a call on another thread) and puts it back, so calls allocate only until
+    /// there is one per thread calling at once, each as large as the largest need seen.
+    pub(crate) scratch_pool: Mutex<Vec<Scratch>>,
     /// The engine that compiled the unit (target and configuration, for lazy compiles).
     pub(crate) engine: Engine,
     /// A number no other unit of this process has ([`next_serial`]), which handles carry.
     pub(crate) serial: u64,
     /// The flag the code reads at its check points, when compiled `interruptible`.
     pub(crate) interrupt: Option<InterruptHandle>,
+}
+
+/// Heap memory for what compiled code keeps off the machine stack (`CallContext::scratch`: arrays of
+/// `metasl_ir::limits::SCRATCH_THRESHOLD_BYTES` or more), kept between calls: it grows to the largest
+/// need it is asked for and stays, so the steady state allocates nothing.
+#[derive(Default)]
+pub(crate) struct Scratch(Vec<ScratchChunk>);
+
+impl Clone for Scratch {
+    /// An empty buffer: the contents mean nothing between calls, and a clone (of an instance) calls on
+    /// its own.
+    fn clone(&self) -> Self {
+        Scratch::default()
+    }
+}
+
+/// The unit [`Scratch`] is allocated in: 16 bytes aligned to 16, the alignment compiled code gives the
+/// offsets it uses.
+#[derive(Clone, Copy)]
+#[repr(C, align(16))]
+pub(crate) struct ScratchChunk([u8; 16]);
+
+impl Scratch {
+    /// At least `bytes` bytes of memory: its address (16-byte aligned) and size, or null and 0 when none
+    /// is needed.
+    pub(crate) fn reserve(&mut self, bytes: usize) -> (*mut u8, u64) {
+        if bytes == 0 {
+            return (std::ptr::null_mut(), 0);
+        }
+        let chunks = bytes.div_ceil(16);
+        if self.0.len() < chunks {
+            self.0.resize(chunks, ScratchChunk([0; 16]));
+        }
+        (self.0.as_mut_ptr().cast(), (self.0.len() * 16) as u64)
+    }
 }
 
 /// A new unit serial number (a counter, so a unit allocated where a dropped one was is still told apart).
@@ -149,7 +191,8 @@ impl Unit {
             &[func],
         )?;
         code.push(module);
-        for (f, a) in compiled {
+        for (f, a, scratch) in compiled {
+            inner.scratch_needs[f.index()].store(scratch, Ordering::Relaxed);
             inner.entries[f.index()].store(a, Ordering::Release);
         }
         Ok(inner.entries[func.index()].load(Ordering::Acquire))
@@ -215,11 +258,44 @@ impl Unit {
         table: &MslRuntimeTable,
     ) -> Result<(), CallError> {
         let entry = self.entry(func)?;
-        self.run_entry(entry, args, instance, state, table)
+        let need = self.scratch_need(func);
+        if need == 0 {
+            return self.run_entry(
+                entry,
+                args,
+                instance,
+                state,
+                table,
+                &mut Scratch::default(),
+                0,
+            );
+        }
+        // A buffer from the pool for this call, back when it is done (also when it failed).
+        let pooled = self
+            .inner
+            .scratch_pool
+            .lock()
+            .ok()
+            .and_then(|mut p| p.pop());
+        let mut scratch = pooled.unwrap_or_default();
+        let result = self.run_entry(entry, args, instance, state, table, &mut scratch, need);
+        if let Ok(mut pool) = self.inner.scratch_pool.lock() {
+            pool.push(scratch);
+        }
+        result
     }
 
-    /// Runs compiled entry `entry` (an address from this unit's engine) with the given blocks.
+    /// The scratch memory a call of `func`'s compiled entry needs (0 when it is not compiled yet).
     #[inline]
+    pub(crate) fn scratch_need(&self, func: FunctionId) -> usize {
+        // Stored before the entry address was published (release), which the caller read (acquire).
+        self.inner.scratch_needs[func.index()].load(Ordering::Relaxed)
+    }
+
+    /// Runs compiled entry `entry` (an address from this unit's engine) with the given blocks, and
+    /// `scratch_need` bytes of `scratch` as its scratch memory (what its compilation reported).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run_entry(
         &self,
         entry: usize,
@@ -227,7 +303,10 @@ impl Unit {
         instance: Option<&mut Buffer>,
         state: &StateBlock,
         table: &MslRuntimeTable,
+        scratch: &mut Scratch,
+        scratch_need: usize,
     ) -> Result<(), CallError> {
+        let (scratch, scratch_size) = scratch.reserve(scratch_need);
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
         let interrupt = self
             .inner
@@ -241,6 +320,8 @@ impl Unit {
             state_dy: state.dy.0.as_ptr().cast(),
             instance: instance_ptr,
             args: args.ptr(),
+            scratch,
+            scratch_size,
             budget: self.budget,
             interrupt,
         };
@@ -249,7 +330,9 @@ impl Unit {
         // its code is alive while `self.inner` is (or, for a specialised `main`, while the calling
         // instance). The context points to blocks of the sizes the layout of this module computes
         // (argument block via `arg_layout`, instance block via `instance_layout`, state blocks via
-        // `BlockLayout::state`), which is all compiled code accesses besides its own stack, the runtime
+        // `BlockLayout::state`) and scratch memory of the size the compilation of `entry` reported
+        // (`scratch_need`, checked by the code again), borrowed for the call only, which is all
+        // compiled code accesses besides its own stack, the runtime
         // table (a valid `MslRuntimeTable` whose host context outlives the call) and, when compiled
         // interruptible, the interrupt flag, which `self.inner` keeps alive (null otherwise, and then
         // never read).

@@ -803,3 +803,67 @@ fn emit_asm_lists_clif_and_machine_code_generic_and_specialized() {
     assert_eq!(code(&out), 1);
     assert!(stderr(&out).contains("S::nothing"), "{}", stderr(&out));
 }
+
+// ---------------------------------------------------------------------------------------------
+// Limits (`metasl_ir::limits`): what `check` accepts, `eval` runs on both engines
+
+/// Generated code at the limits: a flat sum of 10,000 terms, a 2,000-branch `else if` chain and an
+/// assignment to 500 targets (chains are not nesting), and a `float4 a[65536]` array (in scratch memory
+/// on the JIT) check cleanly and evaluate alike on the JIT and the interpreter; an array past the
+/// limit of one value, and real nesting past `MAX_NESTING`, are diagnostics of `check`.
+#[test]
+fn programs_at_the_limits_check_and_evaluate_alike_on_both_engines() {
+    let s = Scratch::new();
+    let terms: Vec<String> = (0..10_000).map(|i| format!("x * {}.0", i % 3)).collect();
+    let mut src = format!("float sum(float x) {{ return {}; }}\n", terms.join(" + "));
+    src.push_str("float pick(int k) {\n    float r = -1.0;\n    ");
+    for i in 0..2_000 {
+        src.push_str(&format!("if (k == {i}) r = {i}.25;\n    else "));
+    }
+    src.push_str("r = 7.0;\n    return r;\n}\n");
+    let names: Vec<String> = (0..500).map(|i| format!("a{i}")).collect();
+    src.push_str(&format!(
+        "float fill(float x) {{ float {}; {} = x; return a0 + a499; }}\n",
+        names.join(", "),
+        names.join(" = ")
+    ));
+    src.push_str(
+        "float big(float x) {\n    float4 a[65536];\n    \
+         for (int i = 0; i < 65536; i++) { a[i] = float4(x * float(i % 5)); }\n    \
+         float s = 0.0;\n    for (int i = 0; i < 65536; i++) { s += a[i].w; }\n    return s;\n}\n",
+    );
+    s.write("limits.msl", &src);
+    let out = metaslc(&["check", "limits.msl"], s.path());
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    assert_eq!(stderr(&out), "");
+    for (expr, want) in [
+        ("sum(1.0)", "9999"),
+        ("pick(1999)", "1999.25"),
+        ("pick(5000)", "7"),
+        ("fill(0.5)", "1"),
+        ("big(1.0)", "131070"),
+    ] {
+        for engine in ["jit", "interp"] {
+            let out = metaslc(
+                &["eval", "--engine", engine, "--file", "limits.msl", expr],
+                s.path(),
+            );
+            assert_eq!(code(&out), 0, "{engine} {expr}: {}", stderr(&out));
+            assert_eq!(stdout(&out).trim(), want, "{engine} {expr}");
+        }
+    }
+    s.write(
+        "too_big.msl",
+        "struct Big { float4 a[65536]; };\nfloat f() { Big b[64]; return b[0].a[0].x; }\n",
+    );
+    let out = metaslc(&["check", "too_big.msl"], s.path());
+    assert_eq!(code(&out), 1);
+    assert!(stderr(&out).contains("is too large"), "{}", stderr(&out));
+    s.write(
+        "too_deep.msl",
+        &format!("float f(float x) {{ return {}x{}; }}\n", "(".repeat(300), ")".repeat(300)),
+    );
+    let out = metaslc(&["check", "too_deep.msl"], s.path());
+    assert_eq!(code(&out), 1);
+    assert!(stderr(&out).contains("nesting is too deep"), "{}", stderr(&out));
+}

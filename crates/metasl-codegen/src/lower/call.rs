@@ -254,6 +254,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let size = std::mem::size_of::<CallContext>() as u32;
         let child = self.stack_alloc(size, 8)?;
         let flags = MemFlagsData::trusted();
+        let (scratch, scratch_size) = self.callee_scratch();
         for (field, value) in [
             (offset_of!(CallContext, runtime), self.runtime),
             (offset_of!(CallContext, state), self.state),
@@ -261,6 +262,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             (offset_of!(CallContext, state_dy), self.state_dy),
             (offset_of!(CallContext, instance), self.instance),
             (offset_of!(CallContext, args), block),
+            (offset_of!(CallContext, scratch), scratch),
+            (offset_of!(CallContext, scratch_size), scratch_size),
         ] {
             self.b.ins().store(flags, value, child, field as i32);
         }

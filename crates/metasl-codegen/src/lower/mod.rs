@@ -71,8 +71,9 @@ mod stmt;
 mod values;
 
 pub use crate::abi::{
-    CallContext, FRAME_ALLOWANCE, MAX_STACK_BYTES, STATUS_BUDGET_EXHAUSTED, STATUS_INTERRUPTED,
-    STATUS_OK, arg_layout, entry_signature, entry_symbol, instance_layout,
+    CallContext, FRAME_ALLOWANCE, MAX_FRAME_STACK_BYTES, MAX_SCRATCH_BYTES, MAX_STACK_BYTES,
+    SCRATCH_THRESHOLD_BYTES, STATUS_BUDGET_EXHAUSTED, STATUS_INTERRUPTED, STATUS_OK,
+    STATUS_SCRATCH_TOO_SMALL, arg_layout, entry_signature, entry_symbol, instance_layout,
 };
 
 use crate::error::{CodegenError, Result};
@@ -168,9 +169,24 @@ pub struct LowerEnv<'a> {
     /// Functions calls were emitted to since the last [`LowerEnv::take_called`]: the module must
     /// define them (each is an entry, `metasl_fn_<index>`).
     called: std::cell::RefCell<Vec<FunctionId>>,
-    /// Per lowered function: the stack it allocates itself, and the functions it calls out of line.
-    frames: std::cell::RefCell<std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>>,
+    /// Per lowered function: what its frame allocates itself, and the functions it calls out of line.
+    frames: std::cell::RefCell<std::collections::HashMap<FunctionId, FrameUse>>,
 }
+
+/// What one lowered function's frame allocates itself, and whom it calls out of line.
+#[derive(Clone, Debug, Default)]
+struct FrameUse {
+    /// Bytes of stack slots (at most [`MAX_FRAME_STACK_BYTES`]).
+    stack: u32,
+    /// Bytes of its scratch area, from the base its context's `scratch` points to.
+    scratch: u64,
+    /// The functions it calls out of line (sorted, once each).
+    callees: Vec<FunctionId>,
+}
+
+/// The most one chain of frames from a function uses: (stack with allowances, scratch), each the
+/// deepest chain below it for that resource.
+type ChainUse = (u64, u64);
 
 /// The input values of one shader instance, compiled into its methods as constants (what OSL calls
 /// runtime optimisation: arithmetic on them folds, branches on them disappear).
@@ -208,31 +224,41 @@ impl<'a> LowerEnv<'a> {
         }
     }
 
-    /// Checks that no chain of out-of-line calls from `entry` needs more than [`MAX_STACK_BYTES`] of
-    /// stack in all (each frame's own allocations plus [`FRAME_ALLOWANCE`] for what Cranelift adds),
-    /// the bound a single entry is held to; `entry` and every function it calls must have been lowered.
-    pub fn check_stack(&self, entry: FunctionId) -> Result<()> {
+    /// The deepest chains of out-of-line calls from `entry`: (stack, scratch) in bytes, each frame's
+    /// stack counted with [`FRAME_ALLOWANCE`]; `entry` and every function it calls must have been lowered.
+    fn chain_use(&self, entry: FunctionId) -> ChainUse {
         let frames = self.frames.borrow();
         // Deepest use from each function, callees first (call chains are at most 64 deep and acyclic).
         fn deepest(
             f: FunctionId,
-            frames: &std::collections::HashMap<FunctionId, (u32, Vec<FunctionId>)>,
-            memo: &mut std::collections::HashMap<FunctionId, u64>,
-        ) -> u64 {
+            frames: &std::collections::HashMap<FunctionId, FrameUse>,
+            memo: &mut std::collections::HashMap<FunctionId, ChainUse>,
+        ) -> ChainUse {
             if let Some(d) = memo.get(&f) {
                 return *d;
             }
-            let (own, callees) = frames.get(&f).cloned().unwrap_or_default();
-            let below = callees
-                .iter()
-                .map(|c| deepest(*c, frames, memo))
-                .max()
-                .unwrap_or(0);
-            let d = u64::from(own) + u64::from(FRAME_ALLOWANCE) + below;
+            let own = frames.get(&f).cloned().unwrap_or_default();
+            let (mut stack, mut scratch) = (0u64, 0u64);
+            for c in &own.callees {
+                let (s, x) = deepest(*c, frames, memo);
+                (stack, scratch) = (stack.max(s), scratch.max(x));
+            }
+            let d = (
+                u64::from(own.stack) + u64::from(FRAME_ALLOWANCE) + stack,
+                own.scratch.saturating_add(scratch),
+            );
             memo.insert(f, d);
             d
         }
-        let used = deepest(entry, &frames, &mut std::collections::HashMap::new());
+        deepest(entry, &frames, &mut std::collections::HashMap::new())
+    }
+
+    /// Checks that no chain of out-of-line calls from `entry` needs more than [`MAX_STACK_BYTES`] of
+    /// stack in all (each frame's own allocations plus [`FRAME_ALLOWANCE`] for what Cranelift adds), the
+    /// bound a single entry is held to, nor more than [`MAX_SCRATCH_BYTES`] of scratch memory; `entry` and
+    /// every function it calls must have been lowered.
+    pub fn check_stack(&self, entry: FunctionId) -> Result<()> {
+        let (used, scratch) = self.chain_use(entry);
         if used > u64::from(MAX_STACK_BYTES) {
             return Err(unsupported(&format!(
                 "a chain of calls using {} KiB of stack (more than {} KiB)",
@@ -240,10 +266,25 @@ impl<'a> LowerEnv<'a> {
                 MAX_STACK_BYTES / 1024
             )));
         }
+        if scratch > MAX_SCRATCH_BYTES {
+            return Err(unsupported(&format!(
+                "a call using {} MiB of scratch memory for its arrays (more than {} MiB)",
+                scratch >> 20,
+                MAX_SCRATCH_BYTES >> 20
+            )));
+        }
         Ok(())
     }
 
-    /// Whether calls to `f` are calls, not inlined copies.
+    /// The scratch memory a call of `entry` needs ([`CallContext::scratch_size`]): its own area plus the
+    /// deepest chain of out-of-line calls below it; 0 when it keeps everything on the stack. `entry`
+    /// and every function it calls must have been lowered (after [`crate::driver::define_entries`]).
+    pub fn scratch_bytes(&self, entry: FunctionId) -> u64 {
+        self.chain_use(entry).1
+    }
+
+    /// Whether every call of `f` is a call, not an inlined copy ([`LowerOptions::inline_limit`]); the
+    /// inline budget makes more calls calls, per entry, as each entry is lowered.
     pub fn calls_out_of_line(&self, f: FunctionId) -> bool {
         self.out_of_line.get(f.index()).copied().unwrap_or(false)
     }
@@ -368,6 +409,8 @@ pub fn lower_entry<M: Module>(
         instance,
         frames: Vec::new(),
         stack_bytes: 0,
+        scratch_bytes: 0,
+        scratch_bases: Vec::new(),
         inlined_exprs: 0,
         sigs: Vec::new(),
         abort,
@@ -428,9 +471,15 @@ pub fn lower_entry<M: Module>(
     let mut callees = std::mem::take(&mut lw.callees);
     callees.sort();
     callees.dedup();
-    env.frames
-        .borrow_mut()
-        .insert(func, (lw.stack_bytes, callees));
+    lw.patch_scratch_bases();
+    env.frames.borrow_mut().insert(
+        func,
+        FrameUse {
+            stack: lw.stack_bytes,
+            scratch: lw.scratch_bytes,
+            callees,
+        },
+    );
     // What is left goes back to the caller (an out-of-line caller continues with it).
     if let Some(var) = lw.budget_left {
         let left = lw.b.use_var(var);
@@ -458,7 +507,14 @@ struct Lower<'a, 'b, 'c, M: Module> {
     state_dy: Value,
     instance: Value,
     frames: Vec<Frame>,
+    /// Bytes of stack slots allocated so far ([`MAX_FRAME_STACK_BYTES`]).
     stack_bytes: u32,
+    /// Bytes of this frame's scratch area allocated so far: the next allocation's offset, and in the end
+    /// where the scratch of the functions it calls out of line starts.
+    scratch_bytes: u64,
+    /// The constants giving out-of-line callees the start of their scratch (this frame's final
+    /// `scratch_bytes`, unknown while the frame is lowered): made as 0, set at the end of the entry.
+    scratch_bases: Vec<cranelift_codegen::ir::Inst>,
     inlined_exprs: usize,
     sigs: Vec<(&'static str, SigRef)>,
     /// Where a call ending early returns from, with its status as the block parameter.

@@ -177,11 +177,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok(())
     }
 
+    /// Lowers a block. An `else if` chain nests blocks as deep as it is long (the front end does not
+    /// count chains as nesting): grow the stack on demand.
     pub(super) fn block(&mut self, stmts: &[Stmt]) -> Result<()> {
-        for s in stmts {
-            self.stmt(s)?;
-        }
-        Ok(())
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+            for s in stmts {
+                self.stmt(s)?;
+            }
+            Ok(())
+        })
     }
 
     pub(super) fn stmt(&mut self, s: &Stmt) -> Result<()> {

@@ -1,6 +1,14 @@
 //! Lowered values and where locals live: [`Val`], [`Slot`], [`Frame`]; loads and stores of values and
-//! lanes, copies and zeroing of memory, stack allocation (held to [`MAX_STACK_BYTES`]), and constants
-//! (made once per block, and recognised again by the rewrites that look at operands).
+//! lanes, copies and zeroing of memory, memory for locals and temporaries, and constants (made once per
+//! block, and recognised again by the rewrites that look at operands).
+//!
+//! Memory for a local or temporary ([`Lower::stack_alloc`]) is a stack slot when it is smaller than
+//! [`SCRATCH_THRESHOLD_BYTES`] and the frame's slots stay within [`MAX_FRAME_STACK_BYTES`]; otherwise it
+//! is the next offset of the frame's area of scratch memory ([`CallContext::scratch`]), heap memory the
+//! caller provides, so a large array never meets the machine stack's bound. The offsets are fixed at
+//! compile time; the functions a frame calls out of line get the memory after its area (the area's size
+//! is known only once the frame is lowered, so those constants are set at the end,
+//! [`Lower::patch_scratch_bases`]). Each scratch allocation first checks that the caller gave enough.
 
 use crate::error::Result;
 use crate::layout::{
@@ -15,8 +23,12 @@ use cranelift_module::Module;
 use metasl_ir::{FunctionId, Type};
 use smallvec::SmallVec;
 
-use crate::abi::MAX_STACK_BYTES;
+use crate::abi::{
+    CallContext, MAX_FRAME_STACK_BYTES, MAX_SCRATCH_BYTES, SCRATCH_THRESHOLD_BYTES,
+    STATUS_SCRATCH_TOO_SMALL,
+};
 use crate::lower::{Lower, unsupported};
+use std::mem::offset_of;
 
 /// A lowered value.
 #[derive(Clone, Debug)]
@@ -96,16 +108,16 @@ pub(super) fn lane_kind_of(ty: ClifType) -> LaneKind {
 }
 
 impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    /// Memory for a local or temporary of `size` bytes aligned to `align` (at most 16): a stack slot,
+    /// or, when large or when the frame's slots are full, the next offset of scratch memory.
     pub(super) fn stack_alloc(&mut self, size: u32, align: u32) -> Result<Value> {
-        self.stack_bytes = self
-            .stack_bytes
-            .saturating_add(size.max(1).next_multiple_of(16));
-        if self.stack_bytes > MAX_STACK_BYTES {
-            return Err(unsupported(&format!(
-                "local arrays and temporaries above {} KiB of stack in one entry point",
-                MAX_STACK_BYTES / 1024
-            )));
+        let rounded = size.max(1).next_multiple_of(16);
+        if size >= SCRATCH_THRESHOLD_BYTES
+            || self.stack_bytes.saturating_add(rounded) > MAX_FRAME_STACK_BYTES
+        {
+            return self.scratch_alloc(size);
         }
+        self.stack_bytes += rounded;
         let shift = align.max(1).trailing_zeros().min(4) as u8;
         let ss = self.b.create_sized_stack_slot(StackSlotData::new(
             StackSlotKind::ExplicitSlot,
@@ -113,6 +125,79 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             shift,
         ));
         Ok(self.b.ins().stack_addr(self.ptr, ss, 0))
+    }
+
+    /// `size` bytes of this frame's scratch area: the address of the next 16-byte aligned offset, after
+    /// a check that the context's scratch memory reaches past it (or the call ends with
+    /// [`STATUS_SCRATCH_TOO_SMALL`]).
+    fn scratch_alloc(&mut self, size: u32) -> Result<Value> {
+        let offset = self.scratch_bytes.next_multiple_of(16);
+        let end = offset + u64::from(size.max(1));
+        if end > MAX_SCRATCH_BYTES {
+            return Err(unsupported(&format!(
+                "local arrays and temporaries above {} MiB of scratch memory in one function",
+                MAX_SCRATCH_BYTES >> 20
+            )));
+        }
+        self.scratch_bytes = end;
+        // The context's scratch fields do not change during the call.
+        let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+        let at = offset_of!(CallContext, scratch_size) as i32;
+        let given = self.b.ins().load(types::I64, fl, self.ctx, at);
+        let enough = self
+            .b
+            .ins()
+            .icmp_imm_s(IntCC::UnsignedGreaterThanOrEqual, given, end as i64);
+        let status = self
+            .b
+            .ins()
+            .iconst(types::I32, i64::from(STATUS_SCRATCH_TOO_SMALL));
+        let go = self.b.create_block();
+        let abort = self.abort;
+        self.b.ins().brif(enough, go, &[], abort, &[status.into()]);
+        self.enter(go);
+        let at = offset_of!(CallContext, scratch) as i32;
+        let base = self.b.ins().load(self.ptr, fl, self.ctx, at);
+        Ok(self.b.ins().iadd_imm_s(base, offset as i64))
+    }
+
+    /// The scratch memory of a function called out of line from this frame: the memory after this
+    /// frame's area, as (address, bytes left, 0 when the caller gave less than the area).
+    pub(super) fn callee_scratch(&mut self) -> (Value, Value) {
+        let fl = MemFlagsData::trusted().with_readonly().with_can_move();
+        let base = self.b.ins().load(
+            self.ptr,
+            fl,
+            self.ctx,
+            offset_of!(CallContext, scratch) as i32,
+        );
+        let given = self.b.ins().load(
+            types::I64,
+            fl,
+            self.ctx,
+            offset_of!(CallContext, scratch_size) as i32,
+        );
+        // Not from `konst`: the instruction is rewritten with the area's size at the end of the entry.
+        let area = self.b.ins().iconst(types::I64, 0);
+        let inst = self.b.func.dfg.value_def(area).unwrap_inst();
+        self.scratch_bases.push(inst);
+        let at = self.b.ins().iadd(base, area);
+        let enough = self
+            .b
+            .ins()
+            .icmp(IntCC::UnsignedGreaterThanOrEqual, given, area);
+        let rest = self.b.ins().isub(given, area);
+        let none = self.b.ins().iconst(types::I64, 0);
+        let left = self.b.ins().select(enough, rest, none);
+        (at, left)
+    }
+
+    /// Gives the constants [`Lower::callee_scratch`] made the final size of this frame's scratch area.
+    pub(super) fn patch_scratch_bases(&mut self) {
+        let area = self.scratch_bytes.next_multiple_of(16) as i64;
+        for inst in std::mem::take(&mut self.scratch_bases) {
+            self.b.func.replace(inst).iconst(types::I64, area);
+        }
     }
 
     pub(super) fn load_lane(&mut self, k: LaneKind, addr: Value, off: u32) -> Value {

@@ -4,6 +4,7 @@
 mod deep_programs;
 mod handles;
 mod host_textures;
+mod large_arrays;
 mod lazy_compile;
 mod specialize;
 mod state_defaults;

@@ -7,10 +7,12 @@
 //! ```
 //!
 //! Groups:
-//! * `per_point/<shader>/{jit_precise,jit_fast,native}`: one iteration shades all `N` points; the JIT
+//! * `per_point/<shader>/{jit_precise,jit_fast,native,...}`: one iteration shades all `N` points; the JIT
 //!   loop writes the point into a `StateBlock` (`set_float3` / `set_texture_coordinate`), calls
 //!   `Instance::shade` and reads the outputs with `Instance::read_floats`; the native loop calls the
 //!   Rust function on the point. Inputs and outputs go through `black_box` in both loops.
+//!   `jit_precise_budget` and `jit_precise_budget_interrupt` are `jit_precise` compiled with budget
+//!   checks, and with budget and interrupt checks (`EngineConfig::budget`, `interruptible`): their cost.
 //! * `api/*`: the embedding API's per-call cost on an (almost) empty shader and an identity global
 //!   function, so shading work can be told apart from call overhead.
 //! * `compile/<shader>/{precise,fast,fast_compile}`: `Engine::compile` from source to a callable unit.
@@ -616,6 +618,18 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
             .instantiate(s.shader, &[])
             .expect("instantiate")
     };
+    // The generic precise code with the checks of bounded execution, against `jit_precise` without.
+    let checked_instance = |budget: bool, interruptible: bool| {
+        let engine = Engine::new(EngineConfig {
+            budget: budget.then_some(1 << 40),
+            interruptible,
+            ..EngineConfig::default()
+        })
+        .expect("engine for the host");
+        compile(&engine, s.src, s.name)
+            .instantiate(s.shader, &[])
+            .expect("instantiate")
+    };
     let mut jits = [
         (
             "jit_precise",
@@ -632,6 +646,16 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
             "jit_fast_specialized",
             instance(MathMode::Fast, true),
             s.fast_tol,
+        ),
+        (
+            "jit_precise_budget",
+            checked_instance(true, false),
+            s.precise_tol,
+        ),
+        (
+            "jit_precise_budget_interrupt",
+            checked_instance(true, true),
+            s.precise_tol,
         ),
     ];
     for (label, inst, tol) in &mut jits {

@@ -150,14 +150,23 @@ fn parses_cleanly(text: &str) -> metasl_syntax::ast::File {
 }
 
 /// Chains are not nesting (`MAX_NESTING`): a sum of 50,000 terms, 3,000 `else if`s, 10,000 chained
-/// assignments and 5,000 chained `?:` parse without a diagnostic (and their trees drop without
-/// recursing on the test thread's stack).
+/// assignments and 5,000 chained `?:` parse without a diagnostic (and their trees dump and drop without
+/// exhausting the test thread's 2 MiB stack).
 #[test]
 fn chains_of_operators_else_if_assignments_and_conditionals_are_not_nesting() {
-    parses_cleanly(&format!(
+    let sum = parses_cleanly(&format!(
         "float f(float x) {{ return x{}; }}",
         " + x".repeat(50_000)
     ));
+    assert_eq!(
+        metasl_syntax::dump::dump_file(&sum).matches("(+ ").count(),
+        50_000
+    );
+    let chain = parses_cleanly(&format!(
+        "void f(int x) {{ {} x = 0; }}",
+        "if (x == 1) x = 2; else ".repeat(3_000)
+    ));
+    assert!(metasl_syntax::dump::dump_file(&chain).len() > 3_000);
     parses_cleanly(&format!(
         "float f(float x) {{ return x{}; }}",
         " * x - x / x".repeat(20_000)

@@ -128,7 +128,10 @@ fn flat_sums_of_200_and_10000_terms_agree_in_both_engines() {
         for terms in [200, 10_000] {
             let unit = compile(&flat_sum(terms));
             // The IR's text form (`metaslc emit-ir`) recurses over the chain too.
-            assert_eq!(metasl_ir::dump(unit.module()).matches(" + ").count(), terms - 1);
+            assert_eq!(
+                metasl_ir::dump(unit.module()).matches(" + ").count(),
+                terms - 1
+            );
             for x in [0.0f32, 1.0, -0.37, 1.0e-3] {
                 let got = both(&unit, "sum", &[Value::Float(x)]);
                 // Each block of 7 terms adds 28 x.

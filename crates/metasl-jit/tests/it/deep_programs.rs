@@ -221,3 +221,51 @@ fn a_shader_summing_300_inputs_in_one_expression_agrees_in_both_engines() {
         assert_eq!(got, Value::Float(675.0 - 2.25 - 4.25 + 100.0 - 0.5));
     });
 }
+
+/// Chains of short-circuit operators (a branch per operator in compiled code) and of `?:` in the
+/// `else` arm are chains too (`all_below(k)` is `k < 4001`).
+#[test]
+fn chains_of_logical_operators_and_conditionals_agree_in_both_engines() {
+    on_small_stack(|| {
+        let tests: Vec<String> = (0..2_000).map(|i| format!("k == {}", 3 * i)).collect();
+        let arms: String = (0..1_000).map(|i| format!("k == {i} ? {i}.5 : ")).collect();
+        let src = format!(
+            "bool hit(int k) {{ return {}; }}\nbool all_below(int k) {{ return {}; }}\n\
+             float arm(int k) {{ return {arms}-1.0; }}\n",
+            tests.join(" || "),
+            (0..2_000)
+                .map(|i| format!("k < {}", 6_000 - i))
+                .collect::<Vec<_>>()
+                .join(" && "),
+        );
+        let unit = compile(&src);
+        for (k, hit, below) in [
+            (0, true, true),
+            (3, true, true),
+            (5_997, true, false),
+            (4, false, true),
+            (5_000, false, false),
+            (-1, false, true),
+            (4_000, false, true),
+            (4_001, false, false),
+        ] {
+            assert_eq!(
+                both(&unit, "hit", &[Value::Int(k)]),
+                Value::Bool(hit),
+                "hit({k})"
+            );
+            assert_eq!(
+                both(&unit, "all_below", &[Value::Int(k)]),
+                Value::Bool(below),
+                "all_below({k})"
+            );
+        }
+        for (k, want) in [(0, 0.5f32), (999, 999.5), (1_000, -1.0)] {
+            assert_eq!(
+                both(&unit, "arm", &[Value::Int(k)]),
+                Value::Float(want),
+                "arm({k})"
+            );
+        }
+    });
+}

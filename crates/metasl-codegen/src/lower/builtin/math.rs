@@ -432,14 +432,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Builtin::Log2 => PreciseFn::Log2,
             Builtin::Log10 => PreciseFn::Log10,
             Builtin::Pow => PreciseFn::Pow,
-            Builtin::Rsqrt => {
-                let s = self.sqrt(args[0]);
-                let one = self.fconst(1.0);
-                return Ok(self.b.ins().fdiv(one, s));
-            }
+            Builtin::Rsqrt => return Ok(self.rsqrt(args[0])),
             _ => return Err(unsupported("precise math function")),
         };
         self.precise_call(pf, args)
+    }
+
+    /// `rsqrt(x)`, correctly rounded: `1 / sqrt(x)` in f64, rounded once to f32, the operations of the
+    /// interpreter's `metasl_interp::math::rsqrt` (each IEEE, so the engines agree bit for bit). The f32
+    /// `1 / sqrt(x)` rounds twice and is 1 ulp off for some inputs; the f64 quotient is within 2^-52 of the
+    /// exact value, which no f32 rounding boundary comes close enough to for an f32 argument (checked
+    /// for every float by `metasl-interp`'s exhaustive test; the cost is in `crates/metasl-codegen/README.md`).
+    pub(in crate::lower) fn rsqrt(&mut self, x: Value) -> Value {
+        let wide = self.b.ins().fpromote(types::F64, x);
+        let root = self.b.ins().sqrt(wide);
+        let one = self.b.ins().f64const(1.0);
+        let r = self.b.ins().fdiv(one, root);
+        self.b.ins().fdemote(types::F32, r)
     }
 
     /// Exact integer power with wrapping (dialect 5): binary exponentiation in a loop; a negative exponent

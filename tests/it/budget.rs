@@ -13,6 +13,7 @@
 //!   interpreter; while set, new calls fail at their entry; after `reset` they run.
 //! - The embedding API's choice: no checks emitted for trusted code, `Unit::with_budget` only for code
 //!   with budget checks, an `InterruptHandle` only for interruptible code.
+//! - The benchmark shaders' `main` needs the same units in both engines.
 
 use crate::support::{compare_budgets, compile_text, function_id};
 use metasl::interp::{InterpError, Interpreter, Method, Options, State, Value};
@@ -391,4 +392,53 @@ fn trusted_code_has_no_checks_and_the_api_offers_only_what_was_compiled() {
         interp(1).call_function(one, &[]),
         Err(InterpError::Interrupted)
     ));
+}
+
+/// The benchmark shaders' `main` (`benches/shaders/`, with their default inputs): the interpreter's need
+/// in units is the JIT's, for methods of instances too (the figures in `docs/benchmarks.md`, "Cost of
+/// bounded execution", are these).
+#[test]
+fn the_benchmark_shaders_need_the_same_units_in_both_engines() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/shaders");
+    for (file, shader, stated) in [
+        ("phong.msl", "Bench_phong", 2),
+        ("marble.msl", "Bench_marble", 92),
+        ("tiles.msl", "Bench_tiles", 5),
+        ("bsdf_select.msl", "Bench_bsdf_select", 2),
+    ] {
+        let text = std::fs::read_to_string(format!("{dir}/{file}")).unwrap();
+        let module = compile_text(&text).unwrap();
+        let sid = metasl::ir::ShaderId(
+            module
+                .shaders
+                .iter()
+                .position(|s| s.name == shader)
+                .unwrap() as u32,
+        );
+        let mut bounded = bounded_interp(&module, 0);
+        let mut inst = bounded.instantiate(sid, &[]).unwrap();
+        let need = crate::support::fewest_units(1 << 20, |units| {
+            bounded.set_budget(Some(units));
+            match bounded.call_method(&mut inst, Method::Name("main"), &State::default()) {
+                Ok(()) => true,
+                Err(InterpError::BudgetExhausted(_)) => false,
+                Err(e) => panic!("{shader}: {e}"),
+            }
+        })
+        .expect("within the cap");
+        assert_eq!(need, stated, "{shader}");
+        for unit in budgeted_units(&module, u64::MAX) {
+            let shade = |units: u64| {
+                let unit = unit.with_budget(units).unwrap();
+                let mut inst = unit.instantiate(shader, &[]).unwrap();
+                inst.shade(&StateBlock::new())
+            };
+            assert_eq!(shade(need), Ok(()), "{shader}");
+            assert_eq!(
+                shade(need - 1),
+                Err(CallError::BudgetExhausted(need - 1)),
+                "{shader}"
+            );
+        }
+    }
 }

@@ -52,6 +52,12 @@ pub struct EngineConfig {
     /// every global function that can be called (not those with unsized array parameters), also from a
     /// single place.
     pub inline_limit: usize,
+    /// The most IR expressions one compiled function grows to by inlining (default
+    /// [`metasl_codegen::lower::DEFAULT_INLINE_BUDGET`]): a call that would take it past this is compiled
+    /// as a call of the callee's own entry, so compile time and memory grow linearly with the program.
+    /// Shader methods and functions with unsized array parameters are inlined regardless (see
+    /// [`metasl_codegen::lower::LowerOptions::inline_budget`]). `usize::MAX`: no budget.
+    pub inline_budget: usize,
     /// In fast mode, fuse multiply-adds (`a * b + c` as written, and in `dot` and `lerp`) into one `fma`
     /// where the host has FMA: each is then the correctly rounded `a * b + c` (within 0.5 ulp of the exact
     /// value; two roundings without it). Ignored in precise mode, which rounds every step. Off by
@@ -71,6 +77,7 @@ impl Default for EngineConfig {
             verifier: cfg!(debug_assertions),
             specialize: false,
             inline_limit: metasl_codegen::lower::DEFAULT_INLINE_LIMIT,
+            inline_budget: metasl_codegen::lower::DEFAULT_INLINE_BUDGET,
             fuse_multiply_add: false,
         }
     }
@@ -250,6 +257,7 @@ pub(crate) fn build_entries_with(
         budget_checks: config.budget.is_some(),
         interrupt_checks: config.interruptible,
         inline_limit: config.inline_limit,
+        inline_budget: config.inline_budget,
         fuse_multiply_add: config.fuse_multiply_add,
     };
     let mut env = LowerEnv::new(module, options, jit.features(), &precise);

@@ -1,11 +1,12 @@
-//! Calls: IR functions inlined into the caller or called at their own entry (which functions are called out
-//! of line, [`out_of_line_functions`]), arguments passed in place, and calls of runtime services through
-//! the [`MslRuntimeTable`].
+//! Calls: IR functions inlined into the caller or called at their own entry (which calls are calls: the
+//! inline limit per function, [`call_plan`], and the inline budget per entry, [`Lower::call_out_of_line`]),
+//! arguments passed in place, and calls of runtime services through the [`MslRuntimeTable`].
 
-use crate::error::Result;
+use crate::error::{CodegenError, Result};
 use crate::layout::{flat_lanes, is_flat, size_align};
 use cranelift_codegen::ir::{
-    AbiParam, InstBuilder, MemFlagsData, SigRef, Type as ClifType, Value, types,
+    AbiParam, InstBuilder, MemFlagsData, SigRef, StackSlotData, StackSlotKind, Type as ClifType,
+    Value, types,
 };
 use cranelift_module::Module;
 use metasl_ir::{
@@ -15,16 +16,33 @@ use metasl_ir::{
 use metasl_runtime::MslRuntimeTable;
 use std::mem::offset_of;
 
-use crate::abi::{CallContext, arg_layout, entry_signature, entry_symbol};
+use crate::abi::{
+    CallContext, MAX_FRAME_STACK_BYTES, SCRATCH_THRESHOLD_BYTES, arg_layout, entry_signature,
+    entry_symbol,
+};
 use crate::lower::values::{Frame, LaneValues, LaneVars, Slot, Val, reg_ty};
-use crate::lower::{Lower, MAX_INLINED_EXPRS, unsupported};
+use crate::lower::{ALWAYS_INLINED_EXPRS, Lower, MAX_INLINED_EXPRS, unsupported};
 
-/// The IR expressions `f` expands to when everything it inlines is inlined, and whether each
-/// function is called out of line (see
-/// [`LowerOptions::inline_limit`](crate::lower::LowerOptions::inline_limit)). Only global functions
-/// qualify (methods see their instance's folded inputs when specialised), and not those with unsized
-/// array parameters (bound to the caller's memory by address).
-pub(super) fn out_of_line_functions(ir: &IrModule, inline_limit: usize) -> Vec<bool> {
+/// How the calls of each IR function are lowered, decided once per module from the inline limit
+/// ([`LowerOptions::inline_limit`](crate::lower::LowerOptions::inline_limit)); the inline budget
+/// ([`LowerOptions::inline_budget`](crate::lower::LowerOptions::inline_budget)) is applied on top, per
+/// entry while it is lowered ([`Lower::call_out_of_line`]), from `size`.
+pub(super) struct CallPlan {
+    /// Per function: the IR expressions it expands to when every call the inline limit leaves inlined is
+    /// inlined. It bounds what inlining the function adds to an entry (the budget can only take more of
+    /// it out of line).
+    pub(super) size: Vec<usize>,
+    /// Per function: every call of it is a call at its entry (the inline limit).
+    pub(super) out_of_line: Vec<bool>,
+    /// Per function: it can be called at an entry at all. Only global functions qualify (methods see
+    /// their instance's folded inputs when specialised), and not those with unsized array parameters
+    /// (bound to the caller's memory by address).
+    pub(super) callable: Vec<bool>,
+}
+
+/// The [`CallPlan`] of `ir` under `inline_limit`: a global function called from more than one place whose
+/// expanded body exceeds the limit is called out of line.
+pub(super) fn call_plan(ir: &IrModule, inline_limit: usize) -> CallPlan {
     let n = ir.functions.len();
     let callees = |f: &Function| -> Vec<FunctionId> {
         f.exprs
@@ -41,6 +59,17 @@ pub(super) fn out_of_line_functions(ir: &IrModule, inline_limit: usize) -> Vec<b
             call_sites[c.index()] += 1;
         }
     }
+    let callable: Vec<bool> = ir
+        .functions
+        .iter()
+        .map(|f| {
+            f.kind == FunctionKind::Global
+                && !f
+                    .params
+                    .iter()
+                    .any(|p| matches!(p.ty, Type::Array(_, None)))
+        })
+        .collect();
     // Callees first, by an explicit stack (call chains may be long); the IR has no recursion, and a
     // function found on the stack again counts as size 0 rather than looping.
     let mut size: Vec<Option<usize>> = vec![None; n];
@@ -73,19 +102,123 @@ pub(super) fn out_of_line_functions(ir: &IrModule, inline_limit: usize) -> Vec<b
             let total = f.exprs.len().saturating_add(inlined);
             size[i] = Some(total);
             on_stack[i] = false;
-            out_of_line[i] = f.kind == FunctionKind::Global
-                && (call_sites[i] >= 2 || inline_limit == 0)
-                && total > inline_limit
-                && !f
-                    .params
-                    .iter()
-                    .any(|p| matches!(p.ty, Type::Array(_, None)));
+            out_of_line[i] =
+                callable[i] && (call_sites[i] >= 2 || inline_limit == 0) && total > inline_limit;
         }
     }
-    out_of_line
+    CallPlan {
+        size: size.into_iter().map(Option::unwrap_or_default).collect(),
+        out_of_line,
+        callable,
+    }
 }
 
 impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    /// Whether this call of `func` is a call at its entry rather than an inlined copy: when the inline
+    /// limit says so for every call of it, or when inlining it (at most its expanded size) would take this
+    /// entry past [`LowerOptions::inline_budget`](crate::lower::LowerOptions::inline_budget). The entry
+    /// only grows, so once one call of `func` goes out of line every later call of it does too, and so do
+    /// calls of anything as large. Callees of at most [`ALWAYS_INLINED_EXPRS`] are inlined regardless.
+    ///
+    /// A function that cannot be called at an entry (a method, a function with unsized array parameters)
+    /// is inlined past the budget; it is recorded, so the error at [`MAX_INLINED_EXPRS`] can name it.
+    pub(super) fn call_out_of_line(&mut self, func: FunctionId) -> bool {
+        let plan = &self.env.calls;
+        let i = func.index();
+        if plan.out_of_line[i] {
+            return true;
+        }
+        let size = plan.size[i];
+        if size <= ALWAYS_INLINED_EXPRS
+            || self.inlined_exprs.saturating_add(size) <= self.env.options.inline_budget
+        {
+            return false;
+        }
+        if plan.callable[i] {
+            return true;
+        }
+        match self.forced.iter_mut().find(|(f, _)| *f == func) {
+            Some((_, copies)) => *copies += 1,
+            None => self.forced.push((func, 1)),
+        }
+        false
+    }
+
+    /// The argument block (of `args_size` bytes) and the callee context of an out-of-line call: stack
+    /// slots that every out-of-line call of this entry shares, the block grown to the largest callee's.
+    /// A call's slots are dead once its results are read, before the next call's are written (a call's
+    /// arguments are evaluated before its block is filled), so one pair serves every call site, and the
+    /// frame and the alias regions do not grow with their number: Cranelift's alias analysis updates
+    /// every region at every call, quadratic in the call sites with a slot each. A block too large for
+    /// the frame stays per call ([`Self::stack_alloc`], which may give scratch memory).
+    fn call_slots(&mut self, args_size: u32) -> Result<(Value, Value)> {
+        let (context, block, counted) = match self.call_slots {
+            Some(slots) => slots,
+            None => {
+                let size = std::mem::size_of::<CallContext>() as u32;
+                let rounded = size.next_multiple_of(16);
+                if self.stack_bytes.saturating_add(rounded + 16) > MAX_FRAME_STACK_BYTES {
+                    let block = self.stack_alloc(args_size, 16)?;
+                    return Ok((block, self.stack_alloc(size, 8)?));
+                }
+                self.stack_bytes += rounded + 16;
+                let slot = |b: &mut cranelift_frontend::FunctionBuilder, size, shift| {
+                    b.create_sized_stack_slot(StackSlotData::new(
+                        StackSlotKind::ExplicitSlot,
+                        size,
+                        shift,
+                    ))
+                };
+                let slots = (slot(self.b, size, 3), slot(self.b, 16, 4), 16);
+                self.call_slots = Some(slots);
+                slots
+            }
+        };
+        let child = self.b.ins().stack_addr(self.ptr, context, 0);
+        let needed = args_size.max(1).next_multiple_of(16);
+        if needed <= counted {
+            return Ok((self.b.ins().stack_addr(self.ptr, block, 0), child));
+        }
+        let growth = needed - counted;
+        if args_size >= SCRATCH_THRESHOLD_BYTES
+            || self.stack_bytes.saturating_add(growth) > MAX_FRAME_STACK_BYTES
+        {
+            return Ok((self.stack_alloc(args_size, 16)?, child));
+        }
+        self.stack_bytes += growth;
+        self.b.func.sized_stack_slots[block].size = needed;
+        self.call_slots = Some((context, block, needed));
+        Ok((self.b.ins().stack_addr(self.ptr, block, 0), child))
+    }
+
+    /// The error for an entry past [`MAX_INLINED_EXPRS`], naming the function that cannot be called out of
+    /// line whose copies inlined past the budget are the largest, if any: the budget kept every other
+    /// callee out.
+    fn too_large(&self) -> CodegenError {
+        let sizes = &self.env.calls.size;
+        let culprit = self
+            .forced
+            .iter()
+            .max_by_key(|(f, copies)| sizes[f.index()].saturating_mul(*copies))
+            .map(|(f, copies)| {
+                let what = if self.env.ir.function(*f).kind == FunctionKind::Global {
+                    "a function with unsized array parameters"
+                } else {
+                    "a shader method"
+                };
+                format!(
+                    "; `{}` ({what}, {} expressions with what it inlines) cannot be called out of \
+                     line and was inlined {copies} times past the inline budget",
+                    self.env.ir.function(*f).name,
+                    sizes[f.index()]
+                )
+            })
+            .unwrap_or_default();
+        unsupported(&format!(
+            "programs larger than {MAX_INLINED_EXPRS} expressions after inlining{culprit}"
+        ))
+    }
+
     /// Lowers `func` with `args` (one per parameter; `out` parameters start at zero): returns the result
     /// (if any) and the final values of the `out`/`inout` parameters.
     ///
@@ -101,9 +234,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let f = self.env.ir.function(func);
         self.inlined_exprs += f.exprs.len();
         if self.inlined_exprs > MAX_INLINED_EXPRS {
-            return Err(unsupported(&format!(
-                "programs larger than {MAX_INLINED_EXPRS} expressions after inlining"
-            )));
+            return Err(self.too_large());
         }
         // Entering a function is a check point, so a call tree without loops is bounded too. Not that
         // of a global constant's initialiser, read at every use: it is one expression (no loop), and
@@ -244,15 +375,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     ) -> Result<(Option<Val>, Vec<Val>)> {
         let f = self.env.ir.function(func);
         let layout = arg_layout(self.env.ir, f);
-        let block = self.stack_alloc(layout.size, 16)?;
+        let (block, child) = self.call_slots(layout.size)?;
         for (i, (p, v)) in f.params.iter().zip(&args).enumerate() {
             // `out` parameters start at zero in the callee; nothing to pass.
             let Some(v) = v else { continue };
             let addr = self.b.ins().iadd_imm_s(block, i64::from(layout.offsets[i]));
             self.store_value(addr, &p.ty, v)?;
         }
-        let size = std::mem::size_of::<CallContext>() as u32;
-        let child = self.stack_alloc(size, 8)?;
         let flags = MemFlagsData::trusted();
         let (scratch, scratch_size) = self.callee_scratch();
         for (field, value) in [
@@ -373,7 +502,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     pub(super) fn call(&mut self, func: FunctionId, args: &[Arg]) -> Result<Val> {
         let callee = self.env.ir.function(func);
-        let out_of_line = self.env.calls_out_of_line(func);
+        let out_of_line = self.call_out_of_line(func);
         let alias = if out_of_line {
             vec![None; args.len()]
         } else {

@@ -5,8 +5,10 @@
 //! argument block, shader variables in the instance block, state variables in the state blocks, all laid
 //! out per [`crate::layout`] (the entry ABI itself is [`crate::abi`]). Calls between IR functions are
 //! inlined (the IR has no recursion), except global functions called from more than one place whose body
-//! is large ([`LowerOptions::inline_limit`]): those are called at their own entry, with the arguments in
-//! an argument block on the caller's stack and a copy of the caller's context, the same ABI a host uses.
+//! is large ([`LowerOptions::inline_limit`]) and, once an entry has inlined its budget
+//! ([`LowerOptions::inline_budget`]), global functions that would take it past the budget: those are
+//! called at their own entry, with the arguments in an argument block on the caller's stack and a copy
+//! of the caller's context, the same ABI a host uses.
 //! Runtime services (textures, spectra, BSDF helpers) are called through the
 //! [`MslRuntimeTable`](metasl_runtime::MslRuntimeTable) the context points to, libm (precise mode)
 //! through explicitly registered imports.
@@ -82,7 +84,7 @@ use crate::layout::{BlockLayout, LaneKind, flat_lanes, is_flat, lane_offsets};
 use crate::precise::{PreciseCalls, PreciseImports};
 use crate::width::{Emit, Width};
 use cranelift_codegen::ir::{
-    Block, InstBuilder, MemFlagsData, SigRef, Type as ClifType, Value, types,
+    Block, InstBuilder, MemFlagsData, SigRef, StackSlot, Type as ClifType, Value, types,
 };
 use cranelift_frontend::{FunctionBuilder, Variable};
 use cranelift_module::Module;
@@ -92,7 +94,7 @@ use metasl_ir::{
 };
 use std::mem::offset_of;
 
-use call::out_of_line_functions;
+use call::{CallPlan, call_plan};
 use values::{ConstKey, Frame, LaneValues, Val};
 
 /// How transcendentals are computed.
@@ -121,6 +123,15 @@ pub struct LowerOptions {
     /// that can be called, also from a single place (the smallest code; and what tests use to run every
     /// call through the call path).
     pub inline_limit: usize,
+    /// The most IR expressions one entry grows to by inlining ([`DEFAULT_INLINE_BUDGET`]): a call whose
+    /// callee (with what it inlines) would take the entry past it is a call at the callee's entry instead,
+    /// whether the callee is called from one place or many, so no function Cranelift compiles is much
+    /// larger than this plus its own body, and compile time and memory grow linearly with the program
+    /// (register allocation grows faster than linearly with the size of a function). Inlined regardless:
+    /// callees of at most [`ALWAYS_INLINED_EXPRS`], and, as they cannot be called at an entry yet, shader
+    /// methods and functions with unsized array parameters (they count; the error at
+    /// [`MAX_INLINED_EXPRS`] names them). `usize::MAX`: no budget.
+    pub inline_budget: usize,
     /// In fast mode, fuse `a * b + c` (written out, and inside `dot`, `lerp`) into one `fma` where the
     /// target has it: one rounding instead of two, so each fused result is the correctly rounded
     /// `a * b + c`. Ignored in precise mode, which rounds every step as the interpreter does. Off by
@@ -135,6 +146,7 @@ impl Default for LowerOptions {
             budget_checks: false,
             interrupt_checks: false,
             inline_limit: DEFAULT_INLINE_LIMIT,
+            inline_budget: DEFAULT_INLINE_BUDGET,
             fuse_multiply_add: false,
         }
     }
@@ -146,6 +158,16 @@ impl Default for LowerOptions {
 /// is taken, and every call site beyond the first no longer compiles the body again (measurements in
 /// `crates/metasl-codegen/README.md` and `docs/benchmarks.md`).
 pub const DEFAULT_INLINE_LIMIT: usize = 400;
+
+/// The default [`LowerOptions::inline_budget`]: above every benchmark shader's entry (so their code is
+/// what full inlining gives) and below the sizes where compile time per expression starts to grow
+/// (measurements in `docs/benchmarks.md`, "Compile time as programs grow").
+pub const DEFAULT_INLINE_BUDGET: usize = 4_000;
+
+/// A callee expanding to at most this many IR expressions is inlined whatever the inline budget: its
+/// copy is no more code than the out-of-line call that would replace it (the callee's context and
+/// argument block written, the call, the results read back).
+pub const ALWAYS_INLINED_EXPRS: usize = 8;
 
 /// Largest number of IR expressions after inlining, per entry point.
 pub const MAX_INLINED_EXPRS: usize = 400_000;
@@ -164,8 +186,9 @@ pub struct LowerEnv<'a> {
     pub state_layout: BlockLayout,
     /// Input values to compile in as constants, for one shader's instance.
     pub specialization: Option<Specialization<'a>>,
-    /// Per function: called out of line rather than inlined ([`LowerOptions::inline_limit`]).
-    out_of_line: Vec<bool>,
+    /// Per function: its expanded size, whether the inline limit calls it out of line, whether it can be
+    /// called at an entry at all.
+    calls: CallPlan,
     /// Functions calls were emitted to since the last [`LowerEnv::take_called`]: the module must
     /// define them (each is an entry, `metasl_fn_<index>`).
     called: std::cell::RefCell<Vec<FunctionId>>,
@@ -218,7 +241,7 @@ impl<'a> LowerEnv<'a> {
             precise,
             state_layout: BlockLayout::state(ir),
             specialization: None,
-            out_of_line: out_of_line_functions(ir, options.inline_limit),
+            calls: call_plan(ir, options.inline_limit),
             called: std::cell::RefCell::new(Vec::new()),
             frames: std::cell::RefCell::new(std::collections::HashMap::new()),
         }
@@ -286,7 +309,11 @@ impl<'a> LowerEnv<'a> {
     /// Whether every call of `f` is a call, not an inlined copy ([`LowerOptions::inline_limit`]); the
     /// inline budget makes more calls calls, per entry, as each entry is lowered.
     pub fn calls_out_of_line(&self, f: FunctionId) -> bool {
-        self.out_of_line.get(f.index()).copied().unwrap_or(false)
+        self.calls
+            .out_of_line
+            .get(f.index())
+            .copied()
+            .unwrap_or(false)
     }
 
     /// The functions lowered code has called out of line since the last call (with repeats): the
@@ -409,9 +436,11 @@ pub fn lower_entry<M: Module>(
         instance,
         frames: Vec::new(),
         stack_bytes: 0,
+        call_slots: None,
         scratch_bytes: 0,
         scratch_bases: Vec::new(),
         inlined_exprs: 0,
+        forced: Vec::new(),
         sigs: Vec::new(),
         abort,
         budget_left,
@@ -509,6 +538,9 @@ struct Lower<'a, 'b, 'c, M: Module> {
     frames: Vec<Frame>,
     /// Bytes of stack slots allocated so far ([`MAX_FRAME_STACK_BYTES`]).
     stack_bytes: u32,
+    /// The stack slots out-of-line calls share: the callee's context, the argument block, and the bytes
+    /// of stack counted for the block ([`Lower::call_slots`]).
+    call_slots: Option<(StackSlot, StackSlot, u32)>,
     /// Bytes of this frame's scratch area allocated so far: the next allocation's offset, and in the end
     /// where the scratch of the functions it calls out of line starts.
     scratch_bytes: u64,
@@ -516,6 +548,9 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// `scratch_bytes`, unknown while the frame is lowered): made as 0, set at the end of the entry.
     scratch_bases: Vec<cranelift_codegen::ir::Inst>,
     inlined_exprs: usize,
+    /// Functions that cannot be called at an entry inlined past the inline budget, with their number of
+    /// copies ([`Lower::call_out_of_line`]).
+    forced: Vec<(FunctionId, usize)>,
     sigs: Vec<(&'static str, SigRef)>,
     /// Where a call ending early returns from, with its status as the block parameter.
     abort: Block,

@@ -20,12 +20,16 @@
 //!
 //! [`math_symbols`] lists libm's single-precision functions with their addresses for the JIT's
 //! precise math mode.
+//!
+//! [`file`] reads the files a user names (image files here, sources and imports in the CLI): regular
+//! files only, size-capped, never waiting on a FIFO or a device.
 
 #![allow(unsafe_code)]
 
 pub mod abi;
 pub mod bsdf;
 pub mod cie;
+pub mod file;
 pub mod math;
 pub mod spectrum;
 pub mod texture;
@@ -34,8 +38,8 @@ pub mod types;
 pub use abi::{METASL_RUNTIME_ABI_VERSION, MslRuntimeTable};
 pub use math::{MathSymbol, call_math, math_symbol, math_symbols};
 pub use texture::{
-    ColorEncoding, FilterMode, LoadOptions, Sampler, Texture, TextureError, TextureHandle,
-    TextureKind, TextureStore, WrapMode,
+    ColorEncoding, FilterMode, LoadOptions, MAX_TEXTURE_FILE_BYTES, Sampler, Texture, TextureError,
+    TextureHandle, TextureKind, TextureStore, WrapMode,
 };
 pub use types::{
     METASL_SPECTRUM_SAMPLES, METASL_WAVELENGTH_MAX, METASL_WAVELENGTH_MIN, METASL_WAVELENGTH_STEP,

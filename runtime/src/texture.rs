@@ -754,7 +754,8 @@ impl TextureStore {
 
     /// The file a texture name refers to: an absolute name as it is, a relative one joined to
     /// each search path in turn (or to the working directory when there are none); the first
-    /// existing file wins.
+    /// path where anything exists wins, as `#import` searches, so a folder or a FIFO of that name
+    /// is reported as what it is by [`load_file`] rather than skipped.
     pub fn resolve(&self, name: &str) -> Result<PathBuf, TextureError> {
         let path = Path::new(name);
         let candidates: Vec<PathBuf> = if name.is_empty() {
@@ -764,7 +765,7 @@ impl TextureStore {
         } else {
             self.search_paths.iter().map(|dir| dir.join(path)).collect()
         };
-        match candidates.iter().find(|p| p.is_file()) {
+        match candidates.iter().find(|p| p.exists()) {
             Some(found) => Ok(found.clone()),
             None => Err(TextureError::NotFound {
                 name: name.to_owned(),
@@ -901,17 +902,33 @@ fn srgb_to_linear(v: f32) -> f32 {
     }
 }
 
-/// Reads an image file into a texture of `kind` (layout rules in [`TextureStore::load`]).
+/// Largest image file [`load_file`] reads, in bytes. The decoder refuses to allocate more than 512 MiB
+/// by default, and an image rarely decodes to fewer bytes than its file holds, so a larger file would
+/// most likely fail only after being read whole.
+///
+/// cbindgen:ignore
+// (The C ABI loads no files, so the header does not carry the limit.)
+pub const MAX_TEXTURE_FILE_BYTES: u64 = 512 * 1024 * 1024;
+
+/// Reads an image file into a texture of `kind` (layout rules in [`TextureStore::load`]). Only a
+/// regular file of at most [`MAX_TEXTURE_FILE_BYTES`] is read ([`crate::file`]); anything else (a
+/// folder, a FIFO, a device) is a [`TextureError::Io`] naming the path.
 pub fn load_file(
     path: &Path,
     kind: TextureKind,
     options: &LoadOptions,
 ) -> Result<Texture, TextureError> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|source| TextureError::Io {
+    let file =
+        crate::file::open_regular(path, MAX_TEXTURE_FILE_BYTES).map_err(|e| TextureError::Io {
             path: path.to_path_buf(),
-            source,
-        })?
+            source: e.into(),
+        })?;
+    let mut reader = image::ImageReader::new(std::io::BufReader::new(file));
+    // The extension is the fallback when the content is not recognised, as `ImageReader::open` does.
+    if let Ok(format) = image::ImageFormat::from_path(path) {
+        reader.set_format(format);
+    }
+    let reader = reader
         .with_guessed_format()
         .map_err(|source| TextureError::Io {
             path: path.to_path_buf(),

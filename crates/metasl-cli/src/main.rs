@@ -113,15 +113,18 @@ enum Command {
     },
 }
 
-/// Reads imports from the file system.
+/// Reads the root file and its imports from the file system: only regular files, at most
+/// `MAX_SOURCE_BYTES` of them (`metasl_runtime::file`), so `/dev/zero` cannot fill the memory and a FIFO
+/// cannot hang the run. A refusal is the front end's "cannot read" diagnostic, naming the file (at the
+/// `#import`, or for the root file on its own).
 struct FsLoader;
 
 impl SourceLoader for FsLoader {
     fn read(&self, path: &Path) -> Result<Option<Vec<u8>>, String> {
-        match std::fs::read(path) {
+        let limit = metasl_syntax::MAX_SOURCE_BYTES as u64;
+        match metasl_runtime::file::read_regular(path, limit) {
             Ok(b) => Ok(Some(b)),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) if path.is_dir() => Err(format!("is a folder ({e})")),
+            Err(metasl_runtime::file::ReadError::NotFound) => Ok(None),
             Err(e) => Err(e.to_string()),
         }
     }

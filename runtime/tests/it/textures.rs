@@ -1,10 +1,12 @@
-//! Texture sampling, mip levels, wrap modes, cube faces and file loading.
+//! Texture sampling, mip levels, wrap modes, cube faces and file loading (only regular files within
+//! `MAX_TEXTURE_FILE_BYTES` are read).
 
 use std::path::PathBuf;
 
+use metasl_runtime::texture::load_file;
 use metasl_runtime::{
-    ColorEncoding, FilterMode, LoadOptions, MslColor, Sampler, Texture, TextureError,
-    TextureHandle, TextureKind, TextureStore, WrapMode,
+    ColorEncoding, FilterMode, LoadOptions, MAX_TEXTURE_FILE_BYTES, MslColor, Sampler, Texture,
+    TextureError, TextureHandle, TextureKind, TextureStore, WrapMode,
 };
 
 const Z2: [f32; 2] = [0.0; 2];
@@ -700,4 +702,85 @@ fn failed_loads_name_the_path() {
         "{err}"
     );
     assert!(store.is_empty());
+}
+
+/// Runs `f` on a thread and fails the test if it does not finish soon: a FIFO opened without
+/// `O_NONBLOCK` would wait for a writer forever, and the test must say so rather than hang.
+fn within_seconds<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(30))
+        .unwrap_or_else(|_| panic!("{what} did not return (blocked?)"))
+}
+
+#[test]
+fn only_regular_files_within_the_size_limit_are_read() {
+    let dir = temp_dir("kinds");
+    let fifo = dir.join("pipe.png");
+    let _ = std::fs::remove_file(&fifo);
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    // Sparse: as large as claimed without writing the bytes; refused before anything is read.
+    let big = dir.join("big.png");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(MAX_TEXTURE_FILE_BYTES + 1)
+        .unwrap();
+    std::fs::create_dir_all(dir.join("folder.png")).unwrap();
+
+    let cases = [
+        (
+            PathBuf::from("/dev/zero"),
+            "not a regular file (it is a character device)",
+        ),
+        (fifo, "not a regular file (it is a FIFO)"),
+        (
+            dir.join("folder.png"),
+            "not a regular file (it is a folder)",
+        ),
+        (big, "file is too large"),
+    ];
+    for (path, why) in cases {
+        // Directly, and by name through a store (which resolves it first).
+        let p = path.clone();
+        let err = within_seconds("load_file", move || {
+            load_file(&p, TextureKind::Tex2D, &LoadOptions::default()).unwrap_err()
+        });
+        assert!(matches!(err, TextureError::Io { .. }), "{err:?}");
+        assert_eq!(err.path(), Some(path.as_path()));
+        let msg = err.to_string();
+        assert!(
+            msg.contains(&path.display().to_string()) && msg.contains(why),
+            "{msg}"
+        );
+
+        let name = path.to_str().unwrap().to_owned();
+        let err = within_seconds("TextureStore::load", move || {
+            TextureStore::new()
+                .load(&name, TextureKind::Tex2D, &LoadOptions::default())
+                .unwrap_err()
+        });
+        assert!(err.to_string().contains(why), "{err}");
+    }
+    // A relative name finds the first existing entry: a folder in the first search path is reported,
+    // not skipped in favour of a file further on.
+    std::fs::create_dir_all(dir.join("first/tile.png")).unwrap();
+    std::fs::create_dir_all(dir.join("second")).unwrap();
+    image::RgbaImage::from_raw(1, 1, vec![1, 2, 3, 4])
+        .unwrap()
+        .save(dir.join("second/tile.png"))
+        .unwrap();
+    let mut store = TextureStore::with_search_paths([dir.join("first"), dir.join("second")]);
+    let err = store
+        .load("tile.png", TextureKind::Tex2D, &LoadOptions::default())
+        .unwrap_err();
+    assert!(err.to_string().contains("it is a folder"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

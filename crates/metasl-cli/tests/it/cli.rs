@@ -805,6 +805,120 @@ fn emit_asm_lists_clif_and_machine_code_generic_and_specialized() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Reading files: only regular files, at most MAX_SOURCE_BYTES, never waiting
+
+/// Runs `metaslc` and fails the test if it has not exited within 30 s: without the reading rules a
+/// FIFO blocks it forever and `/dev/zero` reads until memory runs out, so "quickly" is the check.
+fn metaslc_promptly(args: &[&str], dir: &Path) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_metaslc"))
+        .args(args)
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("cannot run metaslc");
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("metaslc {args:?} did not exit within 30 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A scratch folder holding a FIFO `pipe.msl`, a folder `folder.msl` and a sparse file `big.msl` one
+/// byte over the limit, with the reason `metaslc` gives for each (and for `/dev/zero`).
+fn unreadable_files() -> (Scratch, Vec<(&'static str, &'static str)>) {
+    let s = Scratch::new();
+    let made = Command::new("mkfifo")
+        .arg(s.path().join("pipe.msl"))
+        .status()
+        .expect("cannot run mkfifo");
+    assert!(made.success());
+    fs::create_dir(s.path().join("folder.msl")).unwrap();
+    // Sparse: claims the size without the bytes, so the test writes nothing big.
+    fs::File::create(s.path().join("big.msl"))
+        .unwrap()
+        .set_len(metasl_syntax::MAX_SOURCE_BYTES as u64 + 1)
+        .unwrap();
+    let cases = vec![
+        ("/dev/zero", "not a regular file (it is a character device)"),
+        ("pipe.msl", "not a regular file (it is a FIFO)"),
+        ("folder.msl", "not a regular file (it is a folder)"),
+        (
+            "big.msl",
+            "file is too large (16777217 bytes; the limit is 16 MiB)",
+        ),
+    ];
+    (s, cases)
+}
+
+#[test]
+fn unreadable_imports_are_errors_at_the_import() {
+    let (s, cases) = unreadable_files();
+    for (target, why) in cases {
+        s.write(
+            "main.msl",
+            &format!("float f() {{ return 1.0; }}\n#import \"{target}\"\n"),
+        );
+        let out = metaslc_promptly(&["check", "main.msl"], s.path());
+        assert_eq!(code(&out), 1, "{target}: {}", stderr(&out));
+        let want = format!("main.msl:2:1: error: cannot read imported file `{target}`: {why}\n");
+        assert!(
+            stderr(&out).starts_with(&want),
+            "{target}: expected {want:?}, got:\n{}",
+            stderr(&out)
+        );
+        // JSON: the same diagnostic, at the import.
+        let out = metaslc_promptly(&["check", "--format", "json", "main.msl"], s.path());
+        assert_eq!(code(&out), 1);
+        let d = &json_lines(&stdout(&out))[0];
+        assert_eq!(
+            (d["line"].as_u64(), d["column"].as_u64()),
+            (Some(2), Some(1))
+        );
+        assert!(
+            d["message"].as_str().unwrap().contains(why),
+            "{target}: {d}"
+        );
+    }
+}
+
+#[test]
+fn unreadable_root_files_are_errors_naming_them() {
+    let (s, cases) = unreadable_files();
+    for (target, why) in cases {
+        let want = format!("{target}: error: cannot read file: {why}\n");
+        for args in [
+            vec!["check", target],
+            vec!["parse", target],
+            vec!["emit-ir", target],
+            vec!["eval", "--file", target, "1 + 1"],
+        ] {
+            let out = metaslc_promptly(&args, s.path());
+            assert_eq!(code(&out), 1, "{args:?}: {}", stderr(&out));
+            assert_eq!(stderr(&out), want, "{args:?}");
+            assert!(stdout(&out).is_empty(), "{args:?}: {}", stdout(&out));
+        }
+    }
+}
+
+#[test]
+fn a_source_of_exactly_the_limit_is_read() {
+    // One byte under the over-limit case: read whole (and decoded), so the limit is where it says.
+    let s = Scratch::new();
+    let mut text = "float f() { return 1.0; }\n".to_string().into_bytes();
+    text.resize(metasl_syntax::MAX_SOURCE_BYTES, b' ');
+    fs::write(s.path().join("full.msl"), &text).unwrap();
+    let out = metaslc_promptly(&["check", "full.msl"], s.path());
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+}
+
+// ---------------------------------------------------------------------------------------------
 // Limits (`metasl_ir::limits`): what `check` accepts, `eval` runs on both engines
 
 /// Generated code at the limits: a flat sum of 10,000 terms, a 2,000-branch `else if` chain and an
@@ -861,9 +975,17 @@ fn programs_at_the_limits_check_and_evaluate_alike_on_both_engines() {
     assert!(stderr(&out).contains("is too large"), "{}", stderr(&out));
     s.write(
         "too_deep.msl",
-        &format!("float f(float x) {{ return {}x{}; }}\n", "(".repeat(300), ")".repeat(300)),
+        &format!(
+            "float f(float x) {{ return {}x{}; }}\n",
+            "(".repeat(300),
+            ")".repeat(300)
+        ),
     );
     let out = metaslc(&["check", "too_deep.msl"], s.path());
     assert_eq!(code(&out), 1);
-    assert!(stderr(&out).contains("nesting is too deep"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("nesting is too deep"),
+        "{}",
+        stderr(&out)
+    );
 }

@@ -1,6 +1,7 @@
 //! Texture inputs end to end through the JIT: a default file name resolved against the engine's search
 //! path and sampled in `main` (texel centres exact, bilinear midpoints), a file bound by name at
-//! instantiation, a missing file reported with its path, and an unbound texture sampling `Color(0)`.
+//! instantiation, a missing file reported with its path, a device, a FIFO or an oversized file refused
+//! at once with its path, and an unbound texture sampling `Color(0)`.
 
 use metasl_interp::Value;
 use metasl_jit::{CallError, Engine, EngineConfig, StateBlock};
@@ -84,6 +85,56 @@ fn default_file_is_found_on_the_search_path_and_sampled() {
             assert!(message.contains("missing.png"), "{message}");
         }
         other => panic!("expected a texture error, got {:?}", other.err()),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A texture input naming a device, a FIFO or a file over `MAX_TEXTURE_FILE_BYTES` is an
+/// instantiation error naming the file, returned at once: nothing is read from the device, opening
+/// the FIFO does not wait for a writer, the oversized file is refused by its size.
+#[test]
+fn texture_inputs_read_only_regular_files_within_the_limit() {
+    let dir = std::env::temp_dir().join(format!("metasl-jit-tex-kinds-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("pipe.png");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let big = dir.join("big.png");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(metasl_runtime::MAX_TEXTURE_FILE_BYTES + 1)
+        .unwrap();
+    let config = EngineConfig {
+        texture_search_paths: vec![dir.clone()],
+        ..Default::default()
+    };
+    let unit = Engine::new(config)
+        .unwrap()
+        .compile(SOURCE, "tex.msl")
+        .unwrap();
+    let unit = std::sync::Arc::new(unit);
+    for (name, why) in [
+        ("/dev/zero", "not a regular file (it is a character device)"),
+        ("pipe.png", "not a regular file (it is a FIFO)"),
+        ("big.png", "file is too large"),
+    ] {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let u = unit.clone();
+        std::thread::spawn(move || {
+            let r = u.instantiate("Tex", &[("tex", Value::String(name.into()))]);
+            let _ = tx.send(r.err().map(|e| e.to_string()));
+        });
+        let message = rx
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .unwrap_or_else(|_| panic!("instantiating with {name} did not return (blocked?)"))
+            .unwrap_or_else(|| panic!("{name} was loaded as a texture"));
+        assert!(message.contains(name) && message.contains(why), "{message}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,7 +5,7 @@ Every expected value is computed here, independently of the compiler, from the
 formulas of the standard library (metasl-stdlib-1.2.2.txt) and of the project
 dialect (metasl-dialect.md, sections 2, 3, 5, 6, 7, 10):
 
-  * exactly rounded operations (+ - * / sqrt, floor, ceil, fmod, ...) are
+  * exactly rounded operations (+ - * / sqrt rsqrt, floor, ceil, fmod, ...) are
     evaluated in float64 (or exact rationals) and rounded to float32 after every
     operation, in the order the pinned formula is written;
   * transcendental functions are evaluated in float64 and rounded once to
@@ -782,17 +782,17 @@ def gen_math():
     f.eq("isfinite(3.4e38 * 10.0)", "false")
 
     # ---- sqrt / rsqrt ----
-    f = Conf("math", "sqrt_rsqrt", "sqrt exactly rounded (IEEE); rsqrt(x) = 1/sqrt(x) within 2 ulp (dialect 5 precise mode).")
+    f = Conf("math", "sqrt_rsqrt", "sqrt exactly rounded (IEEE); rsqrt(x) = 1/sqrt(x) correctly rounded in both engines (float64 quotient rounded once: exact for every float32).")
     sq = [f32(x) for x in [4.0, 2.0, 0.0, n0, -1.0, INF, -INF, NAN, 1e30, 3.4e38, 1e-30, 0.5, 10.0, 0.01, 123456.0]]
     unary_all(f, "sqrt", fsqrt, S_FAMS, sq)
     rs = [f32(x) for x in [4.0, 2.0, 0.0, n0, -1.0, INF, NAN, 1e30, 1e-30, 0.5, 10.0, 0.01, 0.25, 3.0]]
     for x in rs:
-        f.val("rsqrt(%s)" % lit(x), "float", f32(r_rsqrt(x)), ("ulp", 2))
+        f.val("rsqrt(%s)" % lit(x), "float", f32(r_rsqrt(x)))
     st = [0]
     rsv = [f32(x) for x in [4.0, 2.0, 0.5, 10.0, 0.01, 0.25, 3.0, 100.0]]
     for t in S_FAMS[1:]:
         xs = take(rsv, st, WIDTH[t])
-        f.val("rsqrt(%s)" % L(t, xs), t, [f32(r_rsqrt(x)) for x in xs], ("ulp", 2))
+        f.val("rsqrt(%s)" % L(t, xs), t, [f32(r_rsqrt(x)) for x in xs])
 
     # ---- trig ----
     gen_transcendental()

@@ -17,10 +17,13 @@
 //!   for bit identical to precise mode on code without transcendentals;
 //! - reflection: `Unit::shaders()` and `Unit::functions()`.
 //!
-//! The tests of this file take [`serial`] so the memory measurement sees no other test's
-//! allocations.
+//! The resident-memory measurement runs in a process of its own ([`in_own_process`]), since the
+//! binary's other modules run beside this one; this file's tests also take [`serial`] among
+//! themselves, as they did when they were a binary of their own.
 
 use crate::support::ulp_distance;
+#[cfg(target_os = "linux")]
+use crate::support::{in_own_process, rss_bytes};
 use metasl::interp::Value;
 use metasl::ir::{Annotation, ConstValue, StateVar, Type};
 use metasl::jit::Error;
@@ -208,23 +211,18 @@ fn units_compiled_concurrently_by_one_engine_work() {
 // Memory
 // ---------------------------------------------------------------------------------------------
 
-/// Resident set size in bytes, from `/proc/self/statm` (second field, in pages of 4 KiB on the
-/// Linux targets this project runs on).
+/// Runs [`compiling_and_dropping_10000_shaders_does_not_grow_memory_alone`] in its own process: the
+/// resident-memory measurement must not see the allocations of the binary's other tests.
 #[cfg(target_os = "linux")]
-fn rss_bytes() -> u64 {
-    let statm = std::fs::read_to_string("/proc/self/statm").expect("/proc/self/statm");
-    let pages: u64 = statm
-        .split_whitespace()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .expect("resident field of statm");
-    pages * 4096
+#[test]
+fn compiling_and_dropping_10000_shaders_does_not_grow_memory() {
+    in_own_process("jit_api::compiling_and_dropping_10000_shaders_does_not_grow_memory_alone");
 }
 
 #[cfg(target_os = "linux")]
 #[test]
-fn compiling_and_dropping_10000_shaders_does_not_grow_memory() {
-    let _g = serial();
+#[ignore = "run in its own process by compiling_and_dropping_10000_shaders_does_not_grow_memory"]
+fn compiling_and_dropping_10000_shaders_does_not_grow_memory_alone() {
     let engine = engine_with(EngineConfig::default());
     let state = StateBlock::new();
     let round = |n: u32| {

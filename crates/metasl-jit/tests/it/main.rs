@@ -8,4 +8,5 @@ mod large_arrays;
 mod lazy_compile;
 mod specialize;
 mod state_defaults;
+mod support;
 mod textures;

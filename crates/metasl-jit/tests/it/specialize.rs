@@ -3,6 +3,8 @@
 //! kind of input (float, int, bool, vectors, structs, arrays, enums, textures, `default_to_state`),
 //! folds what it can, and frees its code with the last instance that uses it.
 
+#[cfg(target_os = "linux")]
+use crate::support::{in_own_process, rss_bytes};
 use metasl_interp::Value;
 use metasl_ir::StateVar;
 use metasl_jit::{Engine, EngineConfig, Instance, StateBlock, Unit};
@@ -193,7 +195,7 @@ fn folded_inputs_disappear_from_the_code() {
 }
 
 #[test]
-fn clones_share_specialized_code_and_it_is_freed_with_the_last() {
+fn clones_share_specialized_code() {
     let specializing = unit(true);
     let mut st = StateBlock::new();
     st.set_float3(StateVar::Position, [0.25, 0.5, 0.75]);
@@ -204,6 +206,31 @@ fn clones_share_specialized_code_and_it_is_freed_with_the_last() {
     drop(first);
     copy.shade(&st).unwrap();
     assert!(same(&copy.get("pattern").unwrap(), &want));
+}
+
+/// Runs [`specialized_code_is_freed_with_the_last_instance_alone`] in its own process: the
+/// resident-memory measurement must not see the allocations of the binary's other tests.
+#[cfg(target_os = "linux")]
+#[test]
+fn specialized_code_is_freed_with_the_last_instance() {
+    in_own_process("specialize::specialized_code_is_freed_with_the_last_instance_alone");
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+#[ignore = "run in its own process by specialized_code_is_freed_with_the_last_instance"]
+fn specialized_code_is_freed_with_the_last_instance_alone() {
+    let specializing = unit(true);
+    let mut st = StateBlock::new();
+    st.set_float3(StateVar::Position, [0.25, 0.5, 0.75]);
+    // One instance and a clone first, as a host's first frame would, so what the process keeps
+    // after its first compilation is not counted.
+    let mut first = specializing.instantiate("Specialized", &[]).unwrap();
+    first.shade(&st).unwrap();
+    let mut copy = first.clone();
+    drop(first);
+    copy.shade(&st).unwrap();
+    drop(copy);
     // Many specialised instances created and dropped: their code memory is returned.
     let before = rss_bytes();
     for _ in 0..2_000 {
@@ -245,15 +272,4 @@ fn output_handles_read_the_outputs_of_their_own_unit_only() {
     assert_eq!(ib.read_output(h, &mut out), 0);
     assert!(ia.float_output("steps").is_none());
     assert!(ia.float_output("no_such_output").is_none());
-}
-
-/// Resident set size in bytes, from `/proc/self/statm` (in 4 KiB pages on the Linux targets we test).
-fn rss_bytes() -> u64 {
-    let statm = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    let pages: u64 = statm
-        .split_whitespace()
-        .nth(1)
-        .and_then(|p| p.parse().ok())
-        .unwrap_or(0);
-    pages * 4096
 }

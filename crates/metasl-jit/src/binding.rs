@@ -15,7 +15,7 @@ use metasl_codegen::layout::{BlockLayout, array_stride};
 use metasl_ir::{ShaderId, Type};
 use metasl_runtime::TextureStore;
 use metasl_value::Value;
-use metasl_value::plan::{BindError, Follow, ShaderPlan, Source, runtime_texture_kind};
+use metasl_value::plan::{BindError, Follow, Source, runtime_texture_kind};
 
 /// A new instance's variables, bound: what an [`crate::Instance`] is made of.
 pub(crate) struct Bound {
@@ -64,7 +64,15 @@ pub(crate) fn bind(
     for path in &unit.inner.engine.config.texture_search_paths {
         textures.add_search_path(path.clone());
     }
-    let plan = ShaderPlan::new(m, sid);
+    // The plan has one entry per shader of the module `sid` was found in.
+    let plan = unit
+        .inner
+        .plan
+        .shader(sid)
+        .ok_or_else(|| CallError::NotFound {
+            what: "shader",
+            name: shader.to_string(),
+        })?;
     let binding = plan.bind(m, inputs, &textures).map_err(bind_error)?;
     let layout = &unit.inner.instance_layouts[sid.index()];
     let mut block = Buffer::new(layout.size);

@@ -205,6 +205,7 @@ impl Engine {
                     .iter()
                     .map(|sh| instance_layout(&module, sh))
                     .collect(),
+                plan: metasl_value::plan::Plan::new(&module),
                 module,
                 entries,
                 code: Mutex::new(vec![code]),

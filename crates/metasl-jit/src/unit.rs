@@ -20,6 +20,8 @@ pub(crate) struct UnitInner {
     /// Argument-block layout of each function, and instance-block layout of each shader (computed once).
     pub(crate) arg_layouts: Vec<BlockLayout>,
     pub(crate) instance_layouts: Vec<BlockLayout>,
+    /// How each shader's instances are bound (computed once, as the interpreter does).
+    pub(crate) plan: metasl_value::plan::Plan,
     /// Entry address of each IR function, 0 until compiled (integers, so the unit is `Send + Sync`).
     pub(crate) entries: Vec<AtomicUsize>,
     /// The code memory of every module compiled for this unit (the first eagerly, more as global

@@ -5,7 +5,7 @@
 //! `ARCHITECTURE.md` for the code map.
 //!
 //! ```
-//! use metasl::interp::Value;
+//! use metasl::Value;
 //! use metasl::ir::StateVar;
 //!
 //! let source = r#"
@@ -34,8 +34,8 @@ pub use metasl_interp as interp;
 pub use metasl_ir as ir;
 pub use metasl_jit as jit;
 pub use metasl_jit::{
-    CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, InterruptHandle, MathMode,
-    MethodHandle, StateBlock, Texture, TextureHandle, TextureStore, Unit,
+    CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, InterruptHandle,
+    MathMode, MethodHandle, StateBlock, Texture, TextureHandle, TextureStore, Unit, Value,
 };
 pub use metasl_sema as sema;
 pub use metasl_sema::pipeline::Source;

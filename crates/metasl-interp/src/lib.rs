@@ -5,8 +5,8 @@
 //! section 10 (int division by zero gives 0, wrapping arithmetic, saturating float-to-int,
 //! out-of-bounds reads give zero and writes are dropped, locals start at zero) and the
 //! standard-library formulas of dialect section 5. Spectra, BSDF helpers and textures call the
-//! `metasl-runtime` Rust API. `ddx`/`ddy` run in single-point mode: the forward-mode derivative
-//! of their argument from the state differentials held in [`State`].
+//! `metasl-runtime` Rust API. `ddx`/`ddy` run in single-point mode: the interpreter evaluates the
+//! single-point form sema wrote into the IR, which reads the state differentials held in [`State`].
 //!
 //! [`Value`], [`State`] and the text form live in `metasl-value` (shared with the JIT) and are
 //! re-exported here; instances are bound by executing `metasl-value`'s instantiation plan.

@@ -13,7 +13,8 @@
 //!   interpreter; while set, new calls fail at their entry; after `reset` they run.
 //! - The embedding API's choice: no checks emitted for trusted code, `Unit::with_budget` only for code
 //!   with budget checks, an `InterruptHandle` only for interruptible code.
-//! - The benchmark shaders' `main` needs the same units in both engines.
+//! - The benchmark shaders' `main` needs the same units in both engines; every budget short of a need
+//!   fails alike, also where the JIT's inlined entries overspend before a call out of line.
 
 use crate::support::{compare_budgets, compile_text, function_id};
 use metasl::interp::{InterpError, Interpreter, Method, Options, State, Value};
@@ -440,5 +441,43 @@ fn the_benchmark_shaders_need_the_same_units_in_both_engines() {
                 "{shader}"
             );
         }
+    }
+}
+
+/// Inlined entries spend their unit without a check in the JIT, which the next check settles (a back
+/// edge, a call out of line, the return): every budget short of the need fails, also one that the
+/// inlined entries overspend before a call out of line, and the need itself completes.
+#[test]
+fn every_budget_short_of_the_need_fails_alike() {
+    let module = compile_text(
+        "float tiny(float x) { return x + 1.0; }\n\
+         float big(float x) { float s = x; for (int k = 0; k < 3; k++) s = s * 0.5 + 1.0; return s; }\n\
+         float mix(float x) { float a = tiny(x); a = tiny(a); a = tiny(a); return big(a) + tiny(a); }\n",
+    )
+    .unwrap();
+    // `mix`, four `tiny`s, `big` and its 3 back edges.
+    let need = 1 + 4 + 1 + 3;
+    let interp = bounded_interp(&module, 0);
+    let mix = function_id(&module, "mix");
+    let want = interp.call_function(mix, &[Value::Float(1.0)]);
+    assert!(matches!(want, Err(InterpError::BudgetExhausted(0))));
+    for unit in budgeted_units(&module, u64::MAX) {
+        for units in 0..need {
+            assert_eq!(
+                unit.with_budget(units)
+                    .unwrap()
+                    .call("mix", &[Value::Float(1.0)])
+                    .unwrap_err(),
+                CallError::BudgetExhausted(units)
+            );
+        }
+        let got = unit
+            .with_budget(need)
+            .unwrap()
+            .call("mix", &[Value::Float(1.0)]);
+        let want = bounded_interp(&module, need).call_function(mix, &[Value::Float(1.0)]);
+        assert_eq!(got.unwrap().0, want.unwrap().0);
+        let short = bounded_interp(&module, need - 1).call_function(mix, &[Value::Float(1.0)]);
+        assert!(matches!(short, Err(InterpError::BudgetExhausted(_))));
     }
 }

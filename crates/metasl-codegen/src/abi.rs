@@ -58,7 +58,8 @@ pub struct CallContext {
     /// Units of work left for this call, when compiled with budget checks
     /// ([`LowerOptions::budget_checks`](crate::lower::LowerOptions::budget_checks)): one is spent on
     /// entering any IR function but initialisers (inlined or not, the entry itself included) and one
-    /// on each loop back edge. The entry writes back what is left when it returns [`STATUS_OK`].
+    /// on each loop back edge. The entry writes back what is left when it returns [`STATUS_OK`]. More
+    /// than `i64::MAX` counts as `i64::MAX`.
     pub budget: u64,
     /// The interrupt flag, when compiled with interrupt checks
     /// ([`LowerOptions::interrupt_checks`](crate::lower::LowerOptions::interrupt_checks)): read at

@@ -238,9 +238,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
         // Entering a function is a check point, so a call tree without loops is bounded too. Not that
         // of a global constant's initialiser, read at every use: it is one expression (no loop), and
-        // what it calls checks at its own entry.
+        // what it calls checks at its own entry. An inlined function only spends its unit.
         if f.kind != FunctionKind::Init {
-            self.check_point();
+            if self.frames.is_empty() {
+                self.check_point();
+            } else {
+                self.spend_unit();
+            }
         }
         let ret_vars = if f.ret == Type::Void {
             None
@@ -397,6 +401,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.b.ins().store(flags, value, child, field as i32);
         }
         let budget = offset_of!(CallContext, budget) as i32;
+        self.settle_budget();
         if let Some(var) = self.budget_left {
             let left = self.b.use_var(var);
             self.b.ins().store(flags, left, child, budget);

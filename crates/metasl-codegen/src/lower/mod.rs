@@ -31,6 +31,13 @@
 //! [`STATUS_INTERRUPTED`] when it is set. A call tree without loops is caught too, since every call is
 //! a check point. Without either, no check is emitted.
 //!
+//! The entry of an inlined function only spends its unit, without a branch (which would end the block
+//! and, with it, what the lowering and `regions` know within one block): the units left may then go
+//! below zero, and the next check (a back edge, a call of a function out of line, or the
+//! return of the entry) ends the call. A call therefore fails exactly when the interpreter's fails
+//! (results are unspecified then), only a little later; and inlined code between two checks is
+//! straight-line, so an interrupt is still seen within a bounded time.
+//!
 //! Each builtin is lowered either inline or as a call (through the runtime table or to libm); which,
 //! and the measurements behind each choice, are tabled in `crates/metasl-codegen/README.md` ("How
 //! each builtin is lowered"). One `match` over [`Builtin`](metasl_ir::Builtin) (`builtin/mod.rs`)
@@ -395,12 +402,16 @@ pub fn lower_entry<M: Module>(
     b.set_cold_block(abort);
     let budget_left = env.options.budget_checks.then(|| {
         let var = b.declare_var(types::I64);
-        let left = b.ins().load(
+        let given = b.ins().load(
             types::I64,
             MemFlagsData::trusted(),
             ctx,
             offset_of!(CallContext, budget) as i32,
         );
+        // Counted signed (inlined entries may take it below zero, `Lower::spend_unit`): a budget
+        // above `i64::MAX` is `i64::MAX`, which no call spends.
+        let max = b.ins().iconst(types::I64, i64::MAX);
+        let left = b.ins().umin(given, max);
         b.def_var(var, left);
         var
     });
@@ -509,7 +520,9 @@ pub fn lower_entry<M: Module>(
             callees,
         },
     );
-    // What is left goes back to the caller (an out-of-line caller continues with it).
+    // What inlined entries spent since the last check is checked here, before the call reports
+    // success; what is left goes back to the caller (an out-of-line caller continues with it).
+    lw.settle_budget();
     if let Some(var) = lw.budget_left {
         let left = lw.b.use_var(var);
         let at = offset_of!(CallContext, budget) as i32;

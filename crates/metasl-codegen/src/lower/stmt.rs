@@ -379,14 +379,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok(())
     }
 
-    /// A check point (a loop back edge or a function entry): with a budget, spends one unit or ends the
-    /// call with [`STATUS_BUDGET_EXHAUSTED`] when none is left; then, with interrupts, ends it with
-    /// [`STATUS_INTERRUPTED`] when the flag is set. The interpreter checks in the same order.
+    /// A check point (a loop back edge or the entry of a compiled function): with a budget, spends one
+    /// unit or ends the call with [`STATUS_BUDGET_EXHAUSTED`] when none is left (or inlined entries
+    /// overspent, [`Self::spend_unit`]); then, with interrupts, ends it with [`STATUS_INTERRUPTED`] when
+    /// the flag is set. The interpreter checks in the same order.
     pub(super) fn check_point(&mut self) {
         let abort = self.abort;
         if let Some(var) = self.budget_left {
             let left = self.b.use_var(var);
-            let out = self.b.ins().icmp_imm_s(IntCC::Equal, left, 0);
+            let out = self.b.ins().icmp_imm_s(IntCC::SignedLessThan, left, 1);
             let status = self
                 .b
                 .ins()
@@ -411,6 +412,34 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let go = self.b.create_block();
             self.b.ins().brif(set, abort, &[status.into()], go, &[]);
             self.enter(go);
+        }
+    }
+
+    /// Ends the call with [`STATUS_BUDGET_EXHAUSTED`] if inlined entries spent more than was left:
+    /// before the entry returns, and before the units left are handed to a function called out of
+    /// line (whose entry could not tell them from a large budget).
+    pub(super) fn settle_budget(&mut self) {
+        if let Some(var) = self.budget_left {
+            let left = self.b.use_var(var);
+            let over = self.b.ins().icmp_imm_s(IntCC::SignedLessThan, left, 0);
+            let status = self
+                .b
+                .ins()
+                .iconst(types::I32, i64::from(STATUS_BUDGET_EXHAUSTED));
+            let go = self.b.create_block();
+            let abort = self.abort;
+            self.b.ins().brif(over, abort, &[status.into()], go, &[]);
+            self.enter(go);
+        }
+    }
+
+    /// The check point at the entry of an inlined function, without its check: one unit spent, checked
+    /// by the next [`Self::check_point`] or [`Self::settle_budget`] (see the module docs).
+    pub(super) fn spend_unit(&mut self) {
+        if let Some(var) = self.budget_left {
+            let left = self.b.use_var(var);
+            let next = self.b.ins().iadd_imm_s(left, -1);
+            self.b.def_var(var, next);
         }
     }
 }

@@ -14,7 +14,7 @@
 use std::collections::HashSet;
 
 use cranelift_codegen::Context;
-use cranelift_codegen::ir::{Signature, UserFuncName};
+use cranelift_codegen::ir::Signature;
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::JITModule;
 use cranelift_module::{FuncId, Linkage, Module};
@@ -22,7 +22,7 @@ use metasl_ir::FunctionId;
 
 use crate::abi::{entry_signature, entry_symbol};
 use crate::error::{CodegenError, Result};
-use crate::jit::Jit;
+use crate::jit::{Jit, build_function};
 use crate::lower::{LowerEnv, lower_entry};
 
 /// Where [`define_entries`] declares and defines functions: a module of type `M`, and how a function
@@ -97,25 +97,7 @@ impl<M: Module> DefineFunction<M> for ModuleDefiner<'_, M> {
         id: FuncId,
         build: impl FnOnce(&mut FunctionBuilder, &mut M) -> Result<()>,
     ) -> Result<()> {
-        self.module.clear_context(&mut self.ctx);
-        self.ctx.func.signature = self
-            .module
-            .declarations()
-            .get_function_decl(id)
-            .signature
-            .clone();
-        self.ctx.func.name = UserFuncName::user(0, id.as_u32());
-        {
-            let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fbc);
-            if let Err(e) = build(&mut b, self.module) {
-                // A builder dropped mid-function leaves its context dirty; start afresh.
-                self.fbc = FunctionBuilderContext::new();
-                return Err(e);
-            }
-            b.seal_all_blocks();
-            b.finalize(self.module.target_config());
-        }
-        crate::regions::assign_alias_regions(&mut self.ctx.func);
+        build_function(self.module, &mut self.ctx, &mut self.fbc, id, build)?;
         self.module.define_function(id, &mut self.ctx)?;
         Ok(())
     }
@@ -254,18 +236,15 @@ float huger(float x) {
 
     fn front_end() -> IrModule {
         let mut sm = metasl_diagnostics::SourceMap::new();
-        let id = sm.add("driver.msl", SOURCE);
-        let (ast, diags) = metasl_syntax::parse_text(id, SOURCE);
-        assert!(diags.is_empty(), "{diags:?}");
-        let program = metasl_syntax::Program {
-            files: vec![metasl_syntax::ParsedFile {
-                id,
-                path: "driver.msl".into(),
-                ast,
-            }],
-        };
-        let (module, diags) = metasl_sema::analyze(&program, &metasl_sema::Options::default());
-        module.unwrap_or_else(|| panic!("{}", metasl_diagnostics::render(&sm, &diags)))
+        let (module, diags) = metasl_sema::pipeline::front_end(
+            &mut sm,
+            metasl_sema::pipeline::Source::Text(std::path::Path::new("driver.msl"), SOURCE),
+            &[],
+            &metasl_syntax::NoImports,
+            &metasl_sema::Options::default(),
+        );
+        assert!(diags.is_empty(), "{}", metasl_diagnostics::render(&sm, &diags));
+        module.expect("a module without diagnostics")
     }
 
     /// Every call a call, so `two_waves` calls `wave`'s entry.

@@ -59,6 +59,37 @@ pub struct Jit {
     fbc: FunctionBuilderContext,
 }
 
+
+/// Builds the body of `id` into `ctx`, ready to compile: the function gets `id`'s declared signature
+/// and name, `build` writes its blocks, the builder is sealed and finalized, and the alias regions
+/// are assigned ([`crate::regions`]). Shared by [`Jit::define_function`] and
+/// [`crate::driver::ModuleDefiner`], which differ only in how they compile the result.
+pub(crate) fn build_function<M: Module>(
+    module: &mut M,
+    ctx: &mut Context,
+    fbc: &mut FunctionBuilderContext,
+    id: FuncId,
+    build: impl FnOnce(&mut FunctionBuilder, &mut M) -> Result<()>,
+) -> Result<()> {
+    module.clear_context(ctx);
+    ctx.func.signature = module
+        .declarations()
+        .get_function_decl(id)
+        .signature
+        .clone();
+    ctx.func.name = UserFuncName::user(0, id.as_u32());
+    let mut b = FunctionBuilder::new(&mut ctx.func, fbc);
+    if let Err(e) = build(&mut b, module) {
+        // A builder dropped mid-function leaves its context dirty; start afresh.
+        *fbc = FunctionBuilderContext::new();
+        return Err(e);
+    }
+    b.seal_all_blocks();
+    b.finalize(module.target_config());
+    crate::regions::assign_alias_regions(&mut ctx.func);
+    Ok(())
+}
+
 impl Jit {
     /// A JIT for `target` (which must be a [`Purpose::Jit`] target), with the host symbols
     /// that imports may resolve to.
@@ -192,26 +223,8 @@ impl Jit {
             });
         }
         let want_disasm = self.disasm.is_some();
-        self.module.clear_context(&mut self.ctx);
+        build_function(&mut self.module, &mut self.ctx, &mut self.fbc, id, build)?;
         self.ctx.set_disasm(want_disasm);
-        self.ctx.func.signature = self
-            .module
-            .declarations()
-            .get_function_decl(id)
-            .signature
-            .clone();
-        self.ctx.func.name = UserFuncName::user(0, id.as_u32());
-        {
-            let mut b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fbc);
-            if let Err(e) = build(&mut b, &mut self.module) {
-                // A builder dropped mid-function leaves its context dirty; start afresh.
-                self.fbc = FunctionBuilderContext::new();
-                return Err(e);
-            }
-            b.seal_all_blocks();
-            b.finalize(self.module.target_config());
-        }
-        crate::regions::assign_alias_regions(&mut self.ctx.func);
 
         let isa = self.module.isa();
         let (alignment, bytes, mach_relocs, vcode) =

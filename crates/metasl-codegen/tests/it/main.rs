@@ -6,6 +6,7 @@
 
 mod alias_regions;
 mod aot;
+mod compiled_semantics;
 mod control_flow_shape;
 mod derivatives;
 mod exact_rsqrt;

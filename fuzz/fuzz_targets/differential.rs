@@ -1,48 +1,6 @@
-//! Fuzz target: fuzzer bytes drive the differential tests' program generator
-//! (`tests/it/program_gen.rs`); every generated program must compile, and the interpreter and the JIT
-//! (inlining and calling every function out of line) must agree on `f` and each helper, by the same
-//! comparison `tests/it/differential.rs` makes under proptest (`tests/it/support.rs`).
-//! Run with `cargo +nightly fuzz run differential` from this folder.
+//! Fuzz target `differential`: bytes to a generated program, through sema, both engines and the
+//! comparison (`src/differential.rs`). Build and run with `fuzz/run` (stable Rust; `docs/testing.md`,
+//! "Fuzzing").
 #![no_main]
 
-#[path = "../../tests/it/program_gen.rs"]
-#[allow(dead_code)]
-mod program_gen;
-#[path = "../../tests/it/support.rs"]
-#[allow(dead_code)]
-mod support;
-
-use libfuzzer_sys::fuzz_target;
-use support::Args;
-
-/// Bytes of the argument tuple at the start of the input; the rest are choices, two bytes each.
-const ARG_BYTES: usize = 61;
-
-fn args(bytes: &[u8]) -> Args {
-    let mut b = [0u8; ARG_BYTES];
-    b[..bytes.len()].copy_from_slice(bytes);
-    let word = |i: usize| u32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]]);
-    let float = |i: usize| f32::from_bits(word(i));
-    let int = |i: usize| word(i) as i32;
-    Args {
-        f: [float(0), float(1)],
-        u: [float(2), float(3), float(4)],
-        w: [float(5), float(6), float(7), float(8)],
-        q: float(9),
-        i: [int(10), int(11)],
-        k: [int(12), int(13), int(14)],
-        p: b[60] & 1 == 1,
-    }
-}
-
-fuzz_target!(|data: &[u8]| {
-    let (head, tail) = data.split_at(data.len().min(ARG_BYTES));
-    let choices: Vec<u32> = tail
-        .chunks(2)
-        .map(|c| u32::from(c[0]) | c.get(1).map_or(0, |&h| u32::from(h) << 8))
-        .collect();
-    let program = program_gen::Gen::new(choices).program();
-    if let Err(e) = support::check_program(&program, &[args(head)]) {
-        panic!("{e}");
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| metasl_fuzz::differential::run(data));

@@ -23,7 +23,7 @@
 #[cfg(target_os = "linux")]
 use crate::support::{in_own_process, rss_bytes};
 use metasl::interp::Value;
-use metasl::ir::{Annotation, ConstValue, StateVar, Type};
+use metasl::ir::{Annotation, ConstValue, ParamMode, ShaderKind, StateVar, Type};
 use metasl::jit::Error;
 use metasl::{CallError, Engine, EngineConfig, Instance, StateBlock, Unit};
 use std::sync::{Mutex, MutexGuard};
@@ -645,7 +645,7 @@ shader Refl {
 "#;
 
 /// A function's name, parameters (name, type, mode) and result type.
-type Signature = (String, Vec<(String, Type, &'static str)>, Type);
+type Signature = (String, Vec<(String, Type, ParamMode)>, Type);
 
 fn annotation<'a>(anns: &'a [Annotation], name: &str) -> &'a Annotation {
     anns.iter()
@@ -661,7 +661,7 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
     assert_eq!(shaders.len(), 1);
     let s = &shaders[0];
     assert_eq!(s.name, "Refl");
-    assert_eq!(s.kind, "shader");
+    assert_eq!(s.kind, ShaderKind::Shader);
     let names: Vec<(&str, &Type)> = s.inputs.iter().map(|v| (v.name.as_str(), &v.ty)).collect();
     assert_eq!(
         names,
@@ -726,14 +726,17 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
     assert_eq!(methods, vec!["main", "scaled"]);
     let scaled = &s.methods[1];
     assert_eq!(scaled.ret, Type::FLOAT);
-    let params: Vec<(&str, &Type, &str)> = scaled
+    let params: Vec<(&str, &Type, ParamMode)> = scaled
         .params
         .iter()
         .map(|p| (p.name.as_str(), &p.ty, p.mode))
         .collect();
     assert_eq!(
         params,
-        vec![("k", &Type::FLOAT, "in"), ("n", &Type::INT, "inout")]
+        vec![
+            ("k", &Type::FLOAT, ParamMode::In),
+            ("n", &Type::INT, ParamMode::InOut)
+        ]
     );
     assert_eq!(
         annotation(&s.annotations, "description").args,
@@ -766,15 +769,15 @@ fn reflection_lists_inputs_outputs_methods_and_functions() {
             (
                 s("helper"),
                 vec![
-                    (s("x"), Type::FLOAT, "in"),
-                    (s("y"), Type::INT, "out"),
-                    (s("z"), Type::FLOAT3, "inout")
+                    (s("x"), Type::FLOAT, ParamMode::In),
+                    (s("y"), Type::INT, ParamMode::Out),
+                    (s("z"), Type::FLOAT3, ParamMode::InOut)
                 ],
                 Type::FLOAT
             ),
             (
                 s("count_it"),
-                vec![(s("xs"), Type::array(Type::INT, None), "in")],
+                vec![(s("xs"), Type::array(Type::INT, None), ParamMode::In)],
                 Type::INT
             ),
         ]

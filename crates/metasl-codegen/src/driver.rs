@@ -243,7 +243,11 @@ float huger(float x) {
             &metasl_syntax::NoImports,
             &metasl_sema::Options::default(),
         );
-        assert!(diags.is_empty(), "{}", metasl_diagnostics::render(&sm, &diags));
+        assert!(
+            diags.is_empty(),
+            "{}",
+            metasl_diagnostics::render(&sm, &diags)
+        );
         module.expect("a module without diagnostics")
     }
 

@@ -59,7 +59,6 @@ pub struct Jit {
     fbc: FunctionBuilderContext,
 }
 
-
 /// Builds the body of `id` into `ctx`, ready to compile: the function gets `id`'s declared signature
 /// and name, `build` writes its blocks, the builder is sealed and finalized, and the alias regions
 /// are assigned ([`crate::regions`]). Shared by [`Jit::define_function`] and

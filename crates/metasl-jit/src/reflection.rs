@@ -5,7 +5,7 @@
 //! enums, which it shows by id (`struct#0`): [`Unit::type_name`] spells those by name too.
 
 use crate::unit::Unit;
-use metasl_ir::{ConstValue, FunctionKind, Type, VarRole};
+use metasl_ir::{ConstValue, FunctionKind, ParamMode, ShaderKind, Type, VarRole};
 
 /// A parameter of a function, as reflection shows it.
 #[derive(Clone, Debug, PartialEq)]
@@ -14,8 +14,8 @@ pub struct ParamInfo {
     pub name: String,
     /// Type.
     pub ty: Type,
-    /// `in`, `out` or `inout`.
-    pub mode: &'static str,
+    /// `in`, `out` or `inout` (`ParamMode::name` spells it).
+    pub mode: ParamMode,
 }
 
 /// A global function of a unit.
@@ -48,7 +48,7 @@ pub struct ShaderInfo {
     /// Name.
     pub name: String,
     /// `shader`, `bsdf` or `technique`.
-    pub kind: &'static str,
+    pub kind: ShaderKind,
     /// Inputs in declaration order.
     pub inputs: Vec<VarInfo>,
     /// Outputs.
@@ -70,7 +70,7 @@ fn function_info(f: &metasl_ir::Function) -> FunctionInfo {
             .map(|p| ParamInfo {
                 name: p.name.clone(),
                 ty: p.ty.clone(),
-                mode: p.mode.name(),
+                mode: p.mode,
             })
             .collect(),
         ret: f.ret.clone(),
@@ -113,11 +113,7 @@ impl Unit {
                 };
                 ShaderInfo {
                     name: s.name.clone(),
-                    kind: match s.kind {
-                        metasl_ir::ShaderKind::Shader => "shader",
-                        metasl_ir::ShaderKind::Bsdf => "bsdf",
-                        metasl_ir::ShaderKind::Technique => "technique",
-                    },
+                    kind: s.kind,
                     inputs: vars(VarRole::Input),
                     outputs: vars(VarRole::Output),
                     members: vars(VarRole::Member),

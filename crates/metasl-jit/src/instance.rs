@@ -10,7 +10,7 @@ use crate::state_block::StateBlock;
 use crate::unit::{Scratch, Unit, read_results};
 use cranelift_jit::JITModule;
 use metasl_codegen::lower::Specialization;
-use metasl_ir::{FunctionId, ShaderId, VarRole};
+use metasl_ir::{FunctionId, Module, ShaderId, VarRole};
 use metasl_runtime::{MslRuntimeTable, TextureStore};
 use metasl_value::Value;
 use std::sync::{Arc, Mutex};
@@ -169,18 +169,40 @@ pub struct MethodHandle {
     func: FunctionId,
 }
 
+/// The method `name` of shader `shader` of `m`.
+fn find_method(m: &Module, shader: ShaderId, name: &str) -> Result<FunctionId, CallError> {
+    m.shaders[shader.index()]
+        .methods
+        .iter()
+        .copied()
+        .find(|id| m.function(*id).name == name)
+        .ok_or_else(|| CallError::NotFound {
+            what: "method",
+            name: name.to_string(),
+        })
+}
+
+impl Unit {
+    /// A handle to the method `name` of shader `shader`, valid for every instance of that shader in
+    /// this unit: the handle [`Instance::method`] gives, for hosts that look their methods up once,
+    /// before they instantiate.
+    pub fn method(&self, shader: &str, name: &str) -> Result<MethodHandle, CallError> {
+        let m = &self.inner.module;
+        let sid = m.find_shader(shader).ok_or_else(|| CallError::NotFound {
+            what: "shader",
+            name: shader.to_string(),
+        })?;
+        Ok(MethodHandle {
+            unit: self.serial(),
+            shader: sid,
+            func: find_method(m, sid, name)?,
+        })
+    }
+}
+
 impl Instance {
     fn find_method(&self, name: &str) -> Result<FunctionId, CallError> {
-        let m = &self.unit.inner.module;
-        m.shaders[self.shader.index()]
-            .methods
-            .iter()
-            .copied()
-            .find(|id| m.function(*id).name == name)
-            .ok_or_else(|| CallError::NotFound {
-                what: "method",
-                name: name.to_string(),
-            })
+        find_method(&self.unit.inner.module, self.shader, name)
     }
 
     /// Calls a method with arguments; returns its result and `out`/`inout` values.

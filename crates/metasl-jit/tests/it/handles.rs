@@ -148,6 +148,36 @@ fn a_method_handle_called_many_times_gives_the_results_of_calls_by_name() {
     );
 }
 
+/// A handle looked up on the unit, before any instance exists, is the one the instance gives and
+/// works for every instance of its shader.
+#[test]
+fn a_method_handle_from_the_unit_serves_every_instance_of_its_shader() {
+    let unit = compile();
+    let state = StateBlock::new();
+    let advance = unit.method("Counter", "advance").unwrap();
+    let mut a = unit.instantiate("Counter", &[]).unwrap();
+    let mut b = unit
+        .instantiate("Counter", &[("scale", Value::Float(3.0))])
+        .unwrap();
+    assert_eq!(advance, a.method("advance").unwrap());
+    let args = [Value::Float(1.0), Value::Int(0)];
+    let by_name = a.clone().call_method("advance", &args, &state);
+    assert_eq!(
+        by_name,
+        Ok((Value::Float(1.0 * 2.0 + 1.0), vec![Value::Int(1)]))
+    );
+    assert_eq!(a.call_method_handle(&advance, &args, &state), by_name);
+    assert_eq!(
+        b.call_method_handle(&advance, &args, &state),
+        Ok((Value::Float(1.0 * 3.0 + 1.0), vec![Value::Int(1)]))
+    );
+    let mut other = unit.instantiate("Other", &[]).unwrap();
+    assert_eq!(
+        other.call_method_handle(&advance, &args, &state),
+        Err(CallError::ForeignHandle { what: "method" })
+    );
+}
+
 #[test]
 fn method_handles_are_refused_for_other_shaders_units_and_wrong_arguments() {
     let unit = compile();
@@ -176,6 +206,14 @@ fn method_handles_are_refused_for_other_shaders_units_and_wrong_arguments() {
     assert!(matches!(
         inst.method("nope"),
         Err(CallError::NotFound { what: "method", .. })
+    ));
+    assert!(matches!(
+        unit.method("Counter", "nope"),
+        Err(CallError::NotFound { what: "method", .. })
+    ));
+    assert!(matches!(
+        unit.method("Nobody", "advance"),
+        Err(CallError::NotFound { what: "shader", .. })
     ));
     // The refused calls ran nothing.
     assert_eq!(inst.get("count"), Some(Value::Int(0)));

@@ -135,12 +135,13 @@ pub struct RegularFile {
     /// The offset of the next read.
     pos: u64,
     limit: u64,
+    len_at_open: u64,
 }
 
 impl RegularFile {
     /// The size the file's metadata gave when it was opened (at most the limit).
-    pub fn len_at_open(&self) -> io::Result<u64> {
-        self.file.metadata().map(|m| m.len())
+    pub fn len_at_open(&self) -> u64 {
+        self.len_at_open
     }
 }
 
@@ -152,8 +153,9 @@ impl Read for RegularFile {
                 limit: self.limit,
             })
         };
-        // One byte past the limit may be read: that is how a file that grew is told from one that ends there.
-        let room = (self.limit + 1).saturating_sub(self.pos);
+        // One byte past the limit may be read: that is how a file that grew is told from one that
+        // ends there.
+        let room = self.limit.saturating_add(1).saturating_sub(self.pos);
         if room == 0 {
             return Err(too_large());
         }
@@ -201,14 +203,14 @@ pub fn open_regular(path: &Path, limit: u64) -> Result<RegularFile, ReadError> {
         file,
         pos: 0,
         limit,
+        len_at_open: meta.len(),
     })
 }
 
 /// The bytes of `path` if it is a regular file of at most `limit` bytes (see [`open_regular`]).
 pub fn read_regular(path: &Path, limit: u64) -> Result<Vec<u8>, ReadError> {
     let mut file = open_regular(path, limit)?;
-    let expected = file.len_at_open().unwrap_or(0);
-    let mut bytes = Vec::with_capacity(usize::try_from(expected).unwrap_or(0));
+    let mut bytes = Vec::with_capacity(usize::try_from(file.len_at_open()).unwrap_or(0));
     file.read_to_end(&mut bytes)?;
     Ok(bytes)
 }

@@ -1,13 +1,14 @@
 //! The integration tests of the `metasl` facade, one binary: the conformance suite (data in
 //! `tests/conformance/`), the differential tests of the two engines over generated programs
 //! (`program_gen` is the generator, also used by the fuzz targets), the `differential` fuzz target's
-//! corpus replayed (`fuzz_corpus`), instance binding in both engines (`binding`), bounded execution
+//! corpus replayed (`fuzz_corpus`), dialect section 11's type rules on both engines (`dialect_types`), instance binding in both engines (`binding`), bounded execution
 //! (budget and interrupts) in both engines (`budget`) and the embedding-API tests;
 //! `support` holds what they share. Layout and how to run one module: `docs/testing.md`.
 
 mod binding;
 mod budget;
 mod conformance;
+mod dialect_types;
 mod differential;
 mod fuzz_corpus;
 mod jit_api;

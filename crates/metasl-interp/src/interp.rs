@@ -523,6 +523,15 @@ impl<'m> Interpreter<'m> {
                 let c = self.eval(fr, *cond)?.b();
                 self.eval(fr, if c { *then } else { *else_ })?
             }
+            Expr::SelectLanes { cond, then, else_ } => {
+                let mask = match self.eval(fr, *cond)?.lanes() {
+                    Lanes::B(m) => m,
+                    other => unreachable!("validated IR: lane mask {other:?}"),
+                };
+                let a = self.eval(fr, *then)?.lanes();
+                let b = self.eval(fr, *else_)?.lanes();
+                a.pick(&mask, b).into_value(ty)
+            }
             Expr::Convert { arg } => {
                 let from = self.ty(fr, *arg);
                 let v = self.eval(fr, *arg)?;

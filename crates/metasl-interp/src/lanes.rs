@@ -52,6 +52,24 @@ impl Lanes {
         }
     }
 
+    /// Lane i of `self` where `mask[i]`, else lane i of `other` (same kind and length).
+    pub(crate) fn pick(self, mask: &[bool], other: Lanes) -> Lanes {
+        fn mix<T: Copy>(a: Vec<T>, b: Vec<T>, mask: &[bool]) -> Vec<T> {
+            a.into_iter()
+                .zip(b)
+                .zip(mask)
+                .map(|((x, y), &m)| if m { x } else { y })
+                .collect()
+        }
+        match (self, other) {
+            (Lanes::B(a), Lanes::B(b)) => Lanes::B(mix(a, b, mask)),
+            (Lanes::I(a), Lanes::I(b)) => Lanes::I(mix(a, b, mask)),
+            (Lanes::F(a), Lanes::F(b)) => Lanes::F(mix(a, b, mask)),
+            (Lanes::D(a), Lanes::D(b)) => Lanes::D(mix(a, b, mask)),
+            (a, b) => unreachable!("validated IR: select of {a:?} and {b:?}"),
+        }
+    }
+
     /// Repeats a single lane `n` times (scalar broadcast); other lengths are kept.
     pub(crate) fn broadcast(self, n: usize) -> Lanes {
         if self.len() != 1 || n == 1 {

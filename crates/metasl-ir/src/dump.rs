@@ -394,6 +394,14 @@ impl Dumper<'_> {
                     self.expr(*else_)
                 )
             }
+            Expr::SelectLanes { cond, then, else_ } => {
+                format!(
+                    "select_lanes({}, {}, {})",
+                    self.expr(*cond),
+                    self.expr(*then),
+                    self.expr(*else_)
+                )
+            }
             Expr::Convert { arg } => format!("convert<{}>({})", m.type_name(ty), self.expr(*arg)),
             Expr::Construct { args } => {
                 let v: Vec<String> = args.iter().map(|a| self.expr(*a)).collect();

@@ -167,6 +167,17 @@ pub enum Expr {
         /// Value if false.
         else_: ExprId,
     },
+    /// Component-wise `cond ? then : else_` (dialect section 11): `cond` is a `boolN`, `then` and
+    /// `else_` have the node's type of N lanes (a vector or a colour); lane i is `then`'s when `cond`'s
+    /// lane i is true. All three are evaluated, in the order `cond`, `then`, `else_`.
+    SelectLanes {
+        /// `boolN`, N the node type's lane count.
+        cond: ExprId,
+        /// Lanes taken where `cond` is true.
+        then: ExprId,
+        /// Lanes taken where `cond` is false.
+        else_: ExprId,
+    },
     /// Conversion to the node's type.
     Convert {
         /// Value converted.
@@ -290,7 +301,9 @@ impl Expr {
                 out.extend(*single_point);
             }
             Expr::Binary { lhs, rhs, .. } => out.extend([*lhs, *rhs]),
-            Expr::Select { cond, then, else_ } => out.extend([*cond, *then, *else_]),
+            Expr::Select { cond, then, else_ } | Expr::SelectLanes { cond, then, else_ } => {
+                out.extend([*cond, *then, *else_])
+            }
             Expr::Construct { args } => out.extend(args.iter().copied()),
             Expr::Swizzle { base, .. } | Expr::Field { base, .. } => out.push(*base),
             Expr::Index { base, index } => out.extend([*base, *index]),

@@ -612,6 +612,22 @@ impl<'a> FnCheck<'a> {
                 }
                 want(self.ty(*then)? == ty && self.ty(*else_)? == ty, "select")
             }
+            Expr::SelectLanes { cond, then, else_ } => {
+                let c = self.ty(*cond)?;
+                let lanes_ok = matches!(ty, Type::Vector(..) | Type::Color | Type::Color3)
+                    && matches!(c, Type::Vector(Scalar::Bool, n) if Some(u32::from(*n)) == ty.component_count());
+                if !lanes_ok {
+                    return Err(format!(
+                        "component-wise select of {} by {}",
+                        self.m.type_name(ty),
+                        self.m.type_name(c)
+                    ));
+                }
+                want(
+                    self.ty(*then)? == ty && self.ty(*else_)? == ty,
+                    "component-wise select",
+                )
+            }
             Expr::Convert { arg } => {
                 let a = self.ty(*arg)?;
                 want_with(convertible(a, ty), &|| {

@@ -197,6 +197,25 @@ fn global_name_taken(cx: &Ctx, name: &str) -> Option<Span> {
 }
 
 fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
+    // The built-in `Ray` goes before the structs whose fields use it (the IR declares a struct before
+    // its users), unless the program declares its own `Ray`.
+    let declares = |i: &&ast::Item, n: &str| match i {
+        ast::Item::Struct(s) => s.name.name == n,
+        ast::Item::Enum(e) => e.name.name == n,
+        ast::Item::Typedef(t) => t.name.name == n,
+        _ => false,
+    };
+    let ray_field = |i: &&ast::Item| matches!(i, ast::Item::Struct(s) if s.fields.iter().any(|f| f.ty.name.name == crate::context::RAY));
+    if !items.iter().any(|i| declares(i, crate::context::RAY)) && items.iter().any(ray_field) {
+        let span = items
+            .iter()
+            .find_map(|i| match i {
+                ast::Item::Struct(s) if ray_field(i) => Some(s.span),
+                _ => None,
+            })
+            .unwrap_or_default();
+        cx.type_named(crate::context::RAY, span);
+    }
     // Names first, so fields may use structs declared later in the file.
     let mut struct_defs = Vec::new();
     for item in items {

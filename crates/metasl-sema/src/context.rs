@@ -22,6 +22,9 @@ pub struct Options {
     pub allow_nonlinear_derivatives: bool,
 }
 
+/// The built-in struct type of dialect section 11 (see [`Ctx::type_named`]).
+pub const RAY: &str = "Ray";
+
 /// The name given to the function that wraps an `eval` expression.
 pub const EVAL_FUNCTION: &str = "__eval";
 
@@ -88,13 +91,37 @@ impl Ctx {
         self.diags.push(d);
     }
 
-    /// Resolves a type name written in source.
-    pub fn resolve_type_name(&mut self, name: &ast::Ident) -> Option<Type> {
-        if let Some(t) = builtin_type(&name.name) {
+    /// The type a name denotes without reporting anything: a built-in type, a declared one, or the
+    /// built-in struct `Ray` (dialect section 11: `float3 origin, direction`), added to the module on
+    /// first use unless the program declares its own `Ray`.
+    pub fn type_named(&mut self, name: &str, span: Span) -> Option<Type> {
+        if let Some(t) = builtin_type(name) {
             return Some(t);
         }
-        if let Some((t, _)) = self.types.get(&name.name) {
+        if let Some((t, _)) = self.types.get(name) {
             return Some(t.clone());
+        }
+        if name != RAY {
+            return None;
+        }
+        let id = metasl_ir::StructId(self.module.structs.len() as u32);
+        let field = |name: &str| metasl_ir::Field {
+            name: name.to_string(),
+            ty: Type::FLOAT3,
+        };
+        self.module.structs.push(metasl_ir::StructDef {
+            name: RAY.to_string(),
+            fields: vec![field("origin"), field("direction")],
+            span,
+        });
+        self.types.insert(RAY.to_string(), (Type::Struct(id), span));
+        Some(Type::Struct(id))
+    }
+
+    /// Resolves a type name written in source.
+    pub fn resolve_type_name(&mut self, name: &ast::Ident) -> Option<Type> {
+        if let Some(t) = self.type_named(&name.name, name.span) {
+            return Some(t);
         }
         let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
             .with_span_label("not a type");

@@ -4,8 +4,14 @@
 //! through an implicit conversion ([`crate::types::implicit_cost`]); an `out`/`inout` parameter needs an
 //! argument of exactly its type. Viable candidates are ranked by (number of conversions, total cost);
 //! a unique best wins, a tie is an ambiguity. Either failure lists the candidates.
+//!
+//! Conversions between colours and vectors (`float3` <-> `Color3`, `float4` <-> `Color`, dialect
+//! section 11) are tried in a second round, only when no candidate fits without them: a call that
+//! resolved before colours were four-vectors keeps its choice (or its ambiguity), and in the second
+//! round a vector converting to a colour costs less than the reverse, so `lerp(Color, float4, float)`
+//! picks the `Color` overload.
 
-use crate::types::implicit_cost;
+use crate::types::{color_vector, implicit_cost};
 use metasl_ir::{Module, ParamMode, Signature, Type};
 
 /// The outcome of resolving one call.
@@ -20,6 +26,14 @@ pub enum Resolution {
 
 /// Picks the best candidate for arguments of types `args`.
 pub fn resolve(candidates: &[Signature], args: &[Type]) -> Resolution {
+    match resolve_round(candidates, args, false) {
+        Resolution::NoMatch => resolve_round(candidates, args, true),
+        other => other,
+    }
+}
+
+/// One round of [`resolve`]; `colors`: whether colour <-> vector conversions are allowed.
+fn resolve_round(candidates: &[Signature], args: &[Type], colors: bool) -> Resolution {
     let mut best: Option<(u32, u32)> = None;
     let mut best_idx: Vec<usize> = Vec::new();
     for (i, sig) in candidates.iter().enumerate() {
@@ -31,6 +45,7 @@ pub fn resolve(candidates: &[Signature], args: &[Type]) -> Resolution {
         let mut viable = true;
         for ((pt, mode), at) in sig.params.iter().zip(args) {
             let c = match mode {
+                ParamMode::In if !colors && color_vector(at, pt) => None,
                 ParamMode::In => implicit_cost(at, pt),
                 ParamMode::Out | ParamMode::InOut => (at == pt).then_some(0),
             };

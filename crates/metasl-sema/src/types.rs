@@ -11,11 +11,16 @@
 //! | `int` | `half`, `double` | 3 |
 //! | enum | `int` | 2 |
 //! | `Color3`, `Color` | `Spectrum` | 4 |
+//! | `float3`/`float4` (and `half`/`int` lanes) | `Color3`/`Color` | 1 (+ the lanes' cost) |
+//! | `Color3`/`Color` | `float3`/`float4` (and `half`/`double` lanes) | 2 (+ the lanes' cost) |
 //! | `T[N]` | `T[]` (parameters) | 0 |
 //!
 //! Vectors convert lane-wise between kinds of the same width (`int3` -> `float3`). Narrowing (`double` ->
-//! `float`, `float` -> `int`), scalar -> vector broadcast and `Color` <-> `floatN` need a constructor,
-//! except that binary operators broadcast a scalar operand (dialect section 2).
+//! `float`, `float` -> `int`) needs a constructor. Colours are four-vectors (dialect section 11):
+//! `Color` <-> `float4` and `Color3` <-> `float3` convert implicitly, but overload resolution tries them
+//! only when no candidate fits without them ([`color_vector`]), so a call that resolved before keeps its
+//! choice. A scalar broadcasts in binary operators and, by [`broadcasts`], where a value initialises or
+//! is assigned to a vector-like variable (initialisers, assignments, `return`), never in arguments.
 
 use metasl_ir::{BinaryOp, Scalar, TextureKind, Type};
 
@@ -124,8 +129,42 @@ pub fn implicit_cost(from: &Type, to: &Type) -> Option<u32> {
         (Type::Enum(_), Type::Scalar(Scalar::Int)) => Some(2),
         (Type::Color | Type::Color3, Type::Spectrum) => Some(4),
         (Type::Array(a, _), Type::Array(b, None)) if a == b => Some(0),
+        (Type::Vector(s, n), c) if c.is_color() && c.component_count() == Some(u32::from(*n)) => {
+            Some(scalar_cost(*s, Scalar::Float)? + 1)
+        }
+        (c, Type::Vector(s, n)) if c.is_color() && c.component_count() == Some(u32::from(*n)) => {
+            Some(scalar_cost(Scalar::Float, *s)? + 2)
+        }
         _ => None,
     }
+}
+
+/// Whether `from` -> `to` is a conversion between a colour and a vector (`float3` <-> `Color3`,
+/// `float4` <-> `Color`, other lane kinds included), which overload resolution tries only when no
+/// candidate fits without one.
+pub fn color_vector(from: &Type, to: &Type) -> bool {
+    matches!(
+        (from, to),
+        (Type::Vector(..), Type::Color | Type::Color3)
+            | (Type::Color | Type::Color3, Type::Vector(..))
+    )
+}
+
+/// Whether a scalar of type `from` initialises or is assigned to a `to` by broadcast (dialect
+/// section 11): a numeric scalar to a numeric vector, colour, spectrum or matrix whose lanes it
+/// converts to implicitly (`float3 v = 0;`, `Color c = 0.5;`), a `bool` to a `boolN`.
+pub fn broadcasts(from: &Type, to: &Type) -> bool {
+    let Type::Scalar(s) = from else { return false };
+    if !(to.is_vector_like() || matches!(to, Type::Matrix(..))) {
+        return false;
+    }
+    let Some(lane) = to.scalar() else {
+        return false;
+    };
+    if (*s == Scalar::Bool) != (lane == Scalar::Bool) {
+        return false;
+    }
+    scalar_cost(*s, lane).is_some()
 }
 
 /// The lane kind two operands meet at in arithmetic (`int` + `float` -> `float`).
@@ -173,6 +212,13 @@ pub fn common_type(l: &Type, r: &Type) -> Option<Type> {
         }
         (Type::Enum(_), Type::Scalar(Scalar::Int)) | (Type::Scalar(Scalar::Int), Type::Enum(_)) => {
             return Some(Type::INT);
+        }
+        // A vector and a colour of its width meet at the colour (`float3 + Color3` is a `Color3`),
+        // when the vector's lanes convert to `float`.
+        (Type::Vector(s, _), c) | (c, Type::Vector(s, _))
+            if c.is_color() && implicit_cost(l, r).or(implicit_cost(r, l)).is_some() =>
+        {
+            return (unify_scalar(*s, Scalar::Float) == Some(Scalar::Float)).then(|| c.clone());
         }
         _ => {}
     }
@@ -371,7 +417,22 @@ mod tests {
         assert_eq!((t.op, t.result), (BinaryOp::MatMul, Type::FLOAT2));
         let t = binary_typing(BinaryOp::Mul, &Type::FLOAT2, &m).unwrap();
         assert_eq!(t.result, Type::FLOAT3);
-        assert!(binary_typing(BinaryOp::Add, &Type::FLOAT3, &Type::Color3).is_none());
+        let t = binary_typing(BinaryOp::Add, &Type::FLOAT3, &Type::Color3).unwrap();
+        assert_eq!(
+            (t.lhs, t.rhs, t.result),
+            (Type::Color3, Type::Color3, Type::Color3)
+        );
+        let t = binary_typing(BinaryOp::Mul, &Type::Color, &Type::Vector(Scalar::Int, 4)).unwrap();
+        assert_eq!(t.result, Type::Color);
+        assert!(binary_typing(BinaryOp::Add, &Type::FLOAT3, &Type::Color).is_none());
+        assert!(
+            binary_typing(
+                BinaryOp::Add,
+                &Type::Vector(Scalar::Double, 3),
+                &Type::Color3
+            )
+            .is_none()
+        );
         assert!(binary_typing(BinaryOp::Add, &Type::FLOAT3, &Type::FLOAT2).is_none());
         let t = binary_typing(BinaryOp::Mul, &Type::Color3, &Type::Spectrum).unwrap();
         assert_eq!(t.result, Type::Spectrum);
@@ -385,5 +446,17 @@ mod tests {
         assert_eq!(implicit_cost(&Type::FLOAT, &Type::INT), None);
         assert_eq!(implicit_cost(&Type::FLOAT, &Type::FLOAT3), None);
         assert_eq!(implicit_cost(&Type::Color3, &Type::Spectrum), Some(4));
+        assert_eq!(implicit_cost(&Type::FLOAT4, &Type::Color), Some(1));
+        assert_eq!(implicit_cost(&Type::Color, &Type::FLOAT4), Some(2));
+        assert_eq!(implicit_cost(&Type::Color3, &Type::FLOAT4), None);
+        assert_eq!(
+            implicit_cost(&Type::Color3, &Type::Vector(Scalar::Int, 3)),
+            None
+        );
+        assert!(color_vector(&Type::FLOAT3, &Type::Color3));
+        assert!(broadcasts(&Type::INT, &Type::Color));
+        assert!(broadcasts(&Type::FLOAT, &Type::Spectrum));
+        assert!(!broadcasts(&Type::FLOAT, &Type::Vector(Scalar::Int, 3)));
+        assert!(!broadcasts(&Type::BOOL, &Type::FLOAT3));
     }
 }

@@ -1,5 +1,5 @@
 //! The expression dispatch: one `match` over [`Expr`] sending each node to its lowering, plus the nodes
-//! lowered here directly (literals, unary operators, `?:` with a branch, swizzles, constructors,
+//! lowered here directly (literals, unary operators, `?:` with a branch and component-wise, swizzles, constructors,
 //! assignments and `++`/`--`, state variables and their differentials, single-point derivatives).
 
 use crate::error::Result;
@@ -84,6 +84,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     return Ok(Val::Lanes(lanes));
                 }
                 self.branch_value(c, *then, *else_, ty)
+            }
+            // Component-wise `?:`: the mask, then both operands, then one `select` per lane.
+            Expr::SelectLanes { cond, then, else_ } => {
+                let mask = self.lanes_of(*cond)?;
+                let a = self.lanes_of(*then)?;
+                let b = self.lanes_of(*else_)?;
+                let lanes = mask
+                    .iter()
+                    .zip(a.iter().zip(&b))
+                    .map(|(c, (x, y))| self.select_branchless(*c, *x, *y))
+                    .collect();
+                Ok(Val::Lanes(lanes))
             }
             Expr::Convert { arg } => {
                 let from = self.node_ty(*arg).clone();

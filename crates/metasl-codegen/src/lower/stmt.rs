@@ -88,7 +88,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     let traps_or_calls = matches!(op, Rem | MatMul) || (int && *op == Div);
                     !traps_or_calls
                 }
-                Expr::Select { .. } => true,
+                Expr::Select { .. } | Expr::SelectLanes { .. } => true,
                 Expr::Builtin { func, args } => {
                     matches!(
                         func,

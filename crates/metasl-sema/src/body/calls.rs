@@ -25,7 +25,9 @@ impl FnLower<'_> {
             ast::ExprKind::Index(base, size) => {
                 // `T[N](...)`: an array constructor.
                 if let ast::ExprKind::Name(id) = &base.kind
-                    && (builtin_type(&id.name).is_some() || self.cx.types.contains_key(&id.name))
+                    && (builtin_type(&id.name).is_some()
+                        || self.cx.types.contains_key(&id.name)
+                        || id.name == crate::context::RAY)
                 {
                     let elem = self.cx.resolve_type_name(id)?;
                     let n = crate::consts::fold_int(size, self.cx);
@@ -66,9 +68,7 @@ impl FnLower<'_> {
                 return None;
             }
         };
-        if let Some(ty) = builtin_type(&name.name)
-            .or_else(|| self.cx.types.get(&name.name).map(|(t, _)| t.clone()))
-        {
+        if let Some(ty) = self.cx.type_named(&name.name, name.span) {
             return self.constructor(&ty, args, span, name.span);
         }
         // Methods of the current shader, then global functions, then the standard library.

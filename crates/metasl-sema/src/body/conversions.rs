@@ -1,8 +1,10 @@
 //! Implicit conversions: explicit `Convert` nodes, type mismatches at an expected type, and
-//! values lowered against a declared type (including texture defaults from file names).
+//! values lowered against a declared type (including texture defaults from file names). A value that
+//! initialises or is assigned to a variable (initialisers, list elements, assignments, `return`) may
+//! also be a scalar that broadcasts (dialect section 11, [`crate::types::broadcasts`]).
 
 use super::{FnLower, Typed};
-use crate::types::implicit_cost;
+use crate::types::{broadcasts, implicit_cost};
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{Expr, ExprId, Type};
 use metasl_syntax::ast;
@@ -18,7 +20,7 @@ impl FnLower<'_> {
 
     /// Converts implicitly to `to` or reports a mismatch (`what` names the expectation).
     fn coerce(&mut self, v: Typed, to: &Type, span: Span, what: &str) -> Option<ExprId> {
-        if implicit_cost(&v.1, to).is_some() {
+        if implicit_cost(&v.1, to).is_some() || broadcasts(&v.1, to) {
             return Some(self.convert(v, to));
         }
         let mut d = Diagnostic::error(
@@ -32,7 +34,9 @@ impl FnLower<'_> {
         .with_span_label(format!("expected `{}` for {what}", self.tn(to)));
         if v.1.is_scalar() && (to.is_vector_like() || matches!(to, Type::Matrix(..))) {
             d = d.with_note(format!(
-                "a scalar does not broadcast here; write `{}(...)`",
+                "a `{}` does not convert to the lanes of `{}` implicitly; write `{}(...)`",
+                self.tn(&v.1),
+                self.tn(to),
                 self.tn(to)
             ));
         } else if to.component_count().is_some() && v.1.component_count().is_some() {

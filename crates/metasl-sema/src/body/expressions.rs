@@ -1,9 +1,10 @@
 //! Expressions: literals, names (locals, shader variables, globals, built-in constants),
-//! `state::` and `bsdf::` names, unary and binary operators, `?:` and assignment.
+//! `state::` and `bsdf::` names, unary and binary operators, `?:` (with a `bool` condition, or
+//! component-wise with a `boolN` one) and assignment.
 
 use super::{FnLower, Typed};
 use crate::context::{GlobalName, suggest};
-use crate::types::{binary_typing, builtin_type, implicit_cost};
+use crate::types::{binary_typing, broadcasts, builtin_type, implicit_cost};
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
     BinaryOp, Builtin, Expr, Literal, Place, StateVar, Type, UnaryOp, WAVELENGTH_MAX,
@@ -117,33 +118,7 @@ impl FnLower<'_> {
             K::Unary(op, arg) => self.unary(*op, arg, e.span),
             K::Binary(op, l, r) => self.binary(*op, l, r, e.span),
             K::Assign(op, l, r) => self.assign(*op, l, r, e.span),
-            K::Ternary(c, a, b) => {
-                let cond = self.cond(c, "a `?:` condition");
-                let a = self.expr(a);
-                let b = self.expr(b);
-                let (cond, a, b) = (cond?, a?, b?);
-                let ty = if implicit_cost(&b.1, &a.1).is_some() {
-                    a.1.clone()
-                } else if implicit_cost(&a.1, &b.1).is_some() {
-                    b.1.clone()
-                } else {
-                    let (ta, tb) = (self.tn(&a.1), self.tn(&b.1));
-                    self.error(
-                        Diagnostic::error(
-                            format!("the branches of `?:` have different types `{ta}` and `{tb}`"),
-                            e.span,
-                        )
-                        .with_span_label("no common type"),
-                    );
-                    return None;
-                };
-                let then = self.convert(a, &ty);
-                let else_ = self.convert(b, &ty);
-                Some((
-                    self.push(Expr::Select { cond, then, else_ }, ty.clone(), e.span),
-                    ty,
-                ))
-            }
+            K::Ternary(c, a, b) => self.ternary(c, a, b, e.span),
             K::Call(callee, args) => self.call(callee, args, e.span),
             K::Member(..) | K::Index(..) => self.access(e),
             K::InitList(_) => {
@@ -507,6 +482,135 @@ impl FnLower<'_> {
                 None
             }
         }
+    }
+
+    /// The type the two branches of `?:` meet at: the same type; a vector and a colour of its width
+    /// at the colour (as in binary operators); else the type the other converts to implicitly; else
+    /// the non-scalar type a scalar branch broadcasts to (`v < 0 ? -v : 0.0`).
+    fn branch_type(a: &Type, b: &Type) -> Option<Type> {
+        if a == b {
+            return Some(a.clone());
+        }
+        if a.is_color() && implicit_cost(b, a).is_some() {
+            return Some(a.clone());
+        }
+        if b.is_color() && implicit_cost(a, b).is_some() {
+            return Some(b.clone());
+        }
+        if implicit_cost(b, a).is_some() {
+            return Some(a.clone());
+        }
+        if implicit_cost(a, b).is_some() {
+            return Some(b.clone());
+        }
+        if broadcasts(b, a) {
+            return Some(a.clone());
+        }
+        if broadcasts(a, b) {
+            return Some(b.clone());
+        }
+        None
+    }
+
+    /// `c ? a : b`: with a `bool` condition only the chosen branch is evaluated; with a `boolN`
+    /// condition (dialect section 11) it selects per component between N-component operands, all
+    /// three evaluated (condition, then left, then right).
+    fn ternary(
+        &mut self,
+        c: &ast::Expr,
+        a: &ast::Expr,
+        b: &ast::Expr,
+        span: Span,
+    ) -> Option<Typed> {
+        let cond = self.expr(c);
+        let av = self.expr(a);
+        let bv = self.expr(b);
+        let (cond, av, bv) = (cond?, av?, bv?);
+        let lanes = match &cond.1 {
+            Type::Scalar(metasl_ir::Scalar::Bool) => None,
+            Type::Vector(metasl_ir::Scalar::Bool, n) => Some(*n),
+            other => {
+                let t = self.tn(other);
+                let mut d = Diagnostic::error(
+                    format!("a `?:` condition must be `bool` or `boolN`, found `{t}`"),
+                    c.span,
+                )
+                .with_span_label("not a `bool`");
+                if other.is_numeric() && !matches!(other, Type::Matrix(..) | Type::Spectrum) {
+                    d = d.with_note("compare explicitly, e.g. `x != 0`");
+                }
+                self.error(d);
+                return None;
+            }
+        };
+        let Some(mut ty) = Self::branch_type(&av.1, &bv.1) else {
+            let (ta, tb) = (self.tn(&av.1), self.tn(&bv.1));
+            self.error(
+                Diagnostic::error(
+                    format!("the branches of `?:` have different types `{ta}` and `{tb}`"),
+                    span,
+                )
+                .with_span_label("no common type"),
+            );
+            return None;
+        };
+        let Some(n) = lanes else {
+            let then = self.convert(av, &ty);
+            let else_ = self.convert(bv, &ty);
+            return Some((
+                self.push(
+                    Expr::Select {
+                        cond: cond.0,
+                        then,
+                        else_,
+                    },
+                    ty.clone(),
+                    span,
+                ),
+                ty,
+            ));
+        };
+        if let Type::Scalar(s) = ty {
+            ty = Type::Vector(s, n);
+        }
+        let fits = matches!(ty, Type::Vector(..) | Type::Color | Type::Color3)
+            && ty.component_count() == Some(u32::from(n));
+        if !fits {
+            let (tc, tt) = (self.tn(&cond.1), self.tn(&ty));
+            let found = match ty.component_count() {
+                Some(k) if !matches!(ty, Type::Matrix(..) | Type::Spectrum) => {
+                    format!("`{tt}` ({k} components)")
+                }
+                _ => format!("`{tt}`"),
+            };
+            self.error(
+                Diagnostic::error(
+                    format!(
+                        "a `{tc}` condition selects between {n}-component operands, found {found}"
+                    ),
+                    span,
+                )
+                .with_span_label(format!("`{tc}` ? `{tt}` : `{tt}`"))
+                .with_note(format!(
+                    "make the operands {n}-component vectors or colours, or reduce the condition with `all(...)` or `any(...)`"
+                )),
+            );
+            return None;
+        }
+        let then = self.convert(av, &ty);
+        let else_ = self.convert(bv, &ty);
+        Some((
+            self.push(
+                Expr::SelectLanes {
+                    cond: cond.0,
+                    then,
+                    else_,
+                },
+                ty.clone(),
+                span,
+            ),
+            ty,
+        ))
     }
 }
 

@@ -375,15 +375,6 @@ fn swizzle_lanes(name: &str, ty: &Type) -> Result<Vec<u8>, String> {
     } else {
         return Err(String::new());
     };
-    if ty.is_color() && set == xyzw {
-        return Err(format!(
-            "`{}` components are named `rgba`; write `.{}`",
-            ty,
-            name.chars()
-                .map(|c| rgba.as_bytes()[xyzw.find(c).unwrap_or(0)] as char)
-                .collect::<String>()
-        ));
-    }
     let mut lanes = Vec::new();
     for c in name.chars() {
         let lane = set.find(c).unwrap_or(0) as u8;

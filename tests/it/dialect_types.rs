@@ -629,3 +629,67 @@ fn what_stays_refused_is_named() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
+
+const RAY_SHADER: &str = "
+shader Probe {
+  input:
+    Ray probe = Ray(float3(1, 2, 3), float3(0, 0, 1));
+    Color3 tint = float3(0.5, 1, 2);
+  output:
+    float3 hit;
+    Color result;
+  void main() {
+    hit = probe.origin + 2 * probe.direction;
+    result = hit.z > 4 ? Color(tint, 0) : 0;
+    result.a = 1;
+  }
+};
+";
+
+/// A `Ray` input is an ordinary struct input: reflected as `Ray`, defaulted and bound alike in both
+/// engines (and the outputs it feeds agree).
+#[test]
+fn a_ray_input_is_reflected_and_bound_in_both_engines() {
+    let m = compile_text(RAY_SHADER).unwrap_or_else(|d| panic!("{d}"));
+    let unit = engine().compile_module(m.clone()).unwrap();
+    let info = unit
+        .shaders()
+        .into_iter()
+        .find(|s| s.name == "Probe")
+        .unwrap();
+    let probe = info.inputs.iter().find(|v| v.name == "probe").unwrap();
+    assert_eq!(unit.type_name(&probe.ty), "Ray");
+    let ray_ty = probe.ty.clone();
+    let bound = parse_value("Ray(float3(0), float3(1, 1, 1))", &ray_ty, &m).unwrap();
+    let interp = Interpreter::new(&m).unwrap();
+    let sid = m.find_shader("Probe").unwrap();
+    for (inputs, hit, result) in [
+        (vec![], "float3(1, 2, 5)", "Color(0.5, 1, 2, 1)"),
+        (
+            vec![("probe", bound)],
+            "float3(2, 2, 2)",
+            "Color(0, 0, 0, 1)",
+        ),
+    ] {
+        let mut a = interp.instantiate(sid, &inputs).unwrap();
+        let mut b = unit.instantiate("Probe", &inputs).unwrap();
+        let state = metasl::interp::State::default();
+        interp
+            .call_method(&mut a, metasl::interp::Method::Name("main"), &state)
+            .unwrap();
+        b.shade(&StateBlock::from_state(&state)).unwrap();
+        for (name, want) in [("hit", hit), ("result", result)] {
+            let var = m.shaders[sid.index()]
+                .vars
+                .iter()
+                .find(|v| v.name == name)
+                .unwrap();
+            let want = parse_value(want, &var.ty, &m).unwrap();
+            let (x, y) = (a.get(&m, name).unwrap(), b.get(name).unwrap());
+            assert!(
+                values_match(x, &want, None) && values_match(&y, &want, None),
+                "{name} with {inputs:?}: interpreter {x:?}, JIT {y:?}, expected {want:?}"
+            );
+        }
+    }
+}

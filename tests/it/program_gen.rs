@@ -6,12 +6,13 @@
 //! What the generator covers: expression trees over `bool`, `int`, `int2..4`, `float`, `float2..4`
 //! (literals including `0`, `-0`, NaN as `0.0 / 0.0`, infinities, huge and tiny values, `INT_MIN`,
 //! `INT_MAX`; parameters; locals; arithmetic with int `/` and `%` by zero and `INT_MIN / -1`; shifts;
-//! bit operations; comparisons; `?:`; `&&`/`||`/`^^`; swizzles including scalar swizzles; constructors;
+//! bit operations; comparisons; `?:` (also component-wise with a `boolN` condition and a scalar operand);
+//! `&&`/`||`/`^^`; swizzles including scalar swizzles; constructors;
 //! conversions `int(x)`, `float(i)`, `bool(x)`; implicit int-to-float conversion and scalar broadcast
 //! in binary operators; the exactly specified builtins `abs min max clamp saturate floor ceil frac
 //! round fmod sqrt dot cross normalize lerp step smoothstep sign length distance any all isnan
 //! isfinite`, int `pow`, and the transcendental ones `sin cos exp log pow atan2`), and statements
-//! (declarations with and without initialisers, assignments, compound assignments, swizzle writes,
+//! (declarations with and without initialisers, scalar initialisers of vectors (broadcast), assignments, compound assignments, swizzle writes,
 //! `if`/`else`, `for` loops with constant bounds or (in `f`) bounds that depend on the arguments,
 //! `while` and `do`/`while` loops with a counter, `break`, `continue`, early `return`, `switch` with
 //! fall-through and `default`, arrays with initialiser lists, constant in-bounds and variable (in- or
@@ -456,6 +457,29 @@ impl Gen {
     }
 
     fn ternary(&mut self, ty: Ty, depth: u32, ap: bool) -> E {
+        // On vectors, also the component-wise form (dialect section 11): a `boolN` condition from a
+        // lane-wise comparison, both operands evaluated, either of them possibly a broadcast scalar.
+        let lanes = if ty.n > 1 { self.pick(3) } else { 0 };
+        if lanes > 0 {
+            let cmp_ty = if self.pick(2) == 0 {
+                Ty::float(ty.n)
+            } else {
+                Ty::int(ty.n)
+            };
+            let op = ["<", "<=", ">", ">=", "==", "!="][self.pick(6)];
+            let (l, r) = (self.exact(cmp_ty, depth - 1), self.exact(cmp_ty, depth - 1));
+            let a = self.expr(ty, depth - 1, ap);
+            let b = if lanes == 2 {
+                self.expr(ty.scalar(), depth - 1, ap)
+            } else {
+                self.expr(ty, depth - 1, ap)
+            };
+            return E {
+                s: format!("(({} {op} {}) ? {} : {})", l.s, r.s, a.s, b.s),
+                ty,
+                approx: join(a.approx, b.approx),
+            };
+        }
         let c = self.exact(Ty::BOOL, depth - 1);
         let a = self.expr(ty, depth - 1, ap);
         let b = self.expr(ty, depth - 1, ap);
@@ -822,8 +846,18 @@ impl Gen {
         let ty = self.value_type();
         let name = self.fresh("x");
         let depth = self.edepth();
-        let (s, approx) = if self.pick(4) == 0 {
+        let how = self.pick(5);
+        let (s, approx) = if how == 0 {
             (format!("{} {name};", ty.name()), None)
+        } else if how == 4 && ty.n > 1 {
+            // Scalar broadcast in an initialiser (dialect section 11), an int one for int or float lanes.
+            let k = if self.pick(2) == 0 {
+                Ty::INT
+            } else {
+                ty.scalar()
+            };
+            let v = self.expr(k, depth, self.trans && k.k == K::Float);
+            (format!("{} {name} = {};", ty.name(), v.s), v.approx)
         } else {
             let v = self.expr(ty, depth, self.trans);
             (format!("{} {name} = {};", ty.name(), v.s), v.approx)

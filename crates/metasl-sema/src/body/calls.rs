@@ -5,7 +5,7 @@
 use super::{FnLower, PlaceResult, Typed};
 use crate::context::suggest;
 use crate::overload::{Resolution, candidate_note, describe, resolve};
-use crate::types::builtin_type;
+use crate::types::{builtin_type, implicit_cost};
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
     Arg, Axis, BinaryOp, Builtin, Expr, ExprId, FunctionId, FunctionKind, ParamMode, PlaceRoot,
@@ -230,6 +230,28 @@ impl FnLower<'_> {
                         && s.params.iter().any(|(_, m)| *m != ParamMode::In)
                 }) {
                     d = d.with_note("`out` and `inout` arguments must be variables of exactly the parameter's type");
+                }
+                // A scalar where every candidate of this arity takes one vector-like type there.
+                let broadcast_hint = types.iter().enumerate().find_map(|(i, t)| {
+                    let wanted: Vec<&Type> = sigs
+                        .iter()
+                        .filter(|s| s.params.len() == args.len())
+                        .map(|s| &s.params[i].0)
+                        .collect();
+                    (t.is_scalar()
+                        && !wanted.is_empty()
+                        && wanted.iter().all(|w| *w == wanted[0])
+                        && wanted.iter().all(|w| {
+                            crate::types::broadcasts(t, w) && implicit_cost(t, w).is_none()
+                        }))
+                    .then(|| (i, wanted[0].clone()))
+                });
+                if let Some((i, w)) = broadcast_hint {
+                    d = d.with_note(format!(
+                        "a scalar broadcasts in initialisers and assignments, not in arguments; write `{}(...)` for argument {}",
+                        self.tn(&w),
+                        i + 1
+                    ));
                 }
                 self.error(d);
                 return None;

@@ -140,6 +140,7 @@ proptest! {
 #[test]
 fn generator_produces_valid_programs_with_every_construct() {
     let mut seen = String::new();
+    let mut ir_seen = String::new();
     let mut state = 0x2545_f491_4f6c_dd1du64;
     for case in 0..48u32 {
         let choices: Vec<u32> = (0..600)
@@ -151,8 +152,9 @@ fn generator_produces_valid_programs_with_every_construct() {
             })
             .collect();
         let p = Gen::new(choices).program();
-        if let Err(d) = compile_text(&p.text) {
-            panic!("case {case} does not compile:\n{}\n{d}", p.text);
+        match compile_text(&p.text) {
+            Err(d) => panic!("case {case} does not compile:\n{}\n{d}", p.text),
+            Ok(m) => ir_seen.push_str(&metasl::ir::dump(&m)),
         }
         seen.push_str(&p.text);
     }
@@ -190,6 +192,11 @@ fn generator_produces_valid_programs_with_every_construct() {
             "no generated program contains `{needle}`"
         );
     }
+    // The component-wise `?:` of dialect section 11 (its IR node).
+    assert!(
+        ir_seen.contains("select_lanes("),
+        "no generated program has a component-wise `?:`"
+    );
     // The empty choice sequence gives the simplest program, which must compile too.
     let p = Gen::new(Vec::new()).program();
     compile_text(&p.text).unwrap();

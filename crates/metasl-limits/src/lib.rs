@@ -32,6 +32,17 @@ pub const MAX_NESTING: u32 = 200;
 /// After this many errors in one file the parser stops reporting (a bound on output, not on what runs).
 pub const MAX_ERRORS: usize = 50;
 
+/// The deepest nesting of macro expansions (a macro whose tokens name a macro whose tokens name ...).
+/// Checked by `metasl_syntax::preprocess` (one error at the use site, then no more expansion in that
+/// file); bounds the preprocessor's stack of expansions and its self-reference check.
+pub const MAX_MACRO_DEPTH: usize = 256;
+
+/// Most steps macro expansion may take in one file: each token a use produces and each nested macro it
+/// opens count one. Checked by `metasl_syntax::preprocess` (one error at the use site, then no more
+/// expansion in that file), so macros that double at each level (`#define B A A`, `#define C B B`,
+/// ...) cannot exhaust memory or time, nor can empty macros opened an exponential number of times.
+pub const MAX_MACRO_STEPS: usize = 1 << 20;
+
 // ---- semantic limits (checked by `metasl-sema`, re-checked by `metasl_ir::validate`) ----------------
 
 /// The deepest chain of nested function calls a program may have (the IR has no recursion). Checked

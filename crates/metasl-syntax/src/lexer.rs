@@ -3,6 +3,12 @@
 //! The lexer never fails: malformed input (an unterminated comment or string, a bad literal, a stray
 //! character) becomes a diagnostic plus an [`TokenKind::Error`] token, so the parser can go on and report
 //! more than one mistake per run.
+//!
+//! Directives are lexed here, each to the end of its line (a backslash before the line break continues
+//! it): `#import`/`#include` become [`TokenKind::Import`], `#define`/`#undef` become
+//! [`TokenKind::Define`]/[`TokenKind::Undef`] with the macro's tokens, for [`crate::preprocess`] to
+//! apply. Function-like macros, conditional compilation and unknown directives are refused here with a
+//! diagnostic naming the directive, and their line is skipped.
 
 use metasl_diagnostics::{Diagnostic, FileId, Span};
 
@@ -38,12 +44,26 @@ pub enum TokenKind {
     },
     /// A string literal, escapes resolved.
     Str(String),
-    /// `#import <path>` or `#import "path"`.
+    /// `#import <path>` or `#import "path"` (also spelled `#include`).
     Import {
         /// The path.
         path: String,
         /// Written with `<>`.
         angle: bool,
+    },
+    /// `#define NAME tokens`: an object-like macro (consumed by [`crate::preprocess`]).
+    Define {
+        /// The macro's name.
+        name: String,
+        /// Where the name is written.
+        name_span: Span,
+        /// The replacement tokens (possibly none).
+        body: Vec<Token>,
+    },
+    /// `#undef NAME` (consumed by [`crate::preprocess`]).
+    Undef {
+        /// The macro's name.
+        name: String,
     },
     /// A keyword.
     Keyword(Keyword),
@@ -128,6 +148,8 @@ pub fn describe(kind: &TokenKind) -> String {
         TokenKind::Float { .. } => "float literal".into(),
         TokenKind::Str(_) => "string literal".into(),
         TokenKind::Import { .. } => "`#import`".into(),
+        TokenKind::Define { .. } => "`#define`".into(),
+        TokenKind::Undef { .. } => "`#undef`".into(),
         TokenKind::Keyword(k) => format!("keyword `{}`", k.as_str()),
         TokenKind::Punct(p) => format!("`{}`", p.as_str()),
         TokenKind::Error => "invalid token".into(),
@@ -142,6 +164,7 @@ pub fn lex(file: FileId, text: &str, diags: &mut Vec<Diagnostic>) -> Vec<Token> 
         src: text,
         bytes: text.as_bytes(),
         pos: 0,
+        line_mode: false,
         diags,
         // Shader source averages a token per four to five bytes; reserving that up front saves the
         // copies of growing the vector (capped: an oversized estimate only costs address space).
@@ -156,6 +179,8 @@ struct Lexer<'a, 'd> {
     src: &'a str,
     bytes: &'a [u8],
     pos: usize,
+    /// Lexing a directive's line: trivia stops at a line break that no backslash continues.
+    line_mode: bool,
     diags: &'d mut Vec<Diagnostic>,
     tokens: Vec<Token>,
 }
@@ -187,42 +212,49 @@ impl Lexer<'_, '_> {
                 self.push(TokenKind::Eof, start);
                 return;
             }
-            let c = self.bytes[self.pos];
-            if c.is_ascii_alphabetic() || c == b'_' {
-                while self.peek(0).is_ascii_alphanumeric() || self.peek(0) == b'_' {
-                    self.pos += 1;
-                }
-                let word = &self.src[start..self.pos];
-                let kind = match Keyword::from_word(word) {
-                    Some(k) => TokenKind::Keyword(k),
-                    None => TokenKind::Ident(word.to_string()),
-                };
-                self.push(kind, start);
-            } else if c.is_ascii_digit() || (c == b'.' && self.peek(1).is_ascii_digit()) {
-                self.number(start);
-            } else if c == b'"' {
-                self.string(start);
-            } else if c == b'#' {
+            if self.bytes[self.pos] == b'#' {
                 self.directive(start);
-            } else if let Some(p) = self.punct() {
-                self.pos += p.as_str().len();
-                self.push(TokenKind::Punct(p), start);
             } else {
-                let ch = self.src[self.pos..].chars().next().unwrap_or('\u{fffd}');
-                self.pos += ch.len_utf8();
-                let shown = if ch.is_control() {
-                    format!("{:?}", ch)
-                } else {
-                    format!("`{ch}`")
-                };
-                self.error(
-                    format!("unexpected character {shown}"),
-                    start,
-                    self.pos,
-                    "not valid in MetaSL",
-                );
-                self.push(TokenKind::Error, start);
+                self.token(start);
             }
+        }
+    }
+
+    /// Lexes one token (not a directive) at `start`, after trivia.
+    fn token(&mut self, start: usize) {
+        let c = self.bytes[self.pos];
+        if c.is_ascii_alphabetic() || c == b'_' {
+            while self.peek(0).is_ascii_alphanumeric() || self.peek(0) == b'_' {
+                self.pos += 1;
+            }
+            let word = &self.src[start..self.pos];
+            let kind = match Keyword::from_word(word) {
+                Some(k) => TokenKind::Keyword(k),
+                None => TokenKind::Ident(word.to_string()),
+            };
+            self.push(kind, start);
+        } else if c.is_ascii_digit() || (c == b'.' && self.peek(1).is_ascii_digit()) {
+            self.number(start);
+        } else if c == b'"' {
+            self.string(start);
+        } else if let Some(p) = self.punct() {
+            self.pos += p.as_str().len();
+            self.push(TokenKind::Punct(p), start);
+        } else {
+            let ch = self.src[self.pos..].chars().next().unwrap_or('\u{fffd}');
+            self.pos += ch.len_utf8();
+            let shown = if ch.is_control() {
+                format!("{:?}", ch)
+            } else {
+                format!("`{ch}`")
+            };
+            self.error(
+                format!("unexpected character {shown}"),
+                start,
+                self.pos,
+                "not valid in MetaSL",
+            );
+            self.push(TokenKind::Error, start);
         }
     }
 
@@ -235,7 +267,16 @@ impl Lexer<'_, '_> {
     fn skip_trivia(&mut self) {
         loop {
             let c = self.peek(0);
-            if c == b' ' || c == b'\t' || c == b'\n' || c == b'\r' || c == 0x0c || c == 0x0b {
+            if self.line_mode && c == b'\n' {
+                return;
+            } else if self.line_mode && c == b'\\' && self.line_continues(self.pos + 1) {
+                // A backslash before the line break continues the directive.
+                while self.bytes[self.pos] != b'\n' {
+                    self.pos += 1;
+                }
+                self.pos += 1;
+            } else if c == b' ' || c == b'\t' || c == b'\n' || c == b'\r' || c == 0x0c || c == 0x0b
+            {
                 self.pos += 1;
             } else if c == b'/' && self.peek(1) == b'/' {
                 while self.pos < self.bytes.len() && self.bytes[self.pos] != b'\n' {
@@ -471,6 +512,60 @@ impl Lexer<'_, '_> {
         self.push(TokenKind::Str(out), start);
     }
 
+    /// Whether the bytes from `at` are an optional `\r` and a line break (a backslash before them
+    /// continues a directive's line).
+    fn line_continues(&self, at: usize) -> bool {
+        match self.bytes.get(at) {
+            Some(b'\n') => true,
+            Some(b'\r') => self.bytes.get(at + 1) == Some(&b'\n'),
+            _ => false,
+        }
+    }
+
+    /// Lexes the rest of a directive's logical line into tokens (lexing problems are reported);
+    /// stops before the line break that ends it.
+    fn rest_of_line(&mut self) -> Vec<Token> {
+        let mark = self.tokens.len();
+        self.line_mode = true;
+        loop {
+            self.skip_trivia();
+            let start = self.pos;
+            if start >= self.bytes.len() || self.bytes[start] == b'\n' {
+                break;
+            }
+            if self.bytes[start] == b'#' {
+                self.pos += 1;
+                self.error(
+                    "`#` inside a directive",
+                    start,
+                    self.pos,
+                    "metasl macros have no `#` or `##` operators",
+                );
+                self.push(TokenKind::Error, start);
+                continue;
+            }
+            self.token(start);
+        }
+        self.line_mode = false;
+        self.tokens.split_off(mark)
+    }
+
+    /// Skips the rest of a refused directive's line; what is on it is not reported.
+    fn skip_line(&mut self) {
+        let reported = self.diags.len();
+        self.rest_of_line();
+        self.diags.truncate(reported);
+    }
+
+    /// Refuses the directive `#word` that starts at `start` and skips its line.
+    fn refuse(&mut self, start: usize, message: String, label: &str, note: &str) {
+        let d = Diagnostic::error(message, self.span(start, self.pos.max(start + 1)))
+            .with_span_label(label)
+            .with_note(note);
+        self.diags.push(d);
+        self.skip_line();
+    }
+
     fn directive(&mut self, start: usize) {
         self.pos += 1;
         while self.peek(0) == b' ' || self.peek(0) == b'\t' {
@@ -478,26 +573,123 @@ impl Lexer<'_, '_> {
         }
         let word_start = self.pos;
         self.eat_ident_tail();
-        let word = &self.src[word_start..self.pos];
-        if word != "import" {
-            let line_end = self.src[self.pos..]
-                .find('\n')
-                .map_or(self.bytes.len(), |i| self.pos + i);
-            let shown = if word.is_empty() {
-                "#".to_string()
-            } else {
-                format!("#{word}")
-            };
-            self.error(
-                format!("unknown directive `{shown}`"),
+        let word = self.src[word_start..self.pos].to_string();
+        match word.as_str() {
+            "import" | "include" => self.import(start, &word),
+            "define" => self.define(start),
+            "undef" => self.undef(start),
+            "if" | "ifdef" | "ifndef" | "elif" | "else" | "endif" => self.refuse(
                 start,
-                self.pos.max(start + 1),
-                "MetaSL has only `#import`",
-            );
-            self.pos = line_end;
-            self.push(TokenKind::Error, start);
+                format!("`#{word}`: conditional compilation is not supported"),
+                "conditional compilation",
+                "keep one version of the code; to choose at run time, use a `const bool` or an input and `if`",
+            ),
+            _ => {
+                let shown = if word.is_empty() {
+                    "#".to_string()
+                } else {
+                    format!("#{word}")
+                };
+                self.refuse(
+                    start,
+                    format!("unknown directive `{shown}`"),
+                    "not a MetaSL directive",
+                    "metasl knows `#import`, `#include`, `#define NAME tokens` and `#undef NAME`",
+                );
+            }
+        }
+    }
+
+    /// The macro name after `#define` or `#undef` (at the current position, after blanks), or `None`
+    /// after reporting what is there instead (the line is then skipped).
+    fn macro_name(&mut self, start: usize, directive: &str) -> Option<(String, Span)> {
+        self.line_mode = true;
+        self.skip_trivia();
+        self.line_mode = false;
+        let name_start = self.pos;
+        let c = self.peek(0);
+        if !(c.is_ascii_alphabetic() || c == b'_') {
+            self.pos = self.pos.max(start + 1);
+            let d = Diagnostic::error(
+                format!("expected a macro name after `#{directive}`"),
+                self.span(start, self.pos),
+            )
+            .with_span_label("no name")
+            .with_note(format!("write `#{directive} NAME`"));
+            self.diags.push(d);
+            self.skip_line();
+            return None;
+        }
+        self.eat_ident_tail();
+        let name = self.src[name_start..self.pos].to_string();
+        if Keyword::from_word(&name).is_some() {
+            let d = Diagnostic::error(
+                format!("`#{directive}` of the keyword `{name}`"),
+                self.span(name_start, self.pos),
+            )
+            .with_span_label("a keyword cannot be a macro name")
+            .with_note("choose another name for the macro");
+            self.diags.push(d);
+            self.skip_line();
+            return None;
+        }
+        Some((name, self.span(name_start, self.pos)))
+    }
+
+    /// `#define NAME tokens` (object-like; a `(` right after the name makes it function-like).
+    fn define(&mut self, start: usize) {
+        let Some((name, name_span)) = self.macro_name(start, "define") else {
+            return;
+        };
+        if self.peek(0) == b'(' {
+            self.pos += 1;
+            let d = Diagnostic::error(
+                format!("`#define {name}(...)`: function-like macros are not supported"),
+                self.span(start, self.pos),
+            )
+            .with_span_label("a macro with parameters")
+            .with_note(format!(
+                "write a function, e.g. `float {name}(float x) {{ return x * x; }}`; \
+                 object-like macros (`#define NAME tokens`, a space before any `(`) are supported"
+            ));
+            self.diags.push(d);
+            self.skip_line();
             return;
         }
+        let body = self.rest_of_line();
+        self.tokens.push(Token {
+            kind: TokenKind::Define {
+                name,
+                name_span,
+                body,
+            },
+            span: self.span(start, name_span.end as usize),
+        });
+    }
+
+    /// `#undef NAME`.
+    fn undef(&mut self, start: usize) {
+        let Some((name, name_span)) = self.macro_name(start, "undef") else {
+            return;
+        };
+        let extra = self.rest_of_line();
+        if let (Some(first), Some(last)) = (extra.first(), extra.last()) {
+            let d = Diagnostic::error(
+                format!("unexpected tokens after `#undef {name}`"),
+                first.span.to(last.span),
+            )
+            .with_span_label("expected the end of the line")
+            .with_note("`#undef` takes one macro name");
+            self.diags.push(d);
+        }
+        self.tokens.push(Token {
+            kind: TokenKind::Undef { name },
+            span: self.span(start, name_span.end as usize),
+        });
+    }
+
+    /// `#import <path>` / `#import "path"`, also spelled `#include`.
+    fn import(&mut self, start: usize, word: &str) {
         while self.peek(0) == b' ' || self.peek(0) == b'\t' {
             self.pos += 1;
         }
@@ -506,7 +698,7 @@ impl Lexer<'_, '_> {
             b'"' => (b'"', false),
             _ => {
                 self.error(
-                    "expected `<file>` or `\"file\"` after `#import`",
+                    format!("expected `<file>` or `\"file\"` after `#{word}`"),
                     start,
                     self.pos,
                     "import needs a file",
@@ -523,7 +715,7 @@ impl Lexer<'_, '_> {
         if end >= self.bytes.len() || self.bytes[end] != close {
             self.pos = end;
             self.error(
-                "unterminated `#import` path",
+                format!("unterminated `#{word}` path"),
                 start,
                 end,
                 "missing closing delimiter",

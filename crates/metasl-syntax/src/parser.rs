@@ -36,6 +36,9 @@ pub(crate) struct Parser<'a> {
     /// Set after an invalid token (already reported by the lexer) was consumed: errors are not reported
     /// until the next statement or item, so one typo does not cascade.
     quiet: bool,
+    /// Set while a declaration in a function or method body is parsed: there `T name(args)` is a
+    /// constructor-style declaration (a body holds no prototypes).
+    local_decl: bool,
 }
 
 impl<'a> Parser<'a> {
@@ -50,6 +53,7 @@ impl<'a> Parser<'a> {
             depth: 0,
             gave_up: false,
             quiet: false,
+            local_decl: false,
         }
     }
 

@@ -4,9 +4,15 @@
 //! the file system; an embedding host may serve sources from memory or refuse imports).
 //! `#import` resolves against the importing file's folder first, then each include folder in order; the
 //! same file imported twice is parsed once; a cycle or a file that cannot be found is a diagnostic.
+//! `#include` is the same directive. Imports are read while a file is preprocessed, at the directive,
+//! so the imported file's macros (kept per file: the second importer of a file read once gets them
+//! too) are in force in the importer from there on.
 
-use crate::{ast, parse_text};
+use crate::lexer::{self, Token, TokenKind};
+use crate::preprocess::{self, Expansion, Macros};
+use crate::{ast, parse_tokens};
 use metasl_diagnostics::{Diagnostic, FileId, SourceMap, Span};
+use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 
 pub use metasl_limits::MAX_SOURCE_BYTES;
@@ -43,6 +49,23 @@ pub struct ParsedFile {
 pub struct Program {
     /// The files in dependency order.
     pub files: Vec<ParsedFile>,
+    /// Every macro use in every file (where, which macro), for diagnostics about expanded tokens.
+    pub expansions: Vec<Expansion>,
+}
+
+impl Program {
+    /// Adds "in the expansion of macro `NAME` defined at FILE:LINE" to each diagnostic that points
+    /// inside a macro use (loading does this for its own diagnostics; analysis calls it for its own).
+    pub fn note_expansions(&self, sources: &SourceMap, diags: &mut [Diagnostic]) {
+        preprocess::note_expansions(diags, &self.expansions, &|s| location(sources, s));
+    }
+}
+
+/// `FILE:LINE` of a span's start.
+fn location(sources: &SourceMap, s: Span) -> String {
+    let name = sources.get(s.file).map_or("<unknown>", |f| f.name.as_str());
+    let (line, _) = sources.line_col(s.file, s.start as usize);
+    format!("{name}:{line}")
 }
 
 /// Turns file bytes into text: rejects non-UTF-8 and oversized input with a diagnostic.
@@ -143,9 +166,16 @@ fn load_program_from_bytes(
         diags,
         done: Vec::new(),
         stack: Vec::new(),
+        exports: HashMap::new(),
+        expansions: Vec::new(),
     };
     loader.file(normalize(root), bytes);
-    Some(Program { files: loader.done })
+    let program = Program {
+        files: loader.done,
+        expansions: loader.expansions,
+    };
+    program.note_expansions(sources, diags);
+    Some(program)
 }
 
 struct Loading<'a> {
@@ -156,6 +186,10 @@ struct Loading<'a> {
     done: Vec<ParsedFile>,
     /// Files being parsed, outermost first: an import of one of them is a cycle.
     stack: Vec<PathBuf>,
+    /// The macros each parsed file has at its end, given to every file that imports it.
+    exports: HashMap<PathBuf, Macros>,
+    /// The macro uses of every file parsed so far.
+    expansions: Vec<Expansion>,
 }
 
 impl Loading<'_> {
@@ -167,19 +201,40 @@ impl Loading<'_> {
             return;
         }
         let text = self.sources.file(id).text.clone();
-        let (ast, mut file_diags) = parse_text(id, &text);
-        self.diags.append(&mut file_diags);
+        let mut file_diags = Vec::new();
+        let tokens = lexer::lex(id, &text, &mut file_diags);
+        // Imports are read at their directive: the imported files' diagnostics come first, the ones
+        // about this file's directives join this file's own.
+        let mark = self.diags.len();
         self.stack.push(path.clone());
-        for item in &ast.items {
-            if let ast::Item::Import(imp) = item {
-                self.import(&path, imp);
+        let mut import = |tok: &Token| match &tok.kind {
+            TokenKind::Import { path: file, angle } => {
+                let imp = ast::Import {
+                    path: file.clone(),
+                    angle: *angle,
+                    span: tok.span,
+                };
+                self.import(&path, &imp)
             }
-        }
+            _ => None,
+        };
+        let pre = preprocess::preprocess(tokens, &mut import, &mut file_diags);
         self.stack.pop();
+        let (mut ours, theirs): (Vec<_>, Vec<_>) = self
+            .diags
+            .drain(mark..)
+            .partition(|d| d.span.is_some_and(|s| s.file == id));
+        self.diags.extend(theirs);
+        file_diags.append(&mut ours);
+        let (ast, mut file_diags) = parse_tokens(&text, pre.tokens, file_diags);
+        self.diags.append(&mut file_diags);
+        self.exports.insert(path.clone(), pre.exports);
+        self.expansions.extend(pre.expansions);
         self.done.push(ParsedFile { id, path, ast });
     }
 
-    fn import(&mut self, importer: &Path, imp: &ast::Import) {
+    /// Reads the file `imp` names (once) and gives its macros.
+    fn import(&mut self, importer: &Path, imp: &ast::Import) -> Option<Macros> {
         let dir = importer.parent().map(Path::to_path_buf).unwrap_or_default();
         let candidates: Vec<PathBuf> = std::iter::once(dir)
             .chain(self.include_dirs.iter().cloned())
@@ -196,15 +251,15 @@ impl Loading<'_> {
                     Diagnostic::error(format!("import cycle: {}", chain.join(" -> ")), imp.span)
                         .with_span_label("this import leads back to a file that is being imported"),
                 );
-                return;
+                return None;
             }
             if self.done.iter().any(|f| &f.path == cand) {
-                return;
+                return self.exports.get(cand).cloned();
             }
             match self.loader.read(cand) {
                 Ok(Some(bytes)) => {
                     self.file(cand.clone(), &bytes);
-                    return;
+                    return self.exports.get(cand).cloned();
                 }
                 Ok(None) => continue,
                 Err(msg) => {
@@ -215,7 +270,7 @@ impl Loading<'_> {
                         )
                         .with_span_label("imported here"),
                     );
-                    return;
+                    return None;
                 }
             }
         }
@@ -228,6 +283,7 @@ impl Loading<'_> {
             .with_span_label("not found")
             .with_note(format!("searched: {}", searched.join(", "))),
         );
+        None
     }
 }
 

@@ -417,7 +417,7 @@ impl Parser<'_> {
             let init = if self.eat(Punct::Assign) {
                 Some(self.parse_assign())
             } else {
-                None
+                self.parse_constructor_init(&ty, &name, &dims)
             };
             let annotations = if allow_annotations && self.is(Punct::LBrace) {
                 self.parse_annotations()

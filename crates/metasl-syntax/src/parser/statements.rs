@@ -1,5 +1,5 @@
-//! Statements: blocks, declarations versus expression statements, control flow (`if`, loops,
-//! `switch`, jumps) and `return`.
+//! Statements: blocks, declarations versus expression statements (with constructor-style
+//! declarations `T name(args);`), control flow (`if`, loops, `switch`, jumps) and `return`.
 
 use super::Parser;
 use crate::ast::*;
@@ -42,6 +42,59 @@ impl Parser<'_> {
 
     fn is_decl_start(&self) -> bool {
         self.is_kw(Keyword::Const) || (self.ident_at(0) && self.ident_at(1))
+    }
+
+    /// A declaration in a body (a statement or a `for` initialiser).
+    fn parse_local_decl(&mut self) -> Option<VarDecl> {
+        let outer = std::mem::replace(&mut self.local_decl, true);
+        let d = self.parse_var_decl(false);
+        self.local_decl = outer;
+        d
+    }
+
+    /// In a body, a declarator followed by `(`: `T name(args)` means `T name = T(args)`. Gives the
+    /// initialiser `T(args)` (spanning `name(args)`), or `None` when this is not such a declarator.
+    /// Arrays are refused: their initialiser is a `{...}` list.
+    pub(super) fn parse_constructor_init(
+        &mut self,
+        ty: &TypeExpr,
+        name: &Ident,
+        dims: &[ArrayDim],
+    ) -> Option<Expr> {
+        if !self.local_decl || !self.is(Punct::LParen) {
+            return None;
+        }
+        let open = self.bump().span;
+        let args = self.parse_args();
+        let span = name.span.to(self.prev_span());
+        if !dims.is_empty() {
+            self.error(
+                Diagnostic::error(
+                    format!(
+                        "constructor-style initialisation of the array `{}`",
+                        name.name
+                    ),
+                    open.to(self.prev_span()),
+                )
+                .with_span_label("an array cannot be constructed this way")
+                .with_note(format!(
+                    "write `{} {}[N] = {{ ... }};` with one value per element",
+                    ty.name.name, name.name
+                )),
+            );
+            return Some(Expr {
+                kind: ExprKind::Error,
+                span,
+            });
+        }
+        let callee = Expr {
+            kind: ExprKind::Name(ty.name.clone()),
+            span: ty.name.span,
+        };
+        Some(Expr {
+            kind: ExprKind::Call(Box::new(callee), args),
+            span,
+        })
     }
 
     fn parse_stmt(&mut self) -> Stmt {
@@ -148,7 +201,7 @@ impl Parser<'_> {
                 let _ = self.parse_stmt();
                 StmtKind::Empty
             }
-            _ if self.is_decl_start() => match self.parse_var_decl(false) {
+            _ if self.is_decl_start() => match self.parse_local_decl() {
                 Some(d) => {
                     if !self.expect_semi("declaration") {
                         return StmtKind::Error;
@@ -227,7 +280,7 @@ impl Parser<'_> {
         } else {
             let start = self.span();
             let kind = if self.is_decl_start() {
-                match self.parse_var_decl(false) {
+                match self.parse_local_decl() {
                     Some(d) => StmtKind::Var(d),
                     None => return StmtKind::Error,
                 }

@@ -2,5 +2,6 @@
 //! Layout and how to run one module: `docs/testing.md`.
 
 mod fuzz_corpus;
+mod preprocessor;
 mod robustness;
 mod snapshots;

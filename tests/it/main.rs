@@ -8,6 +8,7 @@
 mod binding;
 mod budget;
 mod conformance;
+mod dialect_preprocessor;
 mod differential;
 mod fuzz_corpus;
 mod jit_api;

@@ -46,7 +46,8 @@ pub fn front_end(
     if has_errors(&diags) {
         return (None, diags);
     }
-    let (module, more) = analyze(&program, options);
+    let (module, mut more) = analyze(&program, options);
+    program.note_expansions(sources, &mut more);
     diags.extend(more);
     (module, diags)
 }

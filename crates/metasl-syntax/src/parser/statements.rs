@@ -168,6 +168,16 @@ impl Parser<'_> {
                 }
                 StmtKind::Return(value)
             }
+            TokenKind::Import { .. } => {
+                let span = self.span();
+                self.error(
+                    Diagnostic::error("import directive inside a body", span)
+                        .with_span_label("imports stand between top-level declarations")
+                        .with_note("move the `#import`/`#include` before the function or shader"),
+                );
+                self.bump();
+                StmtKind::Empty
+            }
             TokenKind::Keyword(Keyword::Case | Keyword::Default) => {
                 let span = self.span();
                 self.error(

@@ -180,8 +180,8 @@ fn errors_in_an_expansion_point_at_the_use_and_name_the_definition() {
     );
 }
 
-/// Spans of a diagnostic, for checking where it points.
-fn span_text<'a>(text: &'a str, s: Span) -> &'a str {
+/// The text a span covers, for checking where a diagnostic points.
+fn span_text(text: &str, s: Span) -> &str {
     &text[s.start as usize..s.end as usize]
 }
 

@@ -262,7 +262,9 @@ impl<'m> Interpreter<'m> {
                 BindError::WrongType { input, expected } => {
                     InterpError::BadArguments(format!("input `{input}` must be a {expected}"))
                 }
-                e @ BindError::BadTexture { .. } => InterpError::BadArguments(e.to_string()),
+                e @ (BindError::BadTexture { .. }
+                | BindError::WrongElementType { .. }
+                | BindError::TooManyElements { .. }) => InterpError::BadArguments(e.to_string()),
             })?;
         let state = State::default();
         let mut vars = Vec::with_capacity(plan.vars.len());
@@ -544,6 +546,23 @@ impl<'m> Interpreter<'m> {
                 Value::Struct(mut fs) => fs.swap_remove(*field as usize),
                 other => unreachable!("validated IR: field of {other:?}"),
             },
+            Expr::ArrayLength { array } => {
+                // The length of a variable is read where it is, without copying the array.
+                let len = match &f.exprs[array.index()].kind {
+                    Expr::Load(p) => {
+                        let (root, steps) = self.resolve(fr, p)?;
+                        match self.read_ref(fr, root, &steps) {
+                            Some(Value::Array(items)) => items.len(),
+                            _ => 0,
+                        }
+                    }
+                    _ => match self.eval(fr, *array)? {
+                        Value::Array(items) => items.len(),
+                        _ => 0,
+                    },
+                };
+                Value::Int(len as i32)
+            }
             Expr::Index { base, index } => {
                 let bt = self.ty(fr, *base);
                 let v = self.eval(fr, *base)?;
@@ -879,6 +898,25 @@ impl<'m> Interpreter<'m> {
             ty = self.step_type(&ty, s);
         }
         v
+    }
+
+    /// The value a place holds when it is a variable, or a field or element of one (followed by
+    /// reference); `None` for lane steps and out-of-bounds indices.
+    fn read_ref<'a>(
+        &self,
+        fr: &'a Frame<'_>,
+        root: PlaceRoot,
+        steps: &[Step],
+    ) -> Option<&'a Value> {
+        let mut v = self.root_ref(fr, root);
+        for s in steps {
+            v = match (v, s) {
+                (Value::Struct(fs), Step::Field(k)) => fs.get(*k)?,
+                (Value::Array(items), Step::Index(i)) => items.get(usize::try_from(*i).ok()?)?,
+                _ => return None,
+            };
+        }
+        Some(v)
     }
 
     /// Writes a place: fields and elements are reached by reference (writing one element of an array

@@ -413,6 +413,7 @@ impl Dumper<'_> {
                     .map_or(format!("field{field}"), |f| f.name.clone());
                 format!("{}.{name}", self.expr(*base))
             }
+            Expr::ArrayLength { array } => format!("{}.count", self.expr(*array)),
             Expr::Index { base, index } => format!("{}[{}]", self.expr(*base), self.expr(*index)),
             Expr::Call { func, args } => {
                 format!("{}#{}({})", fn_name(m, func.0), func.0, self.args(args))

@@ -191,6 +191,13 @@ pub enum Expr {
         /// Field index.
         field: u32,
     },
+    /// `a.count`: the element count of an array (`int`). Sema folds it for sized arrays, so this
+    /// node reads the length of an unsized one (a parameter's at the call, an input's of the
+    /// instance); the array itself is not copied.
+    ArrayLength {
+        /// An array-typed operand (a `Load` of an unsized parameter or input).
+        array: ExprId,
+    },
     /// Array element, vector/color lane or matrix row; out of bounds reads zero.
     Index {
         /// Indexed value.
@@ -283,6 +290,7 @@ impl Expr {
             Expr::Literal(_) | Expr::State(_) | Expr::StateDifferential { .. } => {}
             Expr::Load(p) | Expr::IncDec { place: p, .. } => place(p, &mut out),
             Expr::Unary { arg, .. } | Expr::Convert { arg } => out.push(*arg),
+            Expr::ArrayLength { array } => out.push(*array),
             Expr::Derivative {
                 arg, single_point, ..
             } => {

@@ -11,7 +11,7 @@ use crate::expr::{
     Arg, BinaryOp, Block, Expr, ExprId, Literal, Place, PlaceRoot, Projection, Stmt, UnaryOp,
 };
 use crate::ids::{FunctionId, ShaderId};
-use crate::module::{ConstValue, Function, FunctionKind, Module, ParamMode};
+use crate::module::{ConstValue, Function, FunctionKind, Module, ParamMode, VarRole};
 use crate::types::{Scalar, Type};
 use std::collections::HashSet;
 
@@ -64,12 +64,26 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
         let loc = || format!("shader `{}` (#{si})", sh.name);
         for var in &sh.vars {
             let vloc = || format!("{}, variable `{}`", loc(), var.name);
-            check_type(m, &var.ty, false, false).map_err(|e| at(vloc())(e))?;
+            // An unsized input array (dialect section 11) takes its elements at instantiation; its
+            // default, if any, is a sized array of the same element type.
+            let unsized_input = var.role == VarRole::Input && var.ty.is_unsized_array();
+            check_type(m, &var.ty, unsized_input, false).map_err(|e| at(vloc())(e))?;
+            let default_ty = match (&var.ty, var.default) {
+                (Type::Array(elem, None), Some(init)) if unsized_input => {
+                    match m.functions.get(init.index()).map(|f| &f.ret) {
+                        Some(Type::Array(e, Some(n))) if e == elem => {
+                            Type::array((**elem).clone(), Some(*n))
+                        }
+                        _ => var.ty.clone(),
+                    }
+                }
+                _ => var.ty.clone(),
+            };
             if let Some(init) = var.default {
-                check_init(m, init, &var.ty).map_err(|e| at(vloc())(e))?;
+                check_init(m, init, &default_ty).map_err(|e| at(vloc())(e))?;
             }
             if let Some(cv) = &var.default_value
-                && !const_matches(m, &var.ty, cv)
+                && !const_matches(m, &default_ty, cv)
             {
                 return Err(at(vloc())(format!(
                     "default value does not have type {}",
@@ -492,6 +506,10 @@ impl<'a> FnCheck<'a> {
                     .clone()
             }
         };
+        if written && ty.is_unsized_array() {
+            // Its elements are the caller's (a parameter) or the host's (an input): read-only.
+            return Err("write into an unsized array".into());
+        }
         for (i, proj) in p.path.iter().enumerate() {
             ty = match proj {
                 Projection::Field(k) => self.field_type(&ty, *k)?,
@@ -628,6 +646,13 @@ impl<'a> FnCheck<'a> {
             }
             Expr::Field { base, field } => {
                 want(self.field_type(self.ty(*base)?, *field)? == *ty, "field")
+            }
+            Expr::ArrayLength { array } => {
+                let a = self.ty(*array)?;
+                if !matches!(a, Type::Array(..)) {
+                    return Err(format!("length of {}", self.m.type_name(a)));
+                }
+                want(*ty == Type::INT, "array length")
             }
             Expr::Index { base, index } => {
                 if *self.ty(*index)? != Type::INT {

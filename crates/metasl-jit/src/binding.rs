@@ -28,6 +28,56 @@ pub(crate) struct Bound {
     /// The unbound inputs that follow a state variable, as byte copies (instance offset, state offset,
     /// length) done before every call.
     pub(crate) from_state: Vec<(usize, usize, usize)>,
+    /// The elements of the unsized input arrays, which the instance block points to.
+    pub(crate) input_arrays: Vec<InputArray>,
+}
+
+/// The elements of one unsized input array (`T name[]`) of an instance, marshalled as a `T[len]`
+/// block; the instance block holds the address of `data` and `len` (`abi::layout`, `T[]`). The data
+/// is never written after binding (inputs are read-only), so clones of the instance share it.
+pub(crate) struct InputArray {
+    /// The shader variable.
+    pub(crate) var: usize,
+    /// The elements (at least one element's bytes, zero when there is none: code reads element 0
+    /// before masking an out-of-bounds read).
+    pub(crate) data: Buffer,
+    /// The element count.
+    pub(crate) len: usize,
+}
+
+impl InputArray {
+    /// Marshals `value` (a `Value::Array` of `elem`s; anything else is empty) and writes its address and
+    /// count at `off` of `block`.
+    fn bind(
+        m: &metasl_ir::Module,
+        var: usize,
+        elem: &Type,
+        value: &Value,
+        block: &mut [u8],
+        off: usize,
+    ) -> InputArray {
+        let len = match value {
+            Value::Array(items) => items.len(),
+            _ => 0,
+        };
+        let ty = Type::array(elem.clone(), Some(len.max(1) as u32));
+        let mut data = Buffer::new(crate::marshal::byte_size(m, &ty) as u32);
+        write_value(m, data.bytes_mut(), 0, &ty, value);
+        let ptr = data.ptr() as usize as u64;
+        block[off..off + 8].copy_from_slice(&ptr.to_le_bytes());
+        block[off + 8..off + 12].copy_from_slice(&(len as u32).to_le_bytes());
+        InputArray { var, data, len }
+    }
+
+    /// The elements as a value.
+    pub(crate) fn value(&self, m: &metasl_ir::Module, elem: &Type) -> Value {
+        let stride = array_stride(m, elem) as usize;
+        Value::Array(
+            (0..self.len)
+                .map(|i| read_value(m, self.data.bytes(), i * stride, elem))
+                .collect(),
+        )
+    }
 }
 
 /// The JIT's error for a plan's binding error.
@@ -41,7 +91,9 @@ fn bind_error(e: BindError) -> CallError {
             why: format!("input `{input}` must be a `{expected}`"),
             name: input,
         },
-        BindError::BadTexture { ref input, .. } => CallError::BadArguments {
+        BindError::BadTexture { ref input, .. }
+        | BindError::WrongElementType { ref input, .. }
+        | BindError::TooManyElements { ref input, .. } => CallError::BadArguments {
             name: input.clone(),
             why: e.to_string(),
         },
@@ -76,6 +128,7 @@ pub(crate) fn bind(
     let binding = plan.bind(m, inputs, &textures).map_err(bind_error)?;
     let layout = &unit.inner.instance_layouts[sid.index()];
     let mut block = Buffer::new(layout.size);
+    let mut input_arrays = Vec::new();
     for (i, (var, source)) in plan.vars.iter().zip(&binding.sources).enumerate() {
         let owned;
         let value = match *source {
@@ -99,13 +152,13 @@ pub(crate) fn bind(
                 &owned
             }
         };
-        write_value(
-            m,
-            block.bytes_mut(),
-            layout.offsets[i] as usize,
-            &var.ty,
-            value,
-        );
+        let off = layout.offsets[i] as usize;
+        if let Type::Array(elem, None) = &var.ty {
+            let data = InputArray::bind(m, i, elem, value, block.bytes_mut(), off);
+            input_arrays.push(data);
+        } else {
+            write_value(m, block.bytes_mut(), off, &var.ty, value);
+        }
     }
     // The index input of a per-texture-space follow is read now (bound or defaulted): inputs are constant.
     let state_layout = BlockLayout::state(m);
@@ -130,6 +183,7 @@ pub(crate) fn bind(
         block,
         textures,
         from_state,
+        input_arrays,
     })
 }
 

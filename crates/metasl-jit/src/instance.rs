@@ -2,7 +2,7 @@
 //! [`MethodHandle`]) and `main()` called per shading point, outputs read by name or through
 //! [`FloatOutput`] handles, and specialisation of `main()` to the instance's input values.
 
-use crate::binding::Bound;
+use crate::binding::{Bound, InputArray};
 use crate::engine::build_entries_with;
 use crate::error::CallError;
 use crate::marshal::{Buffer, read_value};
@@ -47,6 +47,7 @@ impl Unit {
             block,
             textures: store,
             from_state,
+            input_arrays,
         } = crate::binding::bind(self, shader, inputs, textures)?;
         let m = &self.inner.module;
         let s = &m.shaders[sid.index()];
@@ -64,6 +65,7 @@ impl Unit {
             store,
             table,
             from_state,
+            input_arrays: Arc::new(input_arrays),
             main,
             scratch,
             arrays: Scratch::default(),
@@ -125,6 +127,9 @@ pub struct Instance {
     /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
     /// (instance offset, state offset, length) done before every call.
     from_state: Vec<(usize, usize, usize)>,
+    /// The elements of the unsized input arrays, which `block` points to: shared by the clones
+    /// (read-only), so their addresses stay valid as long as any clone lives.
+    input_arrays: Arc<Vec<InputArray>>,
     /// `main()` compiled with this instance's input values as constants ([`Instance::specialize`]).
     specialized: Option<Arc<SpecializedMain>>,
     /// The address `shade` calls (the specialised or the generic `main`), 0 until first resolved: the
@@ -397,6 +402,10 @@ impl Instance {
         let m = &self.unit.inner.module;
         let s = &m.shaders[self.shader.index()];
         let i = s.vars.iter().position(|v| v.name == name)?;
+        if let metasl_ir::Type::Array(elem, None) = &s.vars[i].ty {
+            let data = self.input_arrays.iter().find(|a| a.var == i)?;
+            return Some(data.value(m, elem));
+        }
         let layout = &self.unit.inner.instance_layouts[self.shader.index()];
         Some(read_value(
             m,

@@ -8,7 +8,7 @@
 //! 5. [`metasl_ir::validate`]: a failure is an internal error.
 
 use crate::body::{FnLower, Work};
-use crate::consts::{coerce, fold_int, fold_value};
+use crate::consts::{fold_default, fold_int, fold_value};
 use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
@@ -693,12 +693,21 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                         let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
                             continue;
                         };
-                        if let (Type::Array(elem, None), Some(ast::ExprKind::InitList(items))) =
-                            (&ty, d.init.as_ref().map(|e| &e.kind))
-                        {
-                            ty = Type::array((**elem).clone(), Some(items.len() as u32));
+                        // An unsized input array (dialect section 11) keeps its type; its default,
+                        // if any, is a sized array. Other variables take their size from the list.
+                        let unsized_input = role == VarRole::Input && ty.is_unsized_array();
+                        let mut default_ty = None;
+                        if let (Type::Array(elem, None), Some(init)) = (&ty, &d.init) {
+                            let sized = unsized_default_size(cx, init, &d.name.name);
+                            let Some(n) = sized else { continue };
+                            let sized = Type::array((**elem).clone(), Some(n));
+                            if unsized_input {
+                                default_ty = Some(sized);
+                            } else {
+                                ty = sized;
+                            }
                         }
-                        if ty == Type::Void || ty.is_unsized_array() {
+                        if ty == Type::Void || (ty.is_unsized_array() && !unsized_input) {
                             cx.error(
                                 Diagnostic::error(
                                     format!(
@@ -744,23 +753,24 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                             annotations: anns,
                         };
                         if let (Some(init), false) = (&d.init, role == VarRole::Output) {
+                            let init_ty = default_ty.unwrap_or_else(|| ty.clone());
                             let id = new_function(
                                 cx,
                                 FnSig {
                                     name: format!("{}.{}", s.name.name, d.name.name),
                                     params: Vec::new(),
-                                    ret: ty.clone(),
+                                    ret: init_ty.clone(),
                                     kind: FunctionKind::Init,
                                     span: d.span,
                                     defined: true,
                                 },
                             );
                             var.default = Some(id);
-                            var.default_value = fold_value(init, cx).and_then(|v| coerce(v, &ty));
+                            var.default_value = fold_default(init, &init_ty, &cx.module, cx);
                             work.push(Work::Init {
                                 id,
                                 expr: init,
-                                ty: ty.clone(),
+                                ty: init_ty,
                                 texture_default: matches!(ty, Type::Texture(_)),
                             });
                         }
@@ -841,6 +851,34 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
     }
+}
+
+/// The length of the default of an array variable declared without a size (`T a[] = ...`): an
+/// initialiser list's element count, or a sized global constant array's length. `None` after an
+/// error.
+fn unsized_default_size(cx: &mut Ctx, init: &ast::Expr, name: &str) -> Option<u32> {
+    let n = match &init.kind {
+        ast::ExprKind::InitList(items) => items.len() as u32,
+        ast::ExprKind::Name(id) => match cx.globals.get(&id.name) {
+            Some((GlobalName::Const(_, Type::Array(_, Some(n))), _)) => *n,
+            _ => 0,
+        },
+        _ => 0,
+    };
+    if n == 0 {
+        cx.error(
+            Diagnostic::error(
+                format!("the default of array `{name}` must give its elements"),
+                init.span,
+            )
+            .with_span_label("not an initialiser list or a constant array")
+            .with_note(
+                "write `= {a, b, ...}` (or name a global `const` array), or leave the default out",
+            ),
+        );
+        return None;
+    }
+    Some(n)
 }
 
 /// Warns about outputs no method ever writes (often a member meant to follow a `member:` label).

@@ -5,7 +5,7 @@
 //! `soft_range(float(0), float(100))`). Anything else is "not a constant".
 
 use crate::types::builtin_type;
-use metasl_ir::{ConstValue, Scalar, Type};
+use metasl_ir::{ConstValue, Module, Scalar, Type};
 use metasl_syntax::ast::{BinaryOp, Expr, ExprKind, UnaryOp};
 use metasl_syntax::lexer::FloatSuffix;
 
@@ -13,6 +13,10 @@ use metasl_syntax::lexer::FloatSuffix;
 pub trait ConstEnv {
     /// The integer value of a name, if it is an enum value or an integer constant that folds.
     fn int_value(&self, name: &str) -> Option<i64>;
+    /// The length of a sized global constant array (for `name.count`).
+    fn array_len(&self, _name: &str) -> Option<i64> {
+        None
+    }
 }
 
 /// The value of an integer constant expression (computed in i64, then checked against i32 by the caller).
@@ -25,6 +29,10 @@ fn fold_int_inner(e: &Expr, env: &dyn ConstEnv) -> Option<i64> {
     match &e.kind {
         ExprKind::Int { value, .. } => Some(*value as i64),
         ExprKind::Name(id) => env.int_value(&id.name),
+        ExprKind::Member(base, field) if field.name == "count" => match &base.kind {
+            ExprKind::Name(id) => env.array_len(&id.name),
+            _ => None,
+        },
         ExprKind::Unary(UnaryOp::Neg, a) => fold_int(a, env).map(|v| -v),
         ExprKind::Unary(UnaryOp::Plus, a) => fold_int(a, env),
         ExprKind::Unary(UnaryOp::BitNot, a) => fold_int(a, env).map(|v| !v),
@@ -80,6 +88,7 @@ fn fold_value_inner(e: &Expr, env: &dyn ConstEnv) -> Option<ConstValue> {
         },
         ExprKind::Unary(UnaryOp::Plus, a) => fold_value(a, env),
         ExprKind::Name(id) => env.int_value(&id.name).map(|v| ConstValue::Int(v as i32)),
+        ExprKind::Member(..) => fold_int(e, env).map(|v| ConstValue::Int(v as i32)),
         ExprKind::Call(callee, args) => {
             let ExprKind::Name(id) = &callee.kind else {
                 return None;
@@ -160,4 +169,42 @@ pub fn coerce(v: ConstValue, ty: &Type) -> Option<ConstValue> {
         (ConstValue::Int(_), Type::Enum(_) | Type::BsdfComponents) => Some(v),
         _ => None,
     }
+}
+
+/// Folds a default of type `ty` to a constant: what [`fold_value`] folds, and also initialiser lists
+/// of arrays and structs and struct constructors (`{ Light(float3(0), 1.0), ... }`), element by
+/// element, so reflection shows array and struct defaults. `None` when any part is not a constant.
+pub fn fold_default(e: &Expr, ty: &Type, m: &Module, env: &dyn ConstEnv) -> Option<ConstValue> {
+    stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+        let parts = |items: &[Expr], types: Vec<&Type>| -> Option<ConstValue> {
+            if items.len() != types.len() {
+                return None;
+            }
+            let vals: Option<Vec<ConstValue>> = items
+                .iter()
+                .zip(types)
+                .map(|(item, t)| fold_default(item, t, m, env))
+                .collect();
+            Some(ConstValue::Composite(ty.clone(), vals?))
+        };
+        match (&e.kind, ty) {
+            (ExprKind::InitList(items), Type::Array(elem, Some(n))) => {
+                parts(items, vec![&**elem; *n as usize])
+            }
+            (ExprKind::InitList(items), Type::Struct(id)) => {
+                let def = m.structs.get(id.index())?;
+                parts(items, def.fields.iter().map(|f| &f.ty).collect())
+            }
+            (ExprKind::Call(callee, args), Type::Struct(id)) => {
+                let def = m.structs.get(id.index())?;
+                match &callee.kind {
+                    ExprKind::Name(n) if n.name == def.name => {
+                        parts(args, def.fields.iter().map(|f| &f.ty).collect())
+                    }
+                    _ => None,
+                }
+            }
+            _ => fold_value(e, env).and_then(|v| coerce(v, ty)),
+        }
+    })
 }

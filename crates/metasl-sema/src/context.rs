@@ -81,6 +81,13 @@ impl ConstEnv for Ctx {
             None => None,
         }
     }
+
+    fn array_len(&self, name: &str) -> Option<i64> {
+        match self.globals.get(name) {
+            Some((GlobalName::Const(_, Type::Array(_, Some(n))), _)) => Some(i64::from(*n)),
+            _ => None,
+        }
+    }
 }
 
 impl Ctx {

@@ -168,6 +168,25 @@ pub enum BindError {
         /// Its type, as MetaSL spells it.
         expected: String,
     },
+    /// An element of a host array bound to an unsized input array does not have the element type.
+    WrongElementType {
+        /// The input.
+        input: String,
+        /// The first element that does not fit.
+        index: usize,
+        /// The element type, as MetaSL spells it.
+        expected: String,
+    },
+    /// A host array bound to an unsized input array has more elements (or scalars) than one value
+    /// may hold (`metasl_limits::MAX_ARRAY_LENGTH`, `MAX_VALUE_SLOTS`).
+    TooManyElements {
+        /// The input.
+        input: String,
+        /// The elements given.
+        given: usize,
+        /// The most this input takes.
+        max: usize,
+    },
     /// A texture handle that is not a texture of the input's kind in the engine's store.
     BadTexture {
         /// The input.
@@ -184,6 +203,15 @@ impl fmt::Display for BindError {
             BindError::WrongType { input, expected } => {
                 write!(f, "input `{input}` must be a `{expected}`")
             }
+            BindError::WrongElementType {
+                input,
+                index,
+                expected,
+            } => write!(f, "input `{input}`: element {index} must be a `{expected}`"),
+            BindError::TooManyElements { input, given, max } => write!(
+                f,
+                "input `{input}`: {given} elements given, at most {max} fit"
+            ),
             BindError::BadTexture { input, why } => write!(f, "input `{input}`: {why}"),
         }
     }
@@ -274,6 +302,10 @@ impl ShaderPlan {
                 (Some(Value::String(file)), Type::Texture(kind)) => {
                     Source::LoadTexture { file, kind: *kind }
                 }
+                (Some(v), Type::Array(elem, None)) => {
+                    check_unsized(m, &var.name, elem, v)?;
+                    Source::Given(v)
+                }
                 (Some(v), ty) if v.has_type(ty, m) => {
                     if let (Value::Texture(h), Type::Texture(kind)) = (v, ty) {
                         check_texture(textures, &var.name, *h, *kind)?;
@@ -303,6 +335,35 @@ impl ShaderPlan {
             sources.push(source);
         }
         Ok(Binding { sources, follows })
+    }
+}
+
+/// A host value for an unsized input array `T name[]`: a `Value::Array` of at most
+/// `MAX_ARRAY_LENGTH` elements and `MAX_VALUE_SLOTS` scalars, each of type `T`.
+fn check_unsized(m: &Module, input: &str, elem: &Type, v: &Value) -> Result<(), BindError> {
+    let Value::Array(items) = v else {
+        return Err(BindError::WrongType {
+            input: input.to_string(),
+            expected: format!("{}[]", m.type_name(elem)),
+        });
+    };
+    let per = metasl_ir::validate::slot_count(m, elem).max(1);
+    let max =
+        (metasl_ir::limits::MAX_ARRAY_LENGTH as u64).min(metasl_ir::limits::MAX_VALUE_SLOTS / per);
+    if items.len() as u64 > max {
+        return Err(BindError::TooManyElements {
+            input: input.to_string(),
+            given: items.len(),
+            max: max as usize,
+        });
+    }
+    match items.iter().position(|x| !x.has_type(elem, m)) {
+        Some(index) => Err(BindError::WrongElementType {
+            input: input.to_string(),
+            index,
+            expected: m.type_name(elem),
+        }),
+        None => Ok(()),
     }
 }
 

@@ -114,6 +114,22 @@ impl Value {
         match (cv, ty) {
             (ConstValue::Int(i), Type::BsdfComponents) => Value::BsdfComponents(*i as u32),
             (ConstValue::String(s), Type::String) => Value::String(s.clone()),
+            // Arrays (an unsized input's default too) and structs: one constant per element or field.
+            (ConstValue::Composite(_, items), Type::Array(e, _)) => {
+                Value::Array(items.iter().map(|c| Value::from_const(c, e, m)).collect())
+            }
+            (ConstValue::Composite(_, items), Type::Struct(id)) => {
+                match m.structs.get(id.index()) {
+                    Some(s) if s.fields.len() == items.len() => Value::Struct(
+                        s.fields
+                            .iter()
+                            .zip(items)
+                            .map(|(f, c)| Value::from_const(c, &f.ty, m))
+                            .collect(),
+                    ),
+                    _ => Value::zero(ty, m),
+                }
+            }
             (ConstValue::Composite(_, lanes), _) => composite_lanes(lanes, ty),
             (c, t) if t.is_scalar() || matches!(t, Type::Enum(_)) => match c {
                 ConstValue::Bool(b) => Value::Bool(*b),

@@ -100,6 +100,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let v = self.expr(*base)?;
                 self.field_of(v, &bty, *field)
             }
+            Expr::ArrayLength { array } => match self.expr(*array)? {
+                Val::Unsized { len, .. } => Ok(Val::Lanes(smallvec![len])),
+                _ => match self.node_ty(*array) {
+                    Type::Array(_, Some(n)) => {
+                        let n = i64::from(*n);
+                        Ok(Val::Lanes(smallvec![self.b.ins().iconst(types::I32, n)]))
+                    }
+                    _ => Err(unsupported("length of a value that is not an array")),
+                },
+            },
             Expr::Index { base, index } => {
                 let bty = self.node_ty(*base).clone();
                 let v = self.expr(*base)?;

@@ -7,7 +7,7 @@ use crate::layout::{
     Lanes, array_stride, field_offset, flat_lanes, is_flat, lane_count, lane_offsets,
 };
 use cranelift_codegen::ir::condcodes::IntCC;
-use cranelift_codegen::ir::{InstBuilder, Value, types};
+use cranelift_codegen::ir::{InstBuilder, MemFlagsData, Value, types};
 use cranelift_module::Module;
 use metasl_ir::{
     Expr, ExprId, Function, FunctionKind, Literal, Module as IrModule, Place, PlaceRoot,
@@ -97,6 +97,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let ty = shader.vars[v.index()].ty.clone();
                 if let Some(Some(values)) = self.spec_inputs.get(v.index()) {
                     (LocBase::Consts(values.clone(), flat_lanes(m, &ty)), ty)
+                } else if let Type::Array(elem, None) = &ty {
+                    // An unsized input array: the instance block holds a pointer to the
+                    // instance's elements and their count (`abi::layout`, `T[]`).
+                    let layout = instance_layout(m, shader);
+                    let off = i32::try_from(layout.offsets[v.index()])
+                        .map_err(|_| unsupported("instance block over 2 GiB"))?;
+                    let flags = MemFlagsData::trusted();
+                    let addr = self.b.ins().load(self.ptr, flags, self.instance, off);
+                    let len = self.b.ins().load(types::I32, flags, self.instance, off + 8);
+                    let elem = (**elem).clone();
+                    (LocBase::Unsized { addr, len, elem }, ty)
                 } else {
                     let layout = instance_layout(m, shader);
                     let addr = self

@@ -5,7 +5,7 @@
 use super::{FnLower, PlaceResult, Typed};
 use crate::context::{is_reserved_global, suggest};
 use metasl_diagnostics::{Diagnostic, Span};
-use metasl_ir::{Builtin, Expr, ExprId, Place, Projection, Scalar, Type, VarRole};
+use metasl_ir::{Builtin, Expr, ExprId, Literal, Place, Projection, Scalar, Type, VarRole};
 use metasl_syntax::ast;
 
 impl FnLower<'_> {
@@ -165,6 +165,23 @@ impl FnLower<'_> {
                         place.path.push(Projection::Swizzle(lanes));
                         PlaceResult::Place(place, ty)
                     }
+                    // `a.count` is a value, not a place: `access` reads it.
+                    Type::Array(..) if field.name == "count" => match write {
+                        Some(w) => {
+                            self.error(
+                                Diagnostic::error(
+                                    format!("cannot modify `.count` of an array with {w}"),
+                                    field.span,
+                                )
+                                .with_span_label("the length of an array is read-only")
+                                .with_note(
+                                    "keep the number of elements used in a local `int` instead",
+                                ),
+                            );
+                            PlaceResult::Failed
+                        }
+                        None => PlaceResult::NotPlace,
+                    },
                     t => {
                         let t = t.clone();
                         self.bad_member(&t, field, String::new());
@@ -214,7 +231,11 @@ impl FnLower<'_> {
         } else {
             msg
         };
-        self.error(Diagnostic::error(msg, field.span).with_span_label(format!("on a `{t}`")));
+        let mut d = Diagnostic::error(msg, field.span).with_span_label(format!("on a `{t}`"));
+        if matches!(ty, Type::Array(..)) {
+            d = d.with_note("an array has one member, its length: write `.count`");
+        }
+        self.error(d);
     }
 
     fn index_type(&mut self, bty: &Type, span: Span) -> Option<Type> {
@@ -330,6 +351,15 @@ impl FnLower<'_> {
                             self.push(Expr::Swizzle { base: b.0, lanes }, ty.clone(), e.span),
                             ty,
                         ))
+                    }
+                    // A sized array's length is a constant (the array is not evaluated); an
+                    // unsized one's is read where the array is.
+                    Type::Array(_, n) if field.name == "count" => {
+                        let kind = match n {
+                            Some(n) => Expr::Literal(Literal::Int(*n as i32)),
+                            None => Expr::ArrayLength { array: b.0 },
+                        };
+                        Some((self.push(kind, Type::INT, e.span), Type::INT))
                     }
                     t => {
                         let t = t.clone();

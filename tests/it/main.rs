@@ -8,6 +8,7 @@
 mod binding;
 mod budget;
 mod conformance;
+mod dialect_arrays;
 mod differential;
 mod fuzz_corpus;
 mod jit_api;

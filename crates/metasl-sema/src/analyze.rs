@@ -708,17 +708,21 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                             }
                         }
                         if ty == Type::Void || (ty.is_unsized_array() && !unsized_input) {
-                            cx.error(
-                                Diagnostic::error(
-                                    format!(
-                                        "shader variable `{}` cannot have type `{}`",
-                                        d.name.name,
-                                        cx.type_name(&ty)
-                                    ),
-                                    d.name.span,
-                                )
-                                .with_span_label("invalid type"),
-                            );
+                            let mut diag = Diagnostic::error(
+                                format!(
+                                    "shader variable `{}` cannot have type `{}`",
+                                    d.name.name,
+                                    cx.type_name(&ty)
+                                ),
+                                d.name.span,
+                            )
+                            .with_span_label("invalid type");
+                            if ty.is_unsized_array() {
+                                diag = diag.with_note(
+                                    "only an input may be an unsized array (the host gives its elements): give this one a size",
+                                );
+                            }
+                            cx.error(diag);
                             continue;
                         }
                         if let Some(prev) = var_spans.get(&d.name.name) {

@@ -48,6 +48,25 @@ impl FnLower<'_> {
                         );
                         return PlaceResult::Failed;
                     }
+                    if b.ty.is_unsized_array()
+                        && let Some(w) = write
+                    {
+                        // The elements are the caller's: compiled code reads them in place.
+                        self.error(
+                            Diagnostic::error(
+                                format!(
+                                    "cannot modify unsized array parameter `{}` with {w}",
+                                    id.name
+                                ),
+                                e.span,
+                            )
+                            .with_span_label("unsized array parameters are read-only")
+                            .with_note(
+                                "copy the elements into a local array of a fixed size first",
+                            ),
+                        );
+                        return PlaceResult::Failed;
+                    }
                     return PlaceResult::Place(Place::local(b.id), b.ty);
                 }
                 if let Some((v, ty, role)) = self.shader_var(&id.name) {

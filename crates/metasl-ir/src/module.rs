@@ -215,13 +215,14 @@ pub enum VarRole {
 pub struct ShaderVar {
     /// Name.
     pub name: String,
-    /// Type (sized).
+    /// Type (sized, except an input's, which may be an unsized array whose elements the host gives).
     pub ty: Type,
     /// Role.
     pub role: VarRole,
     /// Where it was declared.
     pub span: Span,
-    /// An `Init` function without parameters returning `ty`; `None` means zero.
+    /// An `Init` function without parameters returning `ty` (a sized `T[k]` for an unsized input
+    /// `T[]`); `None` means zero (an unsized input: no element).
     pub default: Option<FunctionId>,
     /// The default folded to a constant when it is one (for reflection).
     pub default_value: Option<ConstValue>,

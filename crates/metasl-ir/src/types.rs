@@ -96,7 +96,7 @@ pub enum Type {
     BsdfComponents,
     /// An immutable string.
     String,
-    /// `T[N]`; `None` is an unsized array (function parameters only).
+    /// `T[N]`; `None` is an unsized array (function parameters and shader inputs only).
     Array(Box<Type>, Option<u32>),
     /// A user struct.
     Struct(StructId),

@@ -39,7 +39,8 @@ pub const MAX_ERRORS: usize = 50;
 /// lowering's inlining, and the number of out-of-line frames compiled code stacks up.
 pub const MAX_CALL_DEPTH: usize = 64;
 
-/// Most elements one array may have. Checked by sema where an array type is written (`T a[N]`).
+/// Most elements one array may have. Checked by sema where an array type is written (`T a[N]`), and
+/// by the instantiation plan (`metasl_value::plan`) for the host's elements of an unsized input array.
 pub const MAX_ARRAY_LENGTH: u32 = 65_536;
 
 /// Largest number of scalar slots one value may hold (a lane of a vector, matrix or colour, a field,

@@ -24,6 +24,9 @@
 //! - a texture input takes a file name (`Value::String`, loaded at instantiation) or a handle of the
 //!   engine's texture store (`Value::Texture`: [`TextureHandle::UNBOUND`] or a texture of that kind
 //!   in the store, anything else is an error);
+//! - an unsized input array `T name[]` takes a `Value::Array` of `T`s of any length within
+//!   `MAX_ARRAY_LENGTH` elements and `MAX_VALUE_SLOTS` scalars (an element of another type, or too many,
+//!   is an error naming the input, and the element's index); unbound, its default's elements or none;
 //! - an unbound variable starts as its default folded to a constant when the front end folded it,
 //!   as its initialiser's result otherwise, and as zero without a default; a texture input's default
 //!   is its file name, loaded at instantiation (an empty name leaves it unbound; a name that is not a

@@ -15,7 +15,7 @@
 //! | vectors, `Color`, `Color3`, `Spectrum`, matrices | lanes | contiguous lanes, matrices row-major |
 //! | structs | fields | in order, each at its own alignment |
 //! | `T[N]` | N strides | stride = size of `T` rounded up to its alignment |
-//! | `T[]` (parameters) | 16 | pointer (8) and element count (4), then padding |
+//! | `T[]` (parameters, unsized inputs) | 16 | pointer (8) and element count (4), then padding; an input's elements are the instance's |
 //!
 //! A type without arrays is *flat*: compiled code keeps it in registers, one Cranelift value per lane.
 

@@ -623,6 +623,87 @@ fn shaders_and_methods() {
     rejects(&bad, "shader variable id 9");
 }
 
+/// `a.count` of an unsized parameter or input is an `int` read of an array; unsized arrays are
+/// read-only; an unsized input's default returns a sized array of its element type.
+#[test]
+fn array_lengths_and_unsized_inputs() {
+    let unsized_float = Type::array(Type::FLOAT, None);
+    let mut f = F::new("n", Type::INT);
+    let a = f.param(unsized_float.clone(), ParamMode::In);
+    let la = f.load_as(a, unsized_float.clone());
+    let n = f.e(Expr::ArrayLength { array: la }, Type::INT);
+    f.f.body = vec![Stmt::Return(Some(n))];
+    validate(&module(vec![f.f.clone()])).unwrap();
+    assert!(crate::dump(&module(vec![f.f.clone()])).contains("v0#0.count"));
+
+    let mut bad = F { f: f.f.clone() };
+    bad.f.exprs[n.index()].ty = Type::FLOAT;
+    rejects(&module(vec![bad.f]), "array length");
+    let mut bad = F { f: f.f.clone() };
+    let one = bad.int(1);
+    bad.f.exprs[n.index()].kind = Expr::ArrayLength { array: one };
+    rejects(&module(vec![bad.f]), "length of int");
+    let mut bad = F { f: f.f.clone() };
+    let (zero, x) = (bad.int(0), bad.float(1.0));
+    let write = bad.assign(
+        Place {
+            root: PlaceRoot::Local(a),
+            path: vec![Projection::Index(zero)],
+        },
+        x,
+        None,
+    );
+    bad.f.body.insert(0, write);
+    rejects(&module(vec![bad.f]), "write into an unsized array");
+
+    // An unsized input with a default returning float[2]; `main` reads its length.
+    let mut init = F::new("S.w", Type::array(Type::FLOAT, Some(2)));
+    init.f.kind = FunctionKind::Init;
+    let (p, q) = (init.float(0.5), init.float(0.25));
+    let list = init.e(
+        Expr::Construct { args: vec![p, q] },
+        Type::array(Type::FLOAT, Some(2)),
+    );
+    init.f.body = vec![Stmt::Return(Some(list))];
+    let mut main = F::new("main", Type::Void);
+    main.f.kind = FunctionKind::Method(ShaderId(0));
+    let lw = main.e(
+        Expr::Load(Place::shader_var(ShaderVarId(0))),
+        unsized_float.clone(),
+    );
+    let len = main.e(Expr::ArrayLength { array: lw }, Type::INT);
+    let st = main.e(
+        Expr::Assign {
+            place: Place::shader_var(ShaderVarId(1)),
+            op: None,
+            value: len,
+        },
+        Type::INT,
+    );
+    main.f.body = vec![Stmt::Expr(st)];
+    let mut m = module(vec![init.f, main.f]);
+    m.shaders.push(shader(
+        "S",
+        vec![
+            shader_var(
+                "w",
+                unsized_float.clone(),
+                VarRole::Input,
+                Some(FunctionId(0)),
+            ),
+            shader_var("o", Type::INT, VarRole::Output, None),
+        ],
+        vec![FunctionId(1)],
+    ));
+    validate(&m).unwrap();
+    let mut bad = m.clone();
+    bad.shaders[0].vars[0].role = VarRole::Member;
+    rejects(&bad, "unsized array");
+    let mut bad = m.clone();
+    bad.functions[0].ret = Type::array(Type::INT, Some(2));
+    rejects(&bad, "kind Init");
+}
+
 #[test]
 fn dump_is_readable_and_stable() {
     let text = crate::dump(&module(vec![baseline().f]));

@@ -30,6 +30,10 @@ int sized_param(float a[3]) { return a.count; }
 int unsized_param() { float a[7]; return count_of(a); }
 int unsized_param_of_global() { return count_of(WEIGHTS); }
 int struct_field_named_count() { WithCount w; w.count = 9; return w.count; }
+typedef float F3[3];
+F3 make(inout int c) { c++; F3 r; return r; }
+// A sized array's `.count` is a constant: the array expression is not evaluated.
+int count_does_not_evaluate() { int c = 0; int n = make(c).count; return n * 10 + c; }
 int array_of_structs_count() { WithCount w[6]; w[2].count = 4; return w.count + w[2].count; }
 
 shader Lights {
@@ -169,6 +173,7 @@ fn count_of_locals_globals_and_parameters_agree_on_both_engines() {
         ("count_of", vec![floats(&[2.0; 300])], 300),
         ("struct_field_named_count", vec![], 9),
         ("array_of_structs_count", vec![], 10),
+        ("count_does_not_evaluate", vec![], 30),
     ] {
         let fid = crate::support::function_id(m, function);
         let a = interp.call_function(fid, &args).unwrap().0;

@@ -8,6 +8,7 @@
 mod binding;
 mod budget;
 mod conformance;
+mod dialect_arrays;
 mod dialect_preprocessor;
 mod dialect_types;
 mod differential;

@@ -167,9 +167,9 @@ fn state_following_inputs_take_the_state_of_each_call() {
         // Three lanes follow the float3 normal, the fourth keeps its default.
         ("v4", Value::Floats(vec![0.25, 0.6, 0.8, 9.0])),
         ("r", Value::Float(0.5)),
-        // A default that reads the state is evaluated once, at instantiation, against the default
-        // state (dialect section 11 asks for per-point evaluation: not yet).
-        ("sn", Value::Floats(vec![0.0, 0.0, 1.0])),
+        // A default that reads the state is evaluated per point while the input is unbound
+        // (dialect section 11).
+        ("sn", Value::Floats(vec![0.25, 0.6, 0.8])),
     ] {
         assert_eq!(a.get(m, name), Some(&want), "{name}");
         assert_eq!(b.get(name), Some(want), "{name}");

@@ -2,12 +2,14 @@
 //! `tests/conformance/`), the differential tests of the two engines over generated programs
 //! (`program_gen` is the generator, also used by the fuzz targets), the `differential` fuzz target's
 //! corpus replayed (`fuzz_corpus`), instance binding in both engines (`binding`), bounded execution
-//! (budget and interrupts) in both engines (`budget`) and the embedding-API tests;
+//! (budget and interrupts) in both engines (`budget`), the names of dialect section 11 (bare state
+//! names, built-in constants, per-point input defaults: `dialect_names`) and the embedding-API tests;
 //! `support` holds what they share. Layout and how to run one module: `docs/testing.md`.
 
 mod binding;
 mod budget;
 mod conformance;
+mod dialect_names;
 mod differential;
 mod fuzz_corpus;
 mod jit_api;

@@ -12,7 +12,7 @@ use metasl_ir::{
     ValidationError,
 };
 use metasl_runtime::{TextureStore, spectrum};
-use metasl_value::plan::{BindError, Follow, Plan, Source, runtime_texture_kind};
+use metasl_value::plan::{BindError, Follow, Plan, Refresh, Source, runtime_texture_kind};
 use metasl_value::{State, Value};
 use std::cell::{Cell, RefCell};
 use std::sync::Arc;
@@ -82,9 +82,18 @@ pub struct Instance {
     pub shader: ShaderId,
     /// One value per `Shader::vars` entry.
     pub vars: Vec<Value>,
-    /// The unbound inputs that follow a state variable (`default_to_state`), copied in before every
-    /// method call.
-    follows: Vec<Follow>,
+    /// What is redone before every method call, in order (the plan's `Binding::refresh`): unbound
+    /// inputs whose default is per point, and those that follow a state variable (`default_to_state`).
+    refresh: Vec<RefreshStep>,
+}
+
+/// One resolved step of an instance's refresh before a method call.
+#[derive(Clone, Debug, PartialEq)]
+enum RefreshStep {
+    /// Run a per-point default (an initialiser, or a method of the shader) and store it in `var`.
+    Default { var: usize, init: FunctionId },
+    /// Copy followed state lanes.
+    Follow(Follow),
 }
 
 /// Which method to call.
@@ -265,9 +274,14 @@ impl<'m> Interpreter<'m> {
                 e @ BindError::BadTexture { .. } => InterpError::BadArguments(e.to_string()),
             })?;
         let state = State::default();
-        let mut vars = Vec::with_capacity(plan.vars.len());
-        for (var, source) in plan.vars.iter().zip(&binding.sources) {
-            vars.push(match *source {
+        // Zero first: a default that is a method of the shader reads the earlier variables.
+        let mut vars: Vec<Value> = plan
+            .vars
+            .iter()
+            .map(|v| Value::zero(&v.ty, self.m))
+            .collect();
+        for (i, (var, source)) in plan.vars.iter().zip(&binding.sources).enumerate() {
+            vars[i] = match *source {
                 Source::Given(v) | Source::Constant(v) => v.clone(),
                 Source::LoadTexture { file, kind } => {
                     let handle = self
@@ -277,27 +291,44 @@ impl<'m> Interpreter<'m> {
                         .map_err(|e| InterpError::Texture(e.to_string()))?;
                     Value::Texture(handle)
                 }
-                Source::Run(init) => {
-                    self.refill_budget();
-                    self.invoke(self.m.function(init), Vec::new(), None, &state)?
-                        .0
-                }
+                Source::Run(init) => self.run_default(shader, init, &mut vars, &state)?,
                 Source::Zero => Value::zero(&var.ty, self.m),
-            });
+            };
         }
-        let follows = binding
-            .follows
+        let refresh = binding
+            .refresh
             .iter()
-            .map(|&(i, f)| {
-                let index = f.elements.and_then(|(_, index)| index).map(|j| &vars[j]);
-                f.resolve(i, index)
+            .map(|step| match *step {
+                Refresh::Default { var, init } => RefreshStep::Default { var, init },
+                Refresh::Follow { var, follow } => {
+                    let index = follow
+                        .elements
+                        .and_then(|(_, index)| index)
+                        .map(|j| &vars[j]);
+                    RefreshStep::Follow(follow.resolve(var, index))
+                }
             })
             .collect();
         Ok(Instance {
             shader,
             vars,
-            follows,
+            refresh,
         })
+    }
+
+    /// Runs a shader variable's default against `state`, with its own budget: an initialiser, or a
+    /// method of the shader (a default over earlier inputs) reading the instance's `vars`.
+    fn run_default(
+        &self,
+        shader: ShaderId,
+        init: FunctionId,
+        vars: &mut Vec<Value>,
+        state: &State,
+    ) -> R<Value> {
+        self.refill_budget();
+        let f = self.m.function(init);
+        let inst = matches!(f.kind, FunctionKind::Method(_)).then_some((shader, vars));
+        Ok(self.invoke(f, Vec::new(), inst, state)?.0)
     }
 
     /// Calls a method without parameters on an instance.
@@ -341,8 +372,14 @@ impl<'m> Interpreter<'m> {
                 "instance variables do not match the shader".into(),
             ));
         }
-        for f in &inst.follows {
-            f.apply(state, &mut inst.vars[f.var]);
+        for step in &inst.refresh {
+            match step {
+                RefreshStep::Default { var, init } => {
+                    let v = self.run_default(inst.shader, *init, &mut inst.vars, state)?;
+                    inst.vars[*var] = v;
+                }
+                RefreshStep::Follow(f) => f.apply(state, &mut inst.vars[f.var]),
+            }
         }
         self.refill_budget();
         self.host_call(

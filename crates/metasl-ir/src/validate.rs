@@ -66,7 +66,7 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
             let vloc = || format!("{}, variable `{}`", loc(), var.name);
             check_type(m, &var.ty, false, false).map_err(|e| at(vloc())(e))?;
             if let Some(init) = var.default {
-                check_init(m, init, &var.ty).map_err(|e| at(vloc())(e))?;
+                check_default(m, ShaderId(si as u32), init, &var.ty).map_err(|e| at(vloc())(e))?;
             }
             if let Some(cv) = &var.default_value
                 && !const_matches(m, &var.ty, cv)
@@ -122,6 +122,24 @@ fn check_init(m: &Module, init: FunctionId, ty: &Type) -> Res {
         ));
     }
     Ok(())
+}
+
+/// A shader variable's default: an `Init` function, or (a default that reads the shader's earlier
+/// inputs) a method of the same shader without parameters, returning `ty`.
+fn check_default(m: &Module, shader: ShaderId, init: FunctionId, ty: &Type) -> Res {
+    match m.functions.get(init.index()) {
+        Some(f) if f.kind == FunctionKind::Method(shader) => {
+            if !f.params.is_empty() || f.ret != *ty {
+                return Err(format!(
+                    "default method `{}` must be without parameters, returning {}",
+                    f.name,
+                    m.type_name(ty)
+                ));
+            }
+            Ok(())
+        }
+        _ => check_init(m, init, ty),
+    }
 }
 
 /// Whether every struct `ty` mentions has an id below `limit` (no self-containing structs).
@@ -361,7 +379,9 @@ impl<'a> FnCheck<'a> {
                     .shaders
                     .get(s.index())
                     .ok_or_else(|| whole(format!("shader id {} out of range", s.0)))?;
-                if !sh.methods.contains(&self.fi) {
+                if !sh.methods.contains(&self.fi)
+                    && !sh.vars.iter().any(|v| v.default == Some(self.fi))
+                {
                     return Err(whole(format!(
                         "not listed among the methods of shader `{}`",
                         sh.name

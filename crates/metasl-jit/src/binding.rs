@@ -3,19 +3,21 @@
 //!
 //! The plan checks the host's names and types and says, per variable, where its value comes from;
 //! here each value is produced (a folded default, an initialiser called as compiled code against the
-//! default state, a texture file loaded into the instance's store) and written at its offset of the
-//! instance layout. Inputs that follow a state variable (`default_to_state`) become byte copies from
-//! the state block, done before every call ([`Bound::from_state`]).
+//! default state, a default that is a method of the shader called with the instance block so far, a
+//! texture file loaded into the instance's store) and written at its offset of the instance layout.
+//! What the plan redoes before every call ([`Bound::refresh`]) becomes steps in the same order: calls
+//! of per-point defaults whose result is copied into their input, and byte copies from the state
+//! block for the inputs that follow a state variable (`default_to_state`).
 
 use crate::error::CallError;
-use crate::marshal::{Buffer, read_value, write_value};
+use crate::marshal::{Buffer, byte_size, read_value, write_value};
 use crate::state_block::StateBlock;
-use crate::unit::Unit;
+use crate::unit::{Unit, read_results};
 use metasl_codegen::layout::{BlockLayout, array_stride};
-use metasl_ir::{ShaderId, Type};
-use metasl_runtime::TextureStore;
+use metasl_ir::{FunctionId, FunctionKind, ShaderId, Type};
+use metasl_runtime::{MslRuntimeTable, TextureStore};
 use metasl_value::Value;
-use metasl_value::plan::{BindError, Follow, Source, runtime_texture_kind};
+use metasl_value::plan::{BindError, Follow, Refresh, Source, runtime_texture_kind};
 
 /// A new instance's variables, bound: what an [`crate::Instance`] is made of.
 pub(crate) struct Bound {
@@ -25,9 +27,35 @@ pub(crate) struct Bound {
     pub(crate) block: Buffer,
     /// The instance's textures: the host's store with the files the binding loaded.
     pub(crate) textures: TextureStore,
-    /// The unbound inputs that follow a state variable, as byte copies (instance offset, state offset,
-    /// length) done before every call.
-    pub(crate) from_state: Vec<(usize, usize, usize)>,
+    /// What is redone before every call, in order: per-point defaults and state follows.
+    pub(crate) refresh: Vec<RefreshStep>,
+}
+
+/// One step an instance does before every method call ([`Bound::refresh`]).
+#[derive(Clone, Debug)]
+pub(crate) enum RefreshStep {
+    /// An unbound input that follows a state variable: copy `len` bytes of the state block at `src`
+    /// to the instance block at `dst`.
+    Copy { dst: usize, src: usize, len: usize },
+    /// An unbound input whose default is per point: call `func` (with the instance block when
+    /// `method`) and copy its result (`len` bytes at `ret` of `args`) to the instance block at `dst`.
+    Default {
+        func: FunctionId,
+        method: bool,
+        args: Buffer,
+        ret: usize,
+        dst: usize,
+        len: usize,
+    },
+}
+
+impl RefreshStep {
+    /// Where in the instance block the step writes.
+    pub(crate) fn dst(&self) -> usize {
+        match self {
+            RefreshStep::Copy { dst, .. } | RefreshStep::Default { dst, .. } => *dst,
+        }
+    }
 }
 
 /// The JIT's error for a plan's binding error.
@@ -90,6 +118,21 @@ pub(crate) fn bind(
                 owned = Value::Texture(handle);
                 &owned
             }
+            Source::Run(init) if matches!(m.function(init).kind, FunctionKind::Method(_)) => {
+                // A default over earlier inputs: the method reads the block written so far.
+                let (mut args, _) = unit.arg_block(init, &[])?;
+                let table = MslRuntimeTable::builtin(&textures);
+                unit.run(
+                    init,
+                    &mut args,
+                    Some(&mut block),
+                    &StateBlock::new(),
+                    &table,
+                )?;
+                let f = m.function(init);
+                owned = read_results(m, f, &unit.inner.arg_layouts[init.index()], &args).0;
+                &owned
+            }
             Source::Run(init) => {
                 owned = unit.call_id(init, &[], &StateBlock::new())?.0;
                 &owned
@@ -107,29 +150,42 @@ pub(crate) fn bind(
             value,
         );
     }
-    // The index input of a per-texture-space follow is read now (bound or defaulted): inputs are constant.
+    // The index input of a per-texture-space follow is read now (bound or defaulted).
     let state_layout = BlockLayout::state(m);
-    let from_state = binding
-        .follows
-        .iter()
-        .map(|&(i, f)| {
-            let index = f
-                .elements
-                .and_then(|(_, index)| index)
-                .map(|j| read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT));
-            let follow = f.resolve(i, index.as_ref());
-            (
-                layout.offsets[i] as usize,
-                state_offset(m, &state_layout, &follow),
-                4 * follow.lanes as usize,
-            )
-        })
-        .collect();
+    let mut refresh = Vec::with_capacity(binding.refresh.len());
+    for step in &binding.refresh {
+        refresh.push(match *step {
+            Refresh::Follow { var, follow: f } => {
+                let index = f
+                    .elements
+                    .and_then(|(_, index)| index)
+                    .map(|j| read_value(m, block.bytes(), layout.offsets[j] as usize, &Type::INT));
+                let follow = f.resolve(var, index.as_ref());
+                RefreshStep::Copy {
+                    dst: layout.offsets[var] as usize,
+                    src: state_offset(m, &state_layout, &follow),
+                    len: 4 * follow.lanes as usize,
+                }
+            }
+            Refresh::Default { var, init } => {
+                let f = m.function(init);
+                let (args, _) = unit.arg_block(init, &[])?;
+                RefreshStep::Default {
+                    func: init,
+                    method: matches!(f.kind, FunctionKind::Method(_)),
+                    args,
+                    ret: unit.inner.arg_layouts[init.index()].offsets[0] as usize,
+                    dst: layout.offsets[var] as usize,
+                    len: byte_size(m, &plan.vars[var].ty),
+                }
+            }
+        });
+    }
     Ok(Bound {
         shader: sid,
         block,
         textures,
-        from_state,
+        refresh,
     })
 }
 

@@ -2,7 +2,7 @@
 //! [`MethodHandle`]) and `main()` called per shading point, outputs read by name or through
 //! [`FloatOutput`] handles, and specialisation of `main()` to the instance's input values.
 
-use crate::binding::Bound;
+use crate::binding::{Bound, RefreshStep};
 use crate::engine::build_entries_with;
 use crate::error::CallError;
 use crate::marshal::{Buffer, read_value};
@@ -46,7 +46,7 @@ impl Unit {
             shader: sid,
             block,
             textures: store,
-            from_state,
+            refresh,
         } = crate::binding::bind(self, shader, inputs, textures)?;
         let m = &self.inner.module;
         let s = &m.shaders[sid.index()];
@@ -63,7 +63,7 @@ impl Unit {
             block,
             store,
             table,
-            from_state,
+            refresh,
             main,
             scratch,
             arrays: Scratch::default(),
@@ -122,9 +122,10 @@ pub struct Instance {
     /// `main()` if the shader has one, and its argument block, so `shade` allocates nothing.
     main: Option<FunctionId>,
     scratch: Buffer,
-    /// Inputs left unbound that follow a state variable (`default_to_state`): byte copies
-    /// (instance offset, state offset, length) done before every call.
-    from_state: Vec<(usize, usize, usize)>,
+    /// What is redone before every call, in order: unbound inputs whose default is per point (the
+    /// default called, its result copied in) and those that follow a state variable
+    /// (`default_to_state`: byte copies from the state block).
+    refresh: Vec<RefreshStep>,
     /// `main()` compiled with this instance's input values as constants ([`Instance::specialize`]).
     specialized: Option<Arc<SpecializedMain>>,
     /// The address `shade` calls (the specialised or the generic `main`), 0 until first resolved: the
@@ -250,7 +251,7 @@ impl Instance {
         let unit = self.unit.clone();
         let m = &unit.inner.module;
         let (mut block, _arrays) = unit.arg_block(func, args)?;
-        self.follow_state(state);
+        self.refresh(state)?;
         unit.run(
             func,
             &mut block,
@@ -266,19 +267,51 @@ impl Instance {
         ))
     }
 
+    /// The steps done before every call: per-point defaults run against `state` (each with the whole
+    /// budget, as the interpreter runs them) and state lanes copied into inputs that follow it.
     #[inline]
-    fn follow_state(&mut self, state: &StateBlock) {
-        for &(dst, src, len) in &self.from_state {
-            self.block.bytes_mut()[dst..dst + len]
-                .copy_from_slice(&state.values.bytes()[src..src + len]);
+    fn refresh(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        for step in &mut self.refresh {
+            match step {
+                RefreshStep::Copy { dst, src, len } => {
+                    let (dst, src, len) = (*dst, *src, *len);
+                    self.block.bytes_mut()[dst..dst + len]
+                        .copy_from_slice(&state.values.bytes()[src..src + len]);
+                }
+                RefreshStep::Default {
+                    func,
+                    method,
+                    args,
+                    ret,
+                    dst,
+                    len,
+                } => {
+                    let entry = self.unit.entry(*func)?;
+                    let need = self.unit.scratch_need(*func);
+                    let instance = if *method { Some(&mut self.block) } else { None };
+                    self.unit.run_entry(
+                        entry,
+                        args,
+                        instance,
+                        state,
+                        &self.table.0,
+                        &mut self.arrays,
+                        need,
+                    )?;
+                    let (ret, dst, len) = (*ret, *dst, *len);
+                    self.block.bytes_mut()[dst..dst + len]
+                        .copy_from_slice(&args.bytes()[ret..ret + len]);
+                }
+            }
         }
+        Ok(())
     }
 
     /// Compiles `main()` again with this instance's input values as constants, and uses that code for
     /// [`Instance::shade`] from now on (done at instantiation when
     /// [`crate::EngineConfig::specialize`] is set). Inputs that follow a state variable
-    /// (`default_to_state`) and texture inputs are not folded; the results are those of the generic
-    /// code, bit for bit.
+    /// (`default_to_state`), inputs whose default is evaluated per point, and texture inputs are not
+    /// folded; the results are those of the generic code, bit for bit.
     pub fn specialize(&mut self) -> Result<(), CallError> {
         let (code, entry, scratch) = self.compile_specialized(None)?;
         self.specialized = Some(Arc::new(SpecializedMain {
@@ -321,7 +354,7 @@ impl Instance {
             .enumerate()
             .map(|(i, v)| {
                 let at = layout.offsets[i] as usize;
-                v.role == VarRole::Input && !self.from_state.iter().any(|c| c.0 == at)
+                v.role == VarRole::Input && !self.refresh.iter().any(|r| r.dst() == at)
             })
             .collect();
         let spec = Specialization {
@@ -349,7 +382,7 @@ impl Instance {
     /// Calls `main()` for one shading point (the per-point fast path: no allocation, no name lookup).
     #[inline]
     pub fn shade(&mut self, state: &StateBlock) -> Result<(), CallError> {
-        if self.shade_entry == 0 || !self.from_state.is_empty() {
+        if self.shade_entry == 0 || !self.refresh.is_empty() {
             return self.shade_prepare(state);
         }
         self.unit.run_entry(
@@ -374,7 +407,7 @@ impl Instance {
                 name: "main".into(),
             });
         };
-        self.follow_state(state);
+        self.refresh(state)?;
         if self.shade_entry == 0 {
             (self.shade_entry, self.shade_scratch) = match &self.specialized {
                 Some(spec) => (spec.entry, spec.scratch),

@@ -458,6 +458,7 @@ fn declare_globals<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                 expr: init,
                 ty,
                 texture_default: false,
+                var: None,
             });
         }
     }
@@ -762,6 +763,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                                 expr: init,
                                 ty: ty.clone(),
                                 texture_default: matches!(ty, Type::Texture(_)),
+                                var: Some((sid, shader.vars.len() as u32)),
                             });
                         }
                         shader.vars.push(var);

@@ -25,6 +25,7 @@ mod places;
 mod statements;
 
 use crate::context::{Ctx, suggest};
+use expressions::BUILTIN_CONSTANTS;
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
     Arg, Block, Expr, ExprId, ExprNode, Function, FunctionId, FunctionKind, Local, LocalId, Param,
@@ -52,6 +53,10 @@ pub(crate) enum Work<'p> {
         expr: &'p ast::Expr,
         ty: Type,
         texture_default: bool,
+        /// For a shader variable's default: the shader and the variable's index. Such a default sees
+        /// the shader's earlier inputs (dialect section 11); one that reads any becomes a method of
+        /// the shader (`FunctionKind::Method`, not listed among its methods).
+        var: Option<(ShaderId, u32)>,
     },
     /// The `eval` expression.
     Eval { id: FunctionId, expr: &'p ast::Expr },
@@ -93,6 +98,8 @@ pub(crate) struct FnLower<'c> {
     f: Function,
     scopes: Vec<HashMap<String, LocalBinding>>,
     breakables: Vec<Breakable>,
+    /// While lowering the default of shader variable `k`: `k` (only earlier inputs are in scope).
+    default_of: Option<u32>,
 }
 
 /// Whether a function writes shader variable `var` anywhere (assignment, increment or out argument).
@@ -114,6 +121,18 @@ impl<'c> FnLower<'c> {
         let shader = match (&work, sig.kind) {
             (_, FunctionKind::Method(s)) => Some(s),
             (Work::Method { shader, .. }, _) => Some(*shader),
+            (
+                Work::Init {
+                    var: Some((s, _)), ..
+                },
+                _,
+            ) => Some(*s),
+            _ => None,
+        };
+        let default_of = match &work {
+            Work::Init {
+                var: Some((_, k)), ..
+            } => Some(*k),
             _ => None,
         };
         let f = Function {
@@ -132,6 +151,7 @@ impl<'c> FnLower<'c> {
             f,
             scopes: vec![HashMap::new()],
             breakables: Vec::new(),
+            default_of,
         };
         let errors_before = lw.cx.diags.iter().filter(|d| d.is_error()).count();
         match work {
@@ -198,6 +218,15 @@ impl<'c> FnLower<'c> {
                 };
                 if let Some(v) = value {
                     lw.f.body = vec![Stmt::Return(Some(v))];
+                }
+                if let (Some(sid), Some(k)) = (lw.shader, lw.default_of)
+                    && reads_shader_vars(&lw.f)
+                {
+                    // A default over earlier inputs runs with the instance: a method of the shader
+                    // (never folded: its value depends on the binding).
+                    lw.f.kind = FunctionKind::Method(sid);
+                    lw.cx.sigs[id.index()].kind = FunctionKind::Method(sid);
+                    lw.cx.module.shaders[sid.index()].vars[k as usize].default_value = None;
                 }
             }
             Work::Eval { expr, .. } => {
@@ -267,9 +296,96 @@ impl<'c> FnLower<'c> {
             );
         }
         v.extend(self.cx.globals.keys().cloned());
+        v.extend(
+            metasl_ir::StateVar::ALL
+                .iter()
+                .map(|s| s.name().to_string()),
+        );
+        v.extend(BUILTIN_CONSTANTS.iter().map(|c| c.to_string()));
         v.push("WAVELENGTH_MIN".into());
         v.push("WAVELENGTH_MAX".into());
         v
+    }
+
+    /// Whether the body being lowered may read shader variable `v` (named by `id`): always in a
+    /// method; in the default of variable `k`, only an input declared before `k` (reported otherwise).
+    fn default_may_read(&mut self, id: &ast::Ident, v: ShaderVarId, role: VarRole) -> bool {
+        let Some(k) = self.default_of else {
+            return true;
+        };
+        let Some(sid) = self.shader else {
+            return true;
+        };
+        let sh = &self.cx.module.shaders[sid.index()];
+        let own = &sh.vars[k as usize];
+        let what = match own.role {
+            VarRole::Input => "input",
+            VarRole::Output => "output",
+            VarRole::Member => "member",
+        };
+        let (own_name, own_span) = (own.name.clone(), own.span);
+        let read = &sh.vars[v.index()];
+        let read_span = read.span;
+        let state_note = metasl_ir::StateVar::from_name(&id.name).map(|_| {
+            format!(
+                "`{0}` names the shader's variable here, which hides the state variable; write `state::{0}` to read the state",
+                id.name
+            )
+        });
+        let mut d = if own.role != VarRole::Input {
+            Diagnostic::error(
+                format!(
+                    "the default of {what} `{own_name}` reads shader variable `{}`",
+                    id.name
+                ),
+                id.span,
+            )
+            .with_span_label("not available here")
+            .with_note(
+                "only input defaults may read other inputs; assign the value in a method instead",
+            )
+        } else if v.0 == k {
+            Diagnostic::error(
+                format!("the default of input `{own_name}` reads `{own_name}` itself"),
+                id.span,
+            )
+            .with_span_label("the input being defined")
+        } else if role != VarRole::Input {
+            let r = if role == VarRole::Output {
+                "output"
+            } else {
+                "member"
+            };
+            Diagnostic::error(
+                format!("the default of input `{own_name}` reads {r} `{}`", id.name),
+                id.span,
+            )
+            .with_span_label("not an input")
+            .with_label(read_span, format!("`{}` declared here", id.name))
+            .with_note("an input's default may read the state and the inputs declared before it")
+        } else if v.0 > k {
+            Diagnostic::error(
+                format!(
+                    "the default of input `{own_name}` reads input `{}`, which is declared after it",
+                    id.name
+                ),
+                id.span,
+            )
+            .with_span_label("declared later")
+            .with_label(read_span, format!("`{}` declared here", id.name))
+            .with_label(own_span, format!("`{own_name}` declared here"))
+            .with_note(format!(
+                "inputs are set in declaration order: declare `{}` before `{own_name}`",
+                id.name
+            ))
+        } else {
+            return true;
+        };
+        if let Some(n) = state_note {
+            d = d.with_note(n);
+        }
+        self.error(d);
+        false
     }
 
     fn unknown_name(&mut self, id: &ast::Ident) {
@@ -281,6 +397,18 @@ impl<'c> FnLower<'c> {
         }
         self.error(d);
     }
+}
+
+/// Whether a lowered body reads (or names in any place) a shader variable.
+fn reads_shader_vars(f: &Function) -> bool {
+    let hits = |p: &Place| matches!(p.root, PlaceRoot::ShaderVar(_));
+    f.exprs.iter().any(|e| match &e.kind {
+        Expr::Load(p) | Expr::Assign { place: p, .. } | Expr::IncDec { place: p, .. } => hits(p),
+        Expr::Call { args, .. } | Expr::Builtin { args, .. } => {
+            args.iter().any(|a| matches!(a, Arg::Place(p) if hits(p)))
+        }
+        _ => false,
+    })
 }
 
 enum PlaceResult {

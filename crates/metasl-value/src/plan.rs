@@ -6,17 +6,22 @@
 //! Plan::new(&module)                       once per module: one ShaderPlan per shader
 //!   ShaderPlan.vars[i].fallback            what variable i starts as when the host leaves it unbound
 //!   ShaderPlan.vars[i].follow              default_to_state: the input follows a state variable
+//!   ShaderPlan.vars[i].per_point           a default over state or earlier inputs
 //!   ShaderPlan::bind(&module, inputs, &textures) -> Binding     names and types checked
 //!     Binding.sources[i]                   Given / LoadTexture / Constant / Run / Zero
 //!     Binding.follows                      the unbound inputs that follow the state per call
+//!     Binding.refresh                      what is redone before every method call, in order
 //! ```
 //!
 //! The engine then runs the sources in declaration order (an initialiser runs against the default
-//! [`State`]; a texture file is loaded into the instance's texture store and an error names the
-//! input), writes the values into its instance, and resolves each follow with [`StateFollow::resolve`]
-//! once the values are known (the index input of a per-texture-space variable is read then: inputs
-//! are constant). Before every method call the engine copies the followed state into those inputs
-//! ([`Follow::apply`] for values; the JIT copies the same lanes as bytes).
+//! [`State`], a default that is a method of the shader with the instance's values so far; a texture
+//! file is loaded into the instance's texture store and an error names the input), writes the values
+//! into its instance, and resolves each follow with [`StateFollow::resolve`] once the values are known
+//! (the index input of a per-texture-space variable is read then). Before every method call the
+//! engine does the steps of [`Binding::refresh`] in order: it runs the per-point defaults against the
+//! call's state (with the instance, for a default that is a method) and writes their results into
+//! their inputs, and copies the followed state into the inputs that follow it ([`Follow::apply`] for
+//! values; the JIT copies the same lanes as bytes).
 //!
 //! The rules (also in `docs/language.md`, section "Instances"):
 //! - only inputs can be bound; a name that is not an input of the shader is an error, and so is a
@@ -32,13 +37,18 @@
 //!   `default_to_state("state_var", "index_input")` starts as its default and, before every method
 //!   call, takes the first float lanes of that state variable (element `index_input`, clamped, of a
 //!   per-texture-space one). Float inputs and float state variables only; other annotations of that
-//!   name are ignored.
+//!   name are ignored;
+//! - an unbound input whose default reads the state (itself or through the functions it calls), or
+//!   reads an earlier input that is itself per point in this binding (unbound, with such a default or
+//!   following the state), is evaluated per point: before every method call, in declaration order
+//!   (its default first, then its `default_to_state` follow, if it has both). Other defaults that read
+//!   earlier inputs run once, at instantiation, after those inputs are set.
 
 use crate::state::State;
 use crate::value::Value;
 use metasl_ir::{
-    ConstValue, Expr, FunctionId, Literal, Module, Scalar, ShaderId, StateVar, Stmt, TextureKind,
-    Type, VarRole,
+    ConstValue, Expr, FunctionId, Literal, Module, PlaceRoot, Scalar, ShaderId, StateVar, Stmt,
+    TextureKind, Type, VarRole,
 };
 use metasl_runtime::{TextureHandle, TextureStore};
 use std::fmt;
@@ -103,6 +113,40 @@ pub struct VarPlan {
     pub fallback: Fallback,
     /// Set for an input that follows a state variable while unbound.
     pub follow: Option<StateFollow>,
+    /// Set for an input whose default reads the state or earlier inputs, so may be per point.
+    pub per_point: Option<PerPointDefault>,
+}
+
+/// An input's default that reads the state or earlier inputs: evaluated per shading point while the
+/// input is unbound, when it reads the state or an input that is itself per point.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PerPointDefault {
+    /// The default: an `Init` function, or a method of the shader when it reads shader variables.
+    pub init: FunctionId,
+    /// Whether it reads state variables (itself or in a function it calls).
+    pub reads_state: bool,
+    /// The shader variables (earlier inputs) it reads, as indices into `Shader::vars`.
+    pub reads: Vec<usize>,
+}
+
+/// One step of [`Binding::refresh`], done before every method call.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Refresh<'a> {
+    /// Run the default `init` against the call's state (with the instance when it is a method) and
+    /// store its result in variable `var`.
+    Default {
+        /// The input.
+        var: usize,
+        /// Its default.
+        init: FunctionId,
+    },
+    /// Copy the followed state lanes into variable `var` (a `default_to_state` input).
+    Follow {
+        /// The input.
+        var: usize,
+        /// What it follows.
+        follow: &'a StateFollow,
+    },
 }
 
 /// The plan of one shader: one [`VarPlan`] per `Shader::vars` entry, in declaration order.
@@ -151,6 +195,9 @@ pub struct Binding<'a> {
     pub sources: Vec<Source<'a>>,
     /// The unbound inputs that follow a state variable: (variable index, its follow).
     pub follows: Vec<(usize, &'a StateFollow)>,
+    /// What the engine redoes before every method call, in this order: per-point defaults and
+    /// follows, in declaration order of their inputs.
+    pub refresh: Vec<Refresh<'a>>,
 }
 
 /// Why the host's inputs cannot be bound.
@@ -221,17 +268,36 @@ impl ShaderPlan {
     /// The plan of shader `id` of a validated module (panics if there is no such shader).
     pub fn new(m: &Module, id: ShaderId) -> ShaderPlan {
         let s = &m.shaders[id.index()];
+        let mut state_memo = vec![None; m.functions.len()];
         let vars = s
             .vars
             .iter()
-            .map(|var| VarPlan {
-                name: var.name.clone(),
-                ty: var.ty.clone(),
-                role: var.role,
-                fallback: fallback(m, var),
-                follow: (var.role == VarRole::Input)
-                    .then(|| state_follow(s, var))
-                    .flatten(),
+            .map(|var| {
+                let fallback = fallback(m, var);
+                let per_point = match (&fallback, var.role) {
+                    (Fallback::Run(init), VarRole::Input)
+                        if !matches!(var.ty, Type::Texture(_)) =>
+                    {
+                        let reads_state = reads_state(m, *init, &mut state_memo);
+                        let reads = shader_vars_read(m, *init);
+                        (reads_state || !reads.is_empty()).then_some(PerPointDefault {
+                            init: *init,
+                            reads_state,
+                            reads,
+                        })
+                    }
+                    _ => None,
+                };
+                VarPlan {
+                    name: var.name.clone(),
+                    ty: var.ty.clone(),
+                    role: var.role,
+                    fallback,
+                    follow: (var.role == VarRole::Input)
+                        .then(|| state_follow(s, var))
+                        .flatten(),
+                    per_point,
+                }
             })
             .collect();
         ShaderPlan {
@@ -265,6 +331,9 @@ impl ShaderPlan {
         }
         let mut sources = Vec::with_capacity(self.vars.len());
         let mut follows = Vec::new();
+        let mut refresh = Vec::new();
+        // Which variables change per point in this binding.
+        let mut live = vec![false; self.vars.len()];
         for (i, var) in self.vars.iter().enumerate() {
             let given = match var.role {
                 VarRole::Input => inputs.iter().find(|(n, _)| *n == var.name).map(|(_, v)| v),
@@ -287,8 +356,19 @@ impl ShaderPlan {
                     });
                 }
                 (None, _) => {
+                    if let Some(p) = &var.per_point
+                        && (p.reads_state || p.reads.iter().any(|&j| live.get(j) == Some(&true)))
+                    {
+                        live[i] = true;
+                        refresh.push(Refresh::Default {
+                            var: i,
+                            init: p.init,
+                        });
+                    }
                     if let Some(f) = &var.follow {
+                        live[i] = true;
                         follows.push((i, f));
+                        refresh.push(Refresh::Follow { var: i, follow: f });
                     }
                     match &var.fallback {
                         Fallback::Zero => Source::Zero,
@@ -302,7 +382,11 @@ impl ShaderPlan {
             };
             sources.push(source);
         }
-        Ok(Binding { sources, follows })
+        Ok(Binding {
+            sources,
+            follows,
+            refresh,
+        })
     }
 }
 
@@ -377,6 +461,55 @@ fn const_string(m: &Module, init: FunctionId) -> Option<String> {
             _ => return None,
         }
     }
+}
+
+/// Whether function `f` reads state variables, itself or in a function it calls (memoised per
+/// function; callees come before their callers in a validated module, so the recursion ends).
+fn reads_state(m: &Module, f: FunctionId, memo: &mut Vec<Option<bool>>) -> bool {
+    if let Some(Some(known)) = memo.get(f.index()) {
+        return *known;
+    }
+    let Some(func) = m.functions.get(f.index()) else {
+        return false;
+    };
+    let mut found = false;
+    for node in &func.exprs {
+        found = match &node.kind {
+            Expr::State(_) | Expr::StateDifferential { .. } => true,
+            Expr::Call { func: callee, .. } if callee.index() < f.index() => {
+                reads_state(m, *callee, memo)
+            }
+            _ => false,
+        };
+        if found {
+            break;
+        }
+    }
+    if let Some(slot) = memo.get_mut(f.index()) {
+        *slot = Some(found);
+    }
+    found
+}
+
+/// The shader variables a default reads (a default that is a method reads earlier inputs).
+fn shader_vars_read(m: &Module, f: FunctionId) -> Vec<usize> {
+    let Some(func) = m.functions.get(f.index()) else {
+        return Vec::new();
+    };
+    let mut vars: Vec<usize> = func
+        .exprs
+        .iter()
+        .filter_map(|node| match &node.kind {
+            Expr::Load(p) => match p.root {
+                PlaceRoot::ShaderVar(v) => Some(v.index()),
+                PlaceRoot::Local(_) => None,
+            },
+            _ => None,
+        })
+        .collect();
+    vars.sort_unstable();
+    vars.dedup();
+    vars
 }
 
 /// The float lane count of a float-based type (`half` excluded).

@@ -92,6 +92,14 @@ impl FnLower<'_> {
             if self.f.kind == FunctionKind::Init
                 && matches!(self.cx.sigs[func.index()].kind, FunctionKind::Method(_))
             {
+                self.error(
+                    Diagnostic::error(
+                        format!("a default cannot call method `{}`", name.name),
+                        name.span,
+                    )
+                    .with_span_label("a method of the shader")
+                    .with_note("a default may call global functions; move the computation into a global function, or compute it in a method"),
+                );
                 return None;
             }
             return Some((

@@ -1,5 +1,5 @@
-//! Expressions: literals, names (locals, shader variables, globals, built-in constants),
-//! `state::` and `bsdf::` names, unary and binary operators, `?:` and assignment.
+//! Expressions: literals, names (locals, shader variables, globals, bare state variables, built-in
+//! constants), `state::` and `bsdf::` names, unary and binary operators, `?:` and assignment.
 
 use super::{FnLower, Typed};
 use crate::context::{GlobalName, suggest};
@@ -158,6 +158,9 @@ impl FnLower<'_> {
         }
     }
 
+    /// A bare name, looked up in order: locals and parameters, shader variables, global constants and
+    /// enum values, state variables (dialect section 11: `normal` is `state::normal` unless a
+    /// declaration shadows it), built-in constants.
     fn name(&mut self, id: &ast::Ident) -> Option<Typed> {
         if let Some(b) = self.lookup_local(&id.name).cloned() {
             if b.poisoned {
@@ -168,7 +171,10 @@ impl FnLower<'_> {
                 b.ty,
             ));
         }
-        if let Some((v, ty, _)) = self.shader_var(&id.name) {
+        if let Some((v, ty, role)) = self.shader_var(&id.name) {
+            if !self.default_may_read(id, v, role) {
+                return None;
+            }
             return Some((
                 self.push(Expr::Load(Place::shader_var(v)), ty.clone(), id.span),
                 ty,
@@ -197,6 +203,16 @@ impl FnLower<'_> {
                 ));
             }
             None => {}
+        }
+        if let Some(v) = StateVar::from_name(&id.name) {
+            let ty = v.ty();
+            return Some((self.push(Expr::State(v), ty.clone(), id.span), ty));
+        }
+        if let Some(value) = builtin_constant(&id.name) {
+            return Some((
+                self.push(Expr::Literal(Literal::Float(value)), Type::FLOAT, id.span),
+                Type::FLOAT,
+            ));
         }
         match id.name.as_str() {
             "WAVELENGTH_MIN" => {
@@ -508,6 +524,33 @@ impl FnLower<'_> {
             }
         }
     }
+}
+
+/// The names of the built-in float constants of dialect section 11 (besides `WAVELENGTH_MIN`/`_MAX`,
+/// which cannot be redeclared); a declaration of the same name shadows them.
+pub(crate) const BUILTIN_CONSTANTS: &[&str] = &[
+    "PI",
+    "TWO_PI",
+    "HALF_PI",
+    "INV_PI",
+    "PI_DIV_180",
+    "DIRAC_DELTA",
+];
+
+/// The value of a built-in constant: the float32 rounding of the exact value, computed in f64 and
+/// rounded once (`DIRAC_DELTA`, the `light_area` of a light without area, is -1).
+pub(crate) fn builtin_constant(name: &str) -> Option<f32> {
+    use std::f64::consts::PI;
+    let v = match name {
+        "PI" => PI,
+        "TWO_PI" => 2.0 * PI,
+        "HALF_PI" => PI / 2.0,
+        "INV_PI" => 1.0 / PI,
+        "PI_DIV_180" => PI / 180.0,
+        "DIRAC_DELTA" => -1.0,
+        _ => return None,
+    };
+    Some(v as f32)
 }
 
 fn float_literal(text: &str, suffix: FloatSuffix) -> Option<(Literal, Type)> {

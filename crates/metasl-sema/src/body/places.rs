@@ -2,10 +2,11 @@
 //! elements and swizzles of them, with the writability rules; reads of `a.b` and `a[i]` go through
 //! a place when the base is a variable and work on the value otherwise.
 
+use super::expressions::BUILTIN_CONSTANTS;
 use super::{FnLower, PlaceResult, Typed};
 use crate::context::{is_reserved_global, suggest};
 use metasl_diagnostics::{Diagnostic, Span};
-use metasl_ir::{Builtin, Expr, ExprId, Place, Projection, Scalar, Type, VarRole};
+use metasl_ir::{Builtin, Expr, ExprId, Place, Projection, Scalar, StateVar, Type, VarRole};
 use metasl_syntax::ast;
 
 impl FnLower<'_> {
@@ -51,6 +52,9 @@ impl FnLower<'_> {
                     return PlaceResult::Place(Place::local(b.id), b.ty);
                 }
                 if let Some((v, ty, role)) = self.shader_var(&id.name) {
+                    if !self.default_may_read(id, v, role) {
+                        return PlaceResult::Failed;
+                    }
                     if role == VarRole::Input
                         && let Some(w) = write
                     {
@@ -67,13 +71,42 @@ impl FnLower<'_> {
                     return PlaceResult::Place(Place::shader_var(v), ty);
                 }
                 if let Some(w) = write {
-                    if self.cx.globals.contains_key(&id.name) || is_reserved_global(&id.name) {
+                    if self.cx.globals.contains_key(&id.name)
+                        || is_reserved_global(&id.name)
+                        || BUILTIN_CONSTANTS.contains(&id.name.as_str())
+                    {
                         self.error(
                             Diagnostic::error(
                                 format!("cannot modify constant `{}` with {w}", id.name),
                                 e.span,
                             )
                             .with_span_label("a global constant"),
+                        );
+                        return PlaceResult::Failed;
+                    }
+                    if let Some(sv) = StateVar::from_name(&id.name) {
+                        let ty = self.tn(&sv.ty());
+                        let elem = match sv.ty() {
+                            Type::Array(e, _) => Some(self.tn(&e)),
+                            _ => None,
+                        };
+                        let hint = match elem {
+                            Some(e) => format!(
+                                "copy it into a local first, e.g. `{e} v = {}[0];`, or declare a variable of your own with another name",
+                                id.name
+                            ),
+                            None => format!(
+                                "copy it into a local first, e.g. `{ty} v = {};`, or declare a variable of your own with another name",
+                                id.name
+                            ),
+                        };
+                        self.error(
+                            Diagnostic::error(
+                                format!("cannot modify state variable `{}` with {w}", id.name),
+                                e.span,
+                            )
+                            .with_span_label("state variables are read-only")
+                            .with_note(hint),
                         );
                         return PlaceResult::Failed;
                     }

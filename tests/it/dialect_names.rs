@@ -408,7 +408,10 @@ fn writes_to_bare_state_names_and_constants_are_refused() {
         let err = compile_text(&source).expect_err(stmt);
         assert!(err.contains(message), "{stmt}: {err}");
         if !stmt.starts_with("PI") {
-            assert!(err.contains("copy it into a local first"), "{stmt}: {err}");
+            assert!(
+                err.contains("copy it into a local to change it"),
+                "{stmt}: {err}"
+            );
         }
     }
     // A local of that name is an ordinary variable.

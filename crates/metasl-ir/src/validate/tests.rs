@@ -612,6 +612,34 @@ fn shaders_and_methods() {
 
     let mut bad = m.clone();
     bad.shaders[0].vars[0].default = Some(FunctionId(1));
+    rejects(
+        &bad,
+        "default method `main` must be without parameters, returning float",
+    );
+
+    // A default over an earlier input is a method of the shader, not listed among its methods:
+    // shader S { input float k = 0.5; float j = k; ... }
+    let mut with_method_default = m.clone();
+    let mut j = F::new("j_default", Type::FLOAT);
+    j.f.kind = FunctionKind::Method(ShaderId(0));
+    let k = j.e(Expr::Load(Place::shader_var(ShaderVarId(0))), Type::FLOAT);
+    j.f.body = vec![Stmt::Return(Some(k))];
+    with_method_default.functions.push(j.f);
+    with_method_default.shaders[0].vars.push(shader_var(
+        "j",
+        Type::FLOAT,
+        VarRole::Input,
+        Some(FunctionId(2)),
+    ));
+    validate(&with_method_default).unwrap();
+    // Without being a default it must be listed.
+    let mut bad = with_method_default.clone();
+    bad.shaders[0].vars[2].default = None;
+    rejects(&bad, "not listed");
+    // A method of another shader is no default.
+    let mut bad = with_method_default.clone();
+    bad.functions[2].kind = FunctionKind::Method(ShaderId(1));
+    bad.shaders.push(shader("T", Vec::new(), Vec::new()));
     rejects(&bad, "kind Init");
 
     let mut bad = m.clone();

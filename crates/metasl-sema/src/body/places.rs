@@ -92,11 +92,11 @@ impl FnLower<'_> {
                         };
                         let hint = match elem {
                             Some(e) => format!(
-                                "copy it into a local first, e.g. `{e} v = {}[0];`, or declare a variable of your own with another name",
+                                "copy it into a local to change it: `{e} v = {}[0];`",
                                 id.name
                             ),
                             None => format!(
-                                "copy it into a local first, e.g. `{ty} v = {};`, or declare a variable of your own with another name",
+                                "copy it into a local to change it: `{ty} v = {0};` (a local may take its name: `{ty} {0} = {0};` hides the state variable from there on)",
                                 id.name
                             ),
                         };

@@ -613,3 +613,43 @@ fn defaults_reading_later_inputs_themselves_or_outputs_are_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn defaults_over_state_following_inputs_are_per_point_after_the_follow() {
+    let source = r#"
+shader Q {
+  input:
+    float3 n = float3(5) { default_to_state("normal"); };
+    float3 twice = n * 2.0;
+    float3 both = float3(7) * ray_length { default_to_state("direction"); };
+  output:
+    float3 o_twice; float3 o_both;
+  void main() { o_twice = twice; o_both = both; }
+};
+"#;
+    let m = compile_text(source).unwrap_or_else(|d| panic!("{d}"));
+    let states = [full_state(13), full_state(14)];
+    let runs = run_module(&m, "Q", &[], &states, |_, _, _| {});
+    for (inst, state) in runs.iter().zip(&states) {
+        let n = floats(state.get(StateVar::Normal));
+        assert_eq!(
+            floats(inst.get(&m, "o_twice").unwrap()),
+            n.iter().map(|x| x * 2.0).collect::<Vec<_>>(),
+            "the default reads the followed value of this call"
+        );
+        // The default runs first, then the follow overwrites its lanes.
+        assert_eq!(inst.get(&m, "o_both"), Some(state.get(StateVar::Direction)));
+    }
+    // Bound, `n` is constant and so is `twice`.
+    let runs = run_module(
+        &m,
+        "Q",
+        &[("n", Value::Floats(vec![1.0, 2.0, 3.0]))],
+        &states,
+        |_, _, _| {},
+    );
+    assert_eq!(
+        floats(runs[1].get(&m, "o_twice").unwrap()),
+        vec![2.0, 4.0, 6.0]
+    );
+}

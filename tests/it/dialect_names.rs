@@ -653,3 +653,57 @@ shader Q {
         vec![2.0, 4.0, 6.0]
     );
 }
+
+#[test]
+fn per_point_defaults_spend_the_same_units_in_both_engines() {
+    // `loop_sum` spends one unit on entry and one per back edge; the default `s` is an initialiser
+    // (no check point of its own), `t` reads an input so is a method (one check point).
+    let source = r#"
+float loop_sum(float x) { float a = 0; for (int i = 0; i < 5; i++) { a += x; } return a; }
+shader B {
+  input:
+    float s = loop_sum(ray_length);
+    float t = loop_sum(s);
+  output:
+    float o;
+  void main() { o = s + t; }
+};
+"#;
+    let m = compile_text(source).unwrap_or_else(|d| panic!("{d}"));
+    let unit = crate::support::checked_engine()
+        .compile_module(m.clone())
+        .unwrap();
+    let sid = m.find_shader("B").unwrap();
+    let state = full_state(15);
+    let mut outcomes = Vec::new();
+    for budget in 0..12u64 {
+        let interp = Interpreter::with_options(
+            &m,
+            metasl::interp::Options {
+                budget: Some(budget),
+                interrupt: None,
+            },
+            Default::default(),
+        )
+        .unwrap();
+        // Each default (at instantiation and per point) and each call get the whole budget.
+        let a = interp.instantiate(sid, &[]).map(|mut inst| {
+            let r = interp.call_method(&mut inst, Method::Name("main"), &state);
+            (r.is_ok(), inst.get(&m, "o").cloned())
+        });
+        let b = unit
+            .with_budget(budget)
+            .unwrap()
+            .instantiate("B", &[])
+            .map(|mut inst| {
+                let r = inst.shade(&StateBlock::from_state(&state));
+                (r.is_ok(), inst.get("o"))
+            });
+        let (a, b) = (a.map_err(|_| ()), b.map_err(|_| ()));
+        assert_eq!(a, b, "budget {budget}");
+        outcomes.push(a);
+    }
+    // Some budgets fail, the larger ones complete.
+    assert!(outcomes.iter().any(|o| !matches!(o, Ok((true, _)))));
+    assert!(matches!(outcomes.last(), Some(Ok((true, _)))));
+}

@@ -1,14 +1,18 @@
 //! The integration tests of the `metasl` facade, one binary: the conformance suite (data in
 //! `tests/conformance/`), the differential tests of the two engines over generated programs
 //! (`program_gen` is the generator, also used by the fuzz targets), the `differential` fuzz target's
-//! corpus replayed (`fuzz_corpus`), dialect section 11's type rules on both engines (`dialect_types`), instance binding in both engines (`binding`), bounded execution
 //! (budget and interrupts) in both engines (`budget`) and the embedding-API tests;
+//! (budget and interrupts) in both engines (`budget`), the names of dialect section 11 (bare state
+//! corpus replayed (`fuzz_corpus`), dialect section 11's type rules on both engines (`dialect_types`), instance binding in both engines (`binding`), bounded execution
+//! corpus replayed (`fuzz_corpus`), instance binding in both engines (`binding`), bounded execution
+//! names, built-in constants, per-point input defaults: `dialect_names`) and the embedding-API tests;
 //! `support` holds what they share. Layout and how to run one module: `docs/testing.md`.
 
 mod binding;
 mod budget;
 mod conformance;
 mod dialect_arrays;
+mod dialect_names;
 mod dialect_preprocessor;
 mod dialect_types;
 mod differential;

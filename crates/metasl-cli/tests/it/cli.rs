@@ -2,7 +2,8 @@
 //! `--quiet`, `--format json` (one JSON object per diagnostic), several files in one run, `-I`
 //! import folders, `eval` value printing and `--file` scope, `eval` under its budget (the default stops
 //! an endless loop, `--budget N|none`, both engines alike), `emit-ir`, and that every shader in
-//! `examples/` checks cleanly and lowers to IR.
+//! `examples/` and `examples/library/` checks cleanly (the library's headers through the shaders that
+//! include them) and lowers to IR.
 
 use serde_json::Value;
 use std::fs;
@@ -722,13 +723,62 @@ fn examples_lower_to_ir() {
 #[test]
 fn examples_readme_describes_every_example() {
     let readme = fs::read_to_string(examples_dir().join("README.md")).expect("examples/README.md");
+    let library = library_dir();
+    let library_readme =
+        fs::read_to_string(library.join("README.md")).expect("examples/library/README.md");
     for f in example_files() {
-        let rel = relative(&f);
+        // The library's files are described in its own README, by their path in that folder.
+        let (readme, rel, which) = match f.strip_prefix(&library) {
+            Ok(rel) => (
+                &library_readme,
+                rel.to_str().unwrap().to_string(),
+                "library/README.md",
+            ),
+            Err(_) => (&readme, relative(&f), "README.md"),
+        };
         assert!(
             readme.contains(&format!("`{rel}`")),
-            "README.md does not describe {rel}"
+            "{which} does not describe {rel}"
         );
     }
+    // The headers the library's shaders include, too.
+    for e in fs::read_dir(library.join("include")).unwrap() {
+        let rel = format!("include/{}", e.unwrap().file_name().to_str().unwrap());
+        assert!(
+            library_readme.contains(&format!("`{rel}`")),
+            "library/README.md does not describe {rel}"
+        );
+    }
+}
+
+fn library_dir() -> PathBuf {
+    examples_dir().join("library")
+}
+
+/// `metaslc check *.msl` in `examples/library/`, as its README runs it: the shaders of the dialect of
+/// section 11 check without a diagnostic, each alone and all at once, and with them the headers they
+/// include.
+#[test]
+fn library_examples_check_cleanly() {
+    let dir = library_dir();
+    let mut files: Vec<String> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "msl"))
+        .map(|p| p.file_name().unwrap().to_str().unwrap().to_string())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 8, "only {} library shaders", files.len());
+    for f in &files {
+        let out = metaslc(&["check", f], &dir);
+        assert_eq!(code(&out), 0, "library/{f}:\n{}", stderr(&out));
+        assert_eq!(stderr(&out), "", "library/{f}: no warnings either");
+    }
+    let mut args = vec!["check"];
+    args.extend(files.iter().map(String::as_str));
+    let out = metaslc(&args, &dir);
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    assert_eq!(stderr(&out), "");
 }
 
 #[test]

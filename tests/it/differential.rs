@@ -186,12 +186,28 @@ fn generator_produces_valid_programs_with_every_construct() {
         "(0.0 / 0.0)",
         "-2147483648",
         "else",
+        "state::",
     ] {
         assert!(
             seen.contains(needle),
             "no generated program contains `{needle}`"
         );
     }
+    // State variables read by their bare names (dialect section 11), not only as `state::NAME`.
+    let bare_state = [
+        "ray_length",
+        "dot_nd",
+        "raster",
+        "direction",
+        "origin",
+        "near_clip",
+    ]
+    .iter()
+    .any(|n| seen.matches(n).count() > seen.matches(&format!("state::{n}")).count());
+    assert!(
+        bare_state,
+        "no generated program reads a state variable by its bare name"
+    );
     // The component-wise `?:` of dialect section 11 (its IR node).
     assert!(
         ir_seen.contains("select_lanes("),

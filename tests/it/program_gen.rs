@@ -5,7 +5,7 @@
 //!
 //! What the generator covers: expression trees over `bool`, `int`, `int2..4`, `float`, `float2..4`
 //! (literals including `0`, `-0`, NaN as `0.0 / 0.0`, infinities, huge and tiny values, `INT_MIN`,
-//! `INT_MAX`; parameters; locals; arithmetic with int `/` and `%` by zero and `INT_MIN / -1`; shifts;
+//! `INT_MAX`; parameters; locals; state variables read bare or as `state::NAME`; arithmetic with int `/` and `%` by zero and `INT_MIN / -1`; shifts;
 //! bit operations; comparisons; `?:` (also component-wise with a `boolN` condition and a scalar operand);
 //! `&&`/`||`/`^^`; swizzles including scalar swizzles; constructors;
 //! conversions `int(x)`, `float(i)`, `bool(x)`; implicit int-to-float conversion and scalar broadcast
@@ -379,7 +379,45 @@ impl Gen {
                 }
                 self.literal(ty)
             }
+            7 => self.state_read(ty),
             _ => self.literal(ty),
+        }
+    }
+
+    /// A state variable of type `ty` read by its bare name (dialect section 11) or as `state::NAME`;
+    /// the engines read the same default state. A literal when no state variable has that type.
+    fn state_read(&mut self, ty: Ty) -> E {
+        const FLOAT1: &[&str] = &[
+            "dot_nd",
+            "ray_length",
+            "near_clip",
+            "far_clip",
+            "aspect_ratio",
+        ];
+        const FLOAT2: &[&str] = &["raster"];
+        const FLOAT3: &[&str] = &[
+            "normal",
+            "geometry_normal",
+            "direction",
+            "origin",
+            "position",
+        ];
+        const FLOAT4: &[&str] = &["texture_coordinate[0]", "texture_coordinate[3]"];
+        const INT1: &[&str] = &["image_x_resolution", "image_y_resolution", "window_left"];
+        let names = match (ty.k, ty.n) {
+            (K::Float, 1) => FLOAT1,
+            (K::Float, 2) => FLOAT2,
+            (K::Float, 3) => FLOAT3,
+            (K::Float, 4) => FLOAT4,
+            (K::Int, 1) => INT1,
+            _ => return self.literal(ty),
+        };
+        let name = names[self.pick(names.len())];
+        let prefix = if self.pick(2) == 0 { "" } else { "state::" };
+        E {
+            s: format!("{prefix}{name}"),
+            ty,
+            approx: None,
         }
     }
 

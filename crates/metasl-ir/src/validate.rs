@@ -80,7 +80,8 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
                 _ => var.ty.clone(),
             };
             if let Some(init) = var.default {
-                check_default(m, ShaderId(si as u32), init, &default_ty).map_err(|e| at(vloc())(e))?;
+                check_default(m, ShaderId(si as u32), init, &default_ty)
+                    .map_err(|e| at(vloc())(e))?;
             }
             if let Some(cv) = &var.default_value
                 && !const_matches(m, &default_ty, cv)

@@ -6,7 +6,9 @@ use super::expressions::BUILTIN_CONSTANTS;
 use super::{FnLower, PlaceResult, Typed};
 use crate::context::{is_reserved_global, suggest};
 use metasl_diagnostics::{Diagnostic, Span};
-use metasl_ir::{Builtin, Expr, ExprId, Literal, Place, Projection, Scalar, StateVar, Type, VarRole};
+use metasl_ir::{
+    Builtin, Expr, ExprId, Literal, Place, Projection, Scalar, StateVar, Type, VarRole,
+};
 use metasl_syntax::ast;
 
 impl FnLower<'_> {

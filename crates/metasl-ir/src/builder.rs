@@ -7,7 +7,8 @@ use crate::expr::{Arg, BinaryOp, Expr, ExprId, ExprNode, Literal, Place, Stmt};
 use crate::ids::FunctionId;
 use crate::ids::LocalId;
 use crate::module::{
-    Function, FunctionKind, Local, Module, Param, ParamMode, Shader, ShaderKind, ShaderVar, VarRole,
+    Function, FunctionKind, Local, Module, Param, ParamMode, Shader, ShaderKind, ShaderType,
+    ShaderVar, VarRole,
 };
 use crate::types::Type;
 use metasl_diagnostics::Span;
@@ -135,6 +136,9 @@ pub fn shader(name: &str, vars: Vec<ShaderVar>, methods: Vec<FunctionId>) -> Sha
         vars,
         methods,
         annotations: Vec::new(),
+        shader_type: ShaderType::Surface,
+        base: None,
+        brdf_outputs: Vec::new(),
         span: Span::default(),
     }
 }

@@ -47,6 +47,7 @@ pub fn dump(m: &Module) -> String {
             ShaderKind::Shader => "shader",
             ShaderKind::Bsdf => "bsdf",
             ShaderKind::Technique => "technique",
+            ShaderKind::Brdf => "brdf",
         };
         let _ = writeln!(
             out,

@@ -28,8 +28,8 @@ pub use expr::{
 };
 pub use ids::{EnumId, ExprId, FunctionId, GlobalId, LocalId, ShaderId, ShaderVarId, StructId};
 pub use module::{
-    Annotation, ConstValue, EnumDef, Field, Function, FunctionKind, GlobalConst, Local, Module,
-    Param, ParamMode, Shader, ShaderKind, ShaderVar, StructDef, VarRole,
+    Annotation, BrdfOutput, ConstValue, EnumDef, Field, Function, FunctionKind, GlobalConst, Local,
+    Module, Param, ParamMode, Shader, ShaderKind, ShaderType, ShaderVar, StructDef, VarRole,
 };
 pub use state::{
     MAX_TEXTURE_SPACES, SPECTRUM_SAMPLES, StateVar, WAVELENGTH_MAX, WAVELENGTH_MIN, bsdf,

@@ -180,6 +180,69 @@ pub enum ShaderKind {
     Bsdf,
     /// `technique`
     Technique,
+    /// `brdf` (MetaSL 1.0): a shading block whose `Brdf` outputs name host BRDFs.
+    Brdf,
+}
+
+/// What a renderer uses a shader for: its `shader_type("...")` annotation (default `Surface`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ShaderType {
+    /// `"surface"` (the default).
+    #[default]
+    Surface,
+    /// `"light"`.
+    Light,
+    /// `"environment"`.
+    Environment,
+    /// `"volume"`.
+    Volume,
+    /// `"displace"`.
+    Displace,
+    /// `"lens"`.
+    Lens,
+}
+
+impl ShaderType {
+    /// Every shader type, in the order the dialect lists them.
+    pub const ALL: [ShaderType; 6] = [
+        ShaderType::Surface,
+        ShaderType::Light,
+        ShaderType::Environment,
+        ShaderType::Volume,
+        ShaderType::Displace,
+        ShaderType::Lens,
+    ];
+
+    /// The spelling in `shader_type("...")`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShaderType::Surface => "surface",
+            ShaderType::Light => "light",
+            ShaderType::Environment => "environment",
+            ShaderType::Volume => "volume",
+            ShaderType::Displace => "displace",
+            ShaderType::Lens => "lens",
+        }
+    }
+
+    /// The shader type spelled `name`, if it is one.
+    pub fn from_name(name: &str) -> Option<ShaderType> {
+        ShaderType::ALL.into_iter().find(|t| t.name() == name)
+    }
+}
+
+/// An output of type `Brdf`: opaque (no method reads or writes it), it names the host BRDF the
+/// renderer evaluates for the shader through its `brdf_type("...")` annotation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BrdfOutput {
+    /// Name.
+    pub name: String,
+    /// The `brdf_type` annotation's argument: which host BRDF.
+    pub brdf_type: String,
+    /// All annotations of the output, `brdf_type` included.
+    pub annotations: Vec<Annotation>,
+    /// Where it was declared.
+    pub span: Span,
 }
 
 /// A shader declaration: its variables live in each instance.
@@ -193,8 +256,15 @@ pub struct Shader {
     pub vars: Vec<ShaderVar>,
     /// Methods (functions of kind `Method(this shader)`).
     pub methods: Vec<FunctionId>,
-    /// Annotations on the declaration.
+    /// Annotations on the declaration (a derived shader's: its base's, then its own; an own
+    /// annotation replaces the base's of the same name).
     pub annotations: Vec<Annotation>,
+    /// What the renderer uses it for (`shader_type` annotation; inherited from the base).
+    pub shader_type: ShaderType,
+    /// The base shader (`shader B : A`), declared before this one.
+    pub base: Option<ShaderId>,
+    /// Outputs of type `Brdf`, which are not variables.
+    pub brdf_outputs: Vec<BrdfOutput>,
     /// Where it was declared.
     pub span: Span,
 }

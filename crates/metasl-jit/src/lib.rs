@@ -45,7 +45,7 @@ pub use metasl_ir::{StateVar, Type};
 /// Textures a host makes or loads itself and binds with [`Unit::instantiate_with_textures`].
 pub use metasl_runtime::{Texture, TextureHandle, TextureKind, TextureStore};
 pub use metasl_value::Value;
-pub use reflection::{FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
+pub use reflection::{EnumInfo, FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
 pub use state_block::{StateBlock, state_layout};
 pub use unit::{FunctionHandle, Unit};
 

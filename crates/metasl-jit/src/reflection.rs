@@ -5,7 +5,9 @@
 //! enums, which it shows by id (`struct#0`): [`Unit::type_name`] spells those by name too.
 
 use crate::unit::Unit;
-use metasl_ir::{ConstValue, FunctionKind, ParamMode, ShaderKind, Type, VarRole};
+use metasl_ir::{
+    BrdfOutput, ConstValue, FunctionKind, Module, ParamMode, ShaderKind, ShaderType, Type, VarRole,
+};
 
 /// A parameter of a function, as reflection shows it.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,6 +42,31 @@ pub struct VarInfo {
     pub default: Option<ConstValue>,
     /// Annotations with their constant arguments.
     pub annotations: Vec<metasl_ir::Annotation>,
+    /// For a variable of an enum type: the enum's name and enumerators.
+    pub enum_type: Option<EnumInfo>,
+}
+
+impl VarInfo {
+    /// The name of the enumerator the default is, for an enum variable with a constant default.
+    pub fn default_enumerator(&self) -> Option<&str> {
+        let (Some(e), Some(ConstValue::Int(v))) = (&self.enum_type, &self.default) else {
+            return None;
+        };
+        e.enumerators
+            .iter()
+            .find(|(_, x)| x == v)
+            .map(|(n, _)| n.as_str())
+    }
+}
+
+/// An enum type as reflection shows it. A host binds an enum input with `Value::Int` of an
+/// enumerator's value (the text form `parse_value` also takes the enumerator's name).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnumInfo {
+    /// The enum's name (an enum declared in a shader's `input:` is named without the shader).
+    pub name: String,
+    /// Enumerator names and values, in declaration order.
+    pub enumerators: Vec<(String, i32)>,
 }
 
 /// A shader, BSDF or technique.
@@ -57,8 +84,25 @@ pub struct ShaderInfo {
     pub members: Vec<VarInfo>,
     /// Method signatures.
     pub methods: Vec<FunctionInfo>,
-    /// Shader-level annotations.
+    /// Shader-level annotations (a derived shader's include those it inherits).
     pub annotations: Vec<metasl_ir::Annotation>,
+    /// The `shader_type` annotation's value (`Surface` when none; inherited from the base).
+    pub shader_type: ShaderType,
+    /// The base shader's name (`shader B : A`), whose inputs, outputs, members and methods this
+    /// shader's lists include.
+    pub base: Option<String>,
+    /// Outputs of the opaque type `Brdf`, each naming a host BRDF (`brdf_type`); they are not among
+    /// `outputs`, since no method writes them.
+    pub brdf_outputs: Vec<BrdfOutput>,
+}
+
+fn enum_info(m: &Module, ty: &Type) -> Option<EnumInfo> {
+    let Type::Enum(id) = ty else { return None };
+    let e = m.enums.get(id.index())?;
+    Some(EnumInfo {
+        name: e.name.clone(),
+        enumerators: e.variants.clone(),
+    })
 }
 
 fn function_info(f: &metasl_ir::Function) -> FunctionInfo {
@@ -108,6 +152,7 @@ impl Unit {
                             ty: v.ty.clone(),
                             default: v.default_value.clone(),
                             annotations: v.annotations.clone(),
+                            enum_type: enum_info(m, &v.ty),
                         })
                         .collect()
                 };
@@ -123,6 +168,9 @@ impl Unit {
                         .map(|id| function_info(m.function(*id)))
                         .collect(),
                     annotations: s.annotations.clone(),
+                    shader_type: s.shader_type,
+                    base: s.base.map(|b| m.shaders[b.index()].name.clone()),
+                    brdf_outputs: s.brdf_outputs.clone(),
                 }
             })
             .collect()

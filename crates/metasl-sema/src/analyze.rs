@@ -20,7 +20,9 @@ use metasl_ir::{
     Type, VarRole,
 };
 use metasl_syntax::{Program, ast};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
+
+mod shaders;
 
 fn annotations(cx: &mut Ctx, anns: &[ast::Annotation]) -> Vec<Annotation> {
     let mut out = Vec::new();
@@ -57,6 +59,10 @@ pub(crate) fn run(
     let (module, eval, mut diags) = run_unsorted(program, eval, options);
     // Declarations are checked before bodies; authors read diagnostics top to bottom.
     diags.sort_by_key(|d| d.span.map(|s| (s.file, s.start)));
+    // A derived shader lowers its own copies of its base's methods and defaults: what they report
+    // is reported once.
+    let mut seen = HashSet::new();
+    diags.retain(|d| seen.insert((d.span, d.severity, d.message.clone())));
     (module, eval, diags)
 }
 
@@ -76,6 +82,8 @@ fn run_unsorted(
         bodies: Vec::new(),
         methods: Vec::new(),
         const_ints: HashMap::new(),
+        shader_scopes: Vec::new(),
+        init_scopes: HashMap::new(),
     };
     let items: Vec<&ast::Item> = program
         .files
@@ -106,7 +114,18 @@ fn run_unsorted(
 
     for w in work {
         let id = w.id();
+        // A shader's methods and defaults see the types declared in its body.
+        let scope = match &w {
+            Work::Method { shader, .. } => Some(*shader),
+            _ => cx.init_scopes.get(&id).copied(),
+        };
+        if let Some(s) = scope {
+            shaders::enter(&mut cx, s);
+        }
         let f = FnLower::lower(&mut cx, w);
+        if let Some(s) = scope {
+            shaders::leave(&mut cx, s);
+        }
         cx.bodies[id.index()] = f;
     }
     if has_errors(&cx.diags) {
@@ -317,9 +336,15 @@ fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
         }
         cx.module.structs[id.index()].fields = fields;
     }
+    check_structs(cx, 0);
+}
+
+/// Refuses the structs from `first` on that contain themselves or are too large (clearing their
+/// fields, so later checks see finite sizes).
+fn check_structs(cx: &mut Ctx, first: usize) {
     // A struct that contains itself (directly or through others) has no finite size.
     let n = cx.module.structs.len();
-    for start in 0..n {
+    for start in first..n {
         let mut stack = vec![StructId(start as u32)];
         let mut seen = vec![false; n];
         while let Some(s) = stack.pop() {
@@ -350,7 +375,7 @@ fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
         }
     }
     // Now that no struct contains itself, every struct has a size: one past the limit no engine holds.
-    for i in 0..n {
+    for i in first..n {
         let slots = slot_count(&cx.module, &Type::Struct(StructId(i as u32)));
         if slots > MAX_VALUE_SLOTS {
             let def = &cx.module.structs[i];
@@ -630,6 +655,8 @@ fn declare_functions<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<W
 }
 
 fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
+    // Per declared shader, what a shader derived from it starts with.
+    let mut declared: Vec<shaders::Declared<'p>> = Vec::new();
     for item in items {
         let ast::Item::Shader(s) = item else { continue };
         if let Some(prev) = global_name_taken(cx, &s.name.name).or_else(|| {
@@ -642,37 +669,47 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
             duplicate(cx, "name", &s.name, prev);
             continue;
         }
-        if let Some(base) = &s.base {
-            cx.error(
-                Diagnostic::warning(
-                    format!(
-                        "base `{}` is ignored: shader inheritance is not supported",
-                        base.name
-                    ),
-                    base.span,
-                )
-                .with_span_label("ignored"),
-            );
-        }
-        let sid = ShaderId(cx.module.shaders.len() as u32);
         let kind = match s.kind {
             ast::ShaderKind::Shader => ShaderKind::Shader,
             ast::ShaderKind::Bsdf => ShaderKind::Bsdf,
             ast::ShaderKind::Technique => ShaderKind::Technique,
+            ast::ShaderKind::Brdf => ShaderKind::Brdf,
         };
-        let shader_annotations = annotations(cx, &s.annotations);
+        if shaders::later_bsdf_method(cx, s) {
+            continue;
+        }
+        let Ok(base) = shaders::base_of(cx, s, kind, items) else {
+            continue;
+        };
+        let sid = ShaderId(cx.module.shaders.len() as u32);
+        let (shader_annotations, shader_type) = shaders::shader_annotations(cx, s, base);
         let mut shader = Shader {
             name: s.name.name.clone(),
             kind,
             vars: Vec::new(),
             methods: Vec::new(),
             annotations: shader_annotations,
+            shader_type,
+            base,
+            brdf_outputs: Vec::new(),
             span: s.span,
         };
+        // A derived shader starts with its base's declarations, lowered again as its own.
+        let inherited = base
+            .map(|b| declared[b.index()].clone())
+            .unwrap_or_default();
+        let base_name = base.map(|b| cx.module.shaders[b.index()].name.clone());
+        let scope = base.map_or_else(Default::default, |b| cx.shader_scopes[b.index()].clone());
+        cx.shader_scopes.push(scope);
+        shaders::enter(cx, sid);
+        shaders::declare_scope(cx, sid, s);
+        let inherited_vars = inherited.vars.len();
+        let mut own = shaders::Declared::default();
         let mut var_spans: HashMap<String, Span> = HashMap::new();
         let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
-        let mut method_work = Vec::new();
-        for m in &s.members {
+        let mut method_work = inherited.methods.clone();
+        for (mi, m) in inherited.vars.iter().copied().chain(&s.members).enumerate() {
+            let from_base = mi < inherited_vars;
             match m {
                 ast::ShaderMember::Var(section, decl) => {
                     let role = match section {
@@ -689,7 +726,18 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                             .with_span_label("remove `const`"),
                         );
                     }
+                    own.vars.push(m);
                     for d in &decl.declarators {
+                        if shaders::is_brdf(cx, &decl.ty) {
+                            if let Some(prev) = var_spans.get(&d.name.name) {
+                                let prev = *prev;
+                                shaders::duplicate_var(cx, &d.name, prev, None);
+                            } else if let Some(out) = shaders::brdf_output(cx, role, d) {
+                                var_spans.insert(d.name.name.clone(), d.name.span);
+                                shader.brdf_outputs.push(out);
+                            }
+                            continue;
+                        }
                         let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
                             continue;
                         };
@@ -714,7 +762,14 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                         }
                         if let Some(prev) = var_spans.get(&d.name.name) {
                             let prev = *prev;
-                            duplicate(cx, "shader variable", &d.name, prev);
+                            let by_base = inherited_vars > 0
+                                && !from_base
+                                && inherited.vars.iter().any(|v| {
+                                    matches!(v, ast::ShaderMember::Var(_, x)
+                                        if x.declarators.iter().any(|y| y.name.span == prev))
+                                });
+                            let b = base_name.as_deref().filter(|_| by_base);
+                            shaders::duplicate_var(cx, &d.name, prev, b);
                             continue;
                         }
                         if role == VarRole::Output && d.init.is_some() {
@@ -756,6 +811,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                                 },
                             );
                             var.default = Some(id);
+                            cx.init_scopes.insert(id, sid);
                             var.default_value = fold_value(init, cx).and_then(|v| coerce(v, &ty));
                             work.push(Work::Init {
                                 id,
@@ -768,15 +824,25 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                     }
                 }
                 ast::ShaderMember::Method(f) => method_work.push(f),
+                ast::ShaderMember::Struct(_)
+                | ast::ShaderMember::Enum(_)
+                | ast::ShaderMember::Typedef(_) => {}
             }
         }
-        for f in method_work {
-            let Some(ret) = cx.resolve_type(&f.ret, &[], false) else {
-                continue;
-            };
-            let Some(params) = resolve_params(cx, f) else {
-                continue;
-            };
+        let base_shader = base.map(|b| cx.module.shaders[b.index()].clone());
+        let resolved = shaders::resolve_methods(
+            cx,
+            &method_work,
+            inherited.methods.len(),
+            base_shader.as_ref(),
+        );
+        for shaders::ResolvedMethod {
+            def: f,
+            ret,
+            params,
+        } in resolved
+        {
+            own.methods.push(f);
             if f.body.is_none() {
                 cx.error(
                     Diagnostic::error(
@@ -838,8 +904,10 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                 def: f,
             });
         }
+        shaders::leave(cx, sid);
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
+        declared.push(own);
     }
 }
 

@@ -273,6 +273,26 @@ impl<'c> FnLower<'c> {
     }
 
     fn unknown_name(&mut self, id: &ast::Ident) {
+        // A `Brdf` output is no variable: methods can do nothing with it.
+        if let Some(out) = self.shader.and_then(|s| {
+            self.cx.module.shaders[s.index()]
+                .brdf_outputs
+                .iter()
+                .find(|o| o.name == id.name)
+        }) {
+            let d = Diagnostic::error(
+                format!(
+                    "`{}` is a `Brdf` output, which a method cannot read or write",
+                    id.name
+                ),
+                id.span,
+            )
+            .with_span_label("opaque `Brdf`")
+            .with_label(out.span, format!("names the host BRDF \"{}\"", out.brdf_type))
+            .with_note("the renderer evaluates the BRDF the output names; methods compute the block's other outputs");
+            self.error(d);
+            return;
+        }
         let mut d = Diagnostic::error(format!("unknown name `{}`", id.name), id.span)
             .with_span_label("not found in this scope");
         let names = self.visible_names();

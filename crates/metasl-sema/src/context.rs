@@ -58,6 +58,14 @@ impl FnSig {
     }
 }
 
+/// The types and enumerators declared in a shader's body (and its bases'), visible only while that
+/// shader's declarations and bodies are analysed (`analyze::shaders`).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ShaderScope {
+    pub types: Vec<(String, (Type, Span))>,
+    pub names: Vec<(String, (GlobalName, Span))>,
+}
+
 /// Everything the analysis of one program shares.
 pub(crate) struct Ctx {
     pub diags: Vec<Diagnostic>,
@@ -71,6 +79,10 @@ pub(crate) struct Ctx {
     pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
     /// Integer values of global consts that fold (for array sizes and case labels).
     pub const_ints: HashMap<String, i64>,
+    /// Per shader (`ShaderId` indexes it): the types declared in its body and its bases'.
+    pub shader_scopes: Vec<ShaderScope>,
+    /// The shader whose scope a shader variable's default initialiser is analysed in.
+    pub init_scopes: HashMap<FunctionId, metasl_ir::ShaderId>,
 }
 
 impl ConstEnv for Ctx {

@@ -197,6 +197,9 @@ pub enum ShaderKind {
     Bsdf,
     /// `technique`.
     Technique,
+    /// `brdf` (the MetaSL 1.0 spelling of a shading block; a contextual keyword, written only at
+    /// the start of a top-level declaration).
+    Brdf,
 }
 
 /// Which section a shader variable is declared in.
@@ -217,6 +220,12 @@ pub enum ShaderMember {
     Var(Section, VarDecl),
     /// A method.
     Method(FunctionDef),
+    /// `struct` declared inside the shader (in any section): a type scoped to the shader.
+    Struct(StructDef),
+    /// `enum` declared inside the shader: a type scoped to the shader, with its enumerators.
+    Enum(EnumDef),
+    /// `typedef` declared inside the shader: a type name scoped to the shader.
+    Typedef(TypedefDef),
 }
 
 /// A `shader`, `bsdf` or `technique` declaration.

@@ -267,6 +267,7 @@ impl Dumper {
                     ShaderKind::Shader => "shader",
                     ShaderKind::Bsdf => "bsdf",
                     ShaderKind::Technique => "technique",
+                    ShaderKind::Brdf => "brdf",
                 };
                 let mut s = format!("{kind} {}", sh.name.name);
                 if let Some(b) = &sh.base {
@@ -288,6 +289,9 @@ impl Dumper {
                             self.line(&s);
                         }
                         ShaderMember::Method(f) => self.function(f, "method"),
+                        ShaderMember::Struct(st) => self.item(&Item::Struct(st.clone())),
+                        ShaderMember::Enum(en) => self.item(&Item::Enum(en.clone())),
+                        ShaderMember::Typedef(t) => self.item(&Item::Typedef(t.clone())),
                     }
                 }
                 self.indent -= 1;

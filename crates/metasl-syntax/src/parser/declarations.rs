@@ -98,6 +98,15 @@ impl Parser<'_> {
                 };
                 self.parse_shader(kind).map(Item::Shader)
             }
+            // `brdf Name {` / `brdf Name : Base {`: the MetaSL 1.0 shading block. `brdf` is a
+            // keyword only here, so other uses of the word stay identifiers.
+            TokenKind::Ident(w)
+                if w == "brdf"
+                    && self.ident_at(1)
+                    && matches!(self.nth(2), TokenKind::Punct(Punct::LBrace | Punct::Colon)) =>
+            {
+                self.parse_shader(ShaderKind::Brdf).map(Item::Shader)
+            }
             TokenKind::Keyword(Keyword::Const) | TokenKind::Ident(_) => {
                 if !self.is_kw(Keyword::Const)
                     && self.ident_at(1)
@@ -246,6 +255,35 @@ impl Parser<'_> {
                 self.bump();
                 self.bump();
                 continue;
+            }
+            // Types declared in the body (library code writes them in `input:`) are the shader's
+            // own types; they do not end the section.
+            match self.kind() {
+                TokenKind::Keyword(Keyword::Struct) => {
+                    if let Some(st) = self.parse_struct() {
+                        members.push(ShaderMember::Struct(st));
+                    } else {
+                        self.sync_stmt();
+                    }
+                    continue;
+                }
+                TokenKind::Keyword(Keyword::Enum) => {
+                    if let Some(en) = self.parse_enum() {
+                        members.push(ShaderMember::Enum(en));
+                    } else {
+                        self.sync_stmt();
+                    }
+                    continue;
+                }
+                TokenKind::Keyword(Keyword::Typedef) => {
+                    if let Some(t) = self.parse_typedef() {
+                        members.push(ShaderMember::Typedef(t));
+                    } else {
+                        self.sync_stmt();
+                    }
+                    continue;
+                }
+                _ => {}
             }
             if self.ident_at(0)
                 && self.ident_at(1)

@@ -1,0 +1,497 @@
+//! The shader-library dialect's parts of a shader declaration (dialect section 11), used by
+//! [`super::declare_shaders`]:
+//!
+//! - inheritance: what a derived shader starts with ([`Declared`]: its base's variable declarations
+//!   and methods after overriding, as syntax, so that the derived shader lowers its own copies that
+//!   address its own variables and call its own overrides), the base lookup with its errors, and
+//!   overriding ([`resolve_methods`]);
+//! - the types declared in a shader body (`struct`, `enum`, `typedef`, written in `input:` by library
+//!   code), scoped to the shader and its derived shaders ([`declare_scope`]; [`enter`] and [`leave`]
+//!   make them visible while the shader's declarations and bodies are analysed);
+//! - shader annotations after the body, inherited, with `shader_type` checked ([`shader_annotations`]);
+//! - `Brdf` outputs ([`brdf_output`]) and the one error for a `brdf` block that uses a method of
+//!   MetaSL 1.2's `bsdf` ([`later_bsdf_method`]).
+
+use super::{annotations, duplicate, global_name_taken};
+use crate::context::{Ctx, GlobalName, ShaderScope};
+use crate::types::builtin_type;
+use metasl_diagnostics::{Diagnostic, Span};
+use metasl_ir::{
+    Annotation, BrdfOutput, ConstValue, EnumDef, EnumId, Field, ParamMode, Shader, ShaderId,
+    ShaderKind, ShaderType, StructDef, StructId, Type, VarRole,
+};
+use metasl_syntax::ast;
+
+/// A declared shader as its derived shaders see it: variable declarations (base's first) and the
+/// methods left after overriding (base's first, an override in its base method's place).
+#[derive(Clone, Default)]
+pub(crate) struct Declared<'p> {
+    /// `ShaderMember::Var`s only.
+    pub vars: Vec<&'p ast::ShaderMember>,
+    /// The methods.
+    pub methods: Vec<&'p ast::FunctionDef>,
+}
+
+/// The MetaSL 1.2 `bsdf` methods a MetaSL 1.0 `brdf` block cannot have.
+const LATER_BSDF_METHODS: [&str; 2] = ["eval", "sample"];
+
+/// The spelling of a shader kind.
+fn kind_name(kind: ShaderKind) -> &'static str {
+    match kind {
+        ShaderKind::Shader => "shader",
+        ShaderKind::Bsdf => "bsdf",
+        ShaderKind::Technique => "technique",
+        ShaderKind::Brdf => "brdf",
+    }
+}
+
+/// The base of `s`, if it names one: `Ok(None)` without a base, `Err(())` after an error (unknown
+/// base, declared later, of another kind).
+pub(crate) fn base_of(
+    cx: &mut Ctx,
+    s: &ast::ShaderDef,
+    kind: ShaderKind,
+    items: &[&ast::Item],
+) -> Result<Option<ShaderId>, ()> {
+    let Some(base) = &s.base else {
+        return Ok(None);
+    };
+    if let Some(id) = cx.module.find_shader(&base.name) {
+        let b = &cx.module.shaders[id.index()];
+        if b.kind != kind {
+            let (bk, bspan) = (kind_name(b.kind), b.span);
+            cx.error(
+                Diagnostic::error(
+                    format!(
+                        "`{}` is a {bk}, so the {} `{}` cannot derive from it",
+                        base.name,
+                        kind_name(kind),
+                        s.name.name
+                    ),
+                    base.span,
+                )
+                .with_span_label(format!("a {bk}"))
+                .with_label(bspan, "declared here")
+                .with_note("a shader derives from a shader, a bsdf from a bsdf, and so on"),
+            );
+            return Err(());
+        }
+        return Ok(Some(id));
+    }
+    let mut d = Diagnostic::error(format!("unknown base shader `{}`", base.name), base.span)
+        .with_span_label("no shader of this name is declared before");
+    let later = items.iter().find_map(|i| match i {
+        ast::Item::Shader(x) if x.name.name == base.name && x.span.start > s.span.start => {
+            Some(x.name.span)
+        }
+        _ => None,
+    });
+    if let Some(later) = later {
+        d = d.with_label(later, "declared later here").with_note(
+            "a base shader must be declared (or imported) before the shaders derived from it",
+        );
+    } else if cx.module.shaders.is_empty() {
+        d = d.with_note(format!(
+            "no shader is declared before `{}`; declare the base first or `#import` the file that declares it",
+            s.name.name
+        ));
+    } else {
+        let names: Vec<String> = cx
+            .module
+            .shaders
+            .iter()
+            .map(|x| format!("`{}`", x.name))
+            .collect();
+        d = d.with_note(format!(
+            "the shaders declared before `{}` are {}",
+            s.name.name,
+            names.join(", ")
+        ));
+    }
+    cx.error(d);
+    Err(())
+}
+
+/// The one error for a `brdf` block that declares a method only MetaSL 1.2's `bsdf` has; `true`
+/// when it was reported (the block is then not analysed further, so nothing cascades from it).
+pub(crate) fn later_bsdf_method(cx: &mut Ctx, s: &ast::ShaderDef) -> bool {
+    if s.kind != ast::ShaderKind::Brdf {
+        return false;
+    }
+    let found = s.members.iter().find_map(|m| match m {
+        ast::ShaderMember::Method(f) if LATER_BSDF_METHODS.contains(&f.name.name.as_str()) => {
+            Some(&f.name)
+        }
+        _ => None,
+    });
+    let Some(name) = found else {
+        return false;
+    };
+    cx.error(
+        Diagnostic::error(
+            format!(
+                "`brdf` block `{}` declares the method `{}`, which only a MetaSL 1.2 `bsdf` has",
+                s.name.name, name.name
+            ),
+            name.span,
+        )
+        .with_span_label("a `bsdf` method of MetaSL 1.2")
+        .with_note(format!(
+            "write `bsdf {} {{ ... }};` for a BSDF with `eval`/`sample` methods; a MetaSL 1.0 `brdf` block names a host BRDF through an output `Brdf name {{ brdf_type(\"...\"); }};`",
+            s.name.name
+        )),
+    );
+    true
+}
+
+/// The shader's annotations and its `shader_type`: the base's annotations whose names the shader
+/// does not annotate again, then its own; the type is its own `shader_type`, else the base's.
+pub(crate) fn shader_annotations(
+    cx: &mut Ctx,
+    s: &ast::ShaderDef,
+    base: Option<ShaderId>,
+) -> (Vec<Annotation>, ShaderType) {
+    let own = annotations(cx, &s.annotations);
+    let (mut out, mut shader_type) = match base {
+        Some(b) => {
+            let b = &cx.module.shaders[b.index()];
+            let kept: Vec<Annotation> = b
+                .annotations
+                .iter()
+                .filter(|a| !own.iter().any(|o| o.name == a.name))
+                .cloned()
+                .collect();
+            (kept, b.shader_type)
+        }
+        None => (Vec::new(), ShaderType::Surface),
+    };
+    for a in own.iter().filter(|a| a.name == "shader_type") {
+        match a.args.as_slice() {
+            [ConstValue::String(t)] => match ShaderType::from_name(t) {
+                Some(t) => shader_type = t,
+                None => cx.error(
+                    Diagnostic::error(format!("unknown shader type \"{t}\""), a.span)
+                        .with_span_label("not a shader type")
+                        .with_note(shader_type_list()),
+                ),
+            },
+            _ => cx.error(
+                Diagnostic::error("`shader_type` takes one string", a.span)
+                    .with_span_label("write e.g. `shader_type(\"light\")`")
+                    .with_note(shader_type_list()),
+            ),
+        }
+    }
+    out.extend(own);
+    (out, shader_type)
+}
+
+fn shader_type_list() -> String {
+    let names: Vec<String> = ShaderType::ALL
+        .iter()
+        .map(|t| format!("\"{}\"", t.name()))
+        .collect();
+    format!(
+        "a shader type is one of {} (the default is \"surface\")",
+        names.join(", ")
+    )
+}
+
+/// Declares the types written in the shader's body in `cx.shader_scopes[sid]`, which starts as a
+/// copy of the base's scope. Call with the scope entered ([`enter`]) so that a type may use the
+/// shader's earlier types; each new name is made visible at once.
+pub(crate) fn declare_scope(cx: &mut Ctx, sid: ShaderId, s: &ast::ShaderDef) {
+    let first_struct = cx.module.structs.len();
+    for m in &s.members {
+        match m {
+            ast::ShaderMember::Struct(st) => {
+                if !new_type_name(cx, &st.name) {
+                    continue;
+                }
+                let id = StructId(cx.module.structs.len() as u32);
+                cx.module.structs.push(StructDef {
+                    name: st.name.name.clone(),
+                    fields: Vec::new(),
+                    span: st.span,
+                });
+                add_type(cx, sid, &st.name, Type::Struct(id));
+                let mut fields: Vec<Field> = Vec::new();
+                for decl in &st.fields {
+                    for d in &decl.declarators {
+                        if let Some(init) = &d.init {
+                            cx.error(
+                                Diagnostic::error(
+                                    "struct fields cannot have initialisers",
+                                    init.span,
+                                )
+                                .with_span_label("remove the initialiser"),
+                            );
+                        }
+                        let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
+                            continue;
+                        };
+                        if ty == Type::Void || fields.iter().any(|f| f.name == d.name.name) {
+                            cx.error(
+                                Diagnostic::error(
+                                    format!("invalid or duplicate field `{}`", d.name.name),
+                                    d.name.span,
+                                )
+                                .with_span_label("fields need a value type and a new name"),
+                            );
+                            continue;
+                        }
+                        fields.push(Field {
+                            name: d.name.name.clone(),
+                            ty,
+                        });
+                    }
+                }
+                cx.module.structs[id.index()].fields = fields;
+            }
+            ast::ShaderMember::Enum(e) => {
+                if !new_type_name(cx, &e.name) {
+                    continue;
+                }
+                let id = EnumId(cx.module.enums.len() as u32);
+                cx.module.enums.push(EnumDef {
+                    name: e.name.name.clone(),
+                    variants: Vec::new(),
+                    span: e.span,
+                });
+                add_type(cx, sid, &e.name, Type::Enum(id));
+                let mut next: i64 = 0;
+                for (v, value) in &e.variants {
+                    if let Some(value) = value {
+                        match crate::consts::fold_int(value, cx) {
+                            Some(n) if i32::try_from(n).is_ok() => next = n,
+                            _ => cx.error(
+                                Diagnostic::error(
+                                    "enum value must be an integer constant",
+                                    value.span,
+                                )
+                                .with_span_label("not an int constant"),
+                            ),
+                        }
+                    }
+                    if let Some(prev) = global_name_taken(cx, &v.name) {
+                        duplicate(cx, "name", v, prev);
+                    } else {
+                        let val = next as i32;
+                        let entry = (GlobalName::EnumValue(id, val), v.span);
+                        cx.globals.insert(v.name.clone(), entry.clone());
+                        cx.shader_scopes[sid.index()]
+                            .names
+                            .push((v.name.clone(), entry));
+                        cx.module.enums[id.index()]
+                            .variants
+                            .push((v.name.clone(), val));
+                    }
+                    next += 1;
+                }
+            }
+            ast::ShaderMember::Typedef(t) => {
+                if !new_type_name(cx, &t.name) {
+                    continue;
+                }
+                if let Some(ty) = cx.resolve_type(&t.ty, &t.dims, false) {
+                    add_type(cx, sid, &t.name, ty);
+                }
+            }
+            ast::ShaderMember::Var(..) | ast::ShaderMember::Method(_) => {}
+        }
+    }
+    super::check_structs(cx, first_struct);
+}
+
+/// Whether `name` may name a new type of the shader (reports why not).
+fn new_type_name(cx: &mut Ctx, name: &ast::Ident) -> bool {
+    if builtin_type(&name.name).is_some() {
+        cx.error(
+            Diagnostic::error(format!("`{}` is a built-in type", name.name), name.span)
+                .with_span_label("choose another name"),
+        );
+        return false;
+    }
+    // Global names and the shader's (and its bases') own names, which are entered in `cx` now.
+    if let Some(prev) = global_name_taken(cx, &name.name) {
+        duplicate(cx, "type", name, prev);
+        return false;
+    }
+    true
+}
+
+fn add_type(cx: &mut Ctx, sid: ShaderId, name: &ast::Ident, ty: Type) {
+    let entry = (ty, name.span);
+    cx.types.insert(name.name.clone(), entry.clone());
+    cx.shader_scopes[sid.index()]
+        .types
+        .push((name.name.clone(), entry));
+}
+
+/// Makes the shader's own types and enumerators visible (they never collide with a global name:
+/// [`declare_scope`] refuses those).
+pub(crate) fn enter(cx: &mut Ctx, sid: ShaderId) {
+    let scope: &ShaderScope = &cx.shader_scopes[sid.index()];
+    for (n, e) in &scope.types {
+        cx.types.insert(n.clone(), e.clone());
+    }
+    for (n, e) in &scope.names {
+        cx.globals.insert(n.clone(), e.clone());
+    }
+}
+
+/// Hides what [`enter`] made visible.
+pub(crate) fn leave(cx: &mut Ctx, sid: ShaderId) {
+    let scope = &cx.shader_scopes[sid.index()];
+    for (n, _) in &scope.types {
+        cx.types.remove(n);
+    }
+    for (n, _) in &scope.names {
+        cx.globals.remove(n);
+    }
+}
+
+/// Whether a declaration's type is the opaque `Brdf` (unless a user type of that name hides it).
+pub(crate) fn is_brdf(cx: &Ctx, ty: &ast::TypeExpr) -> bool {
+    ty.name.name == "Brdf" && !cx.types.contains_key("Brdf")
+}
+
+/// A `Brdf` output: only an output, not an array, no default, with `brdf_type("name")`.
+pub(crate) fn brdf_output(cx: &mut Ctx, role: VarRole, d: &ast::Declarator) -> Option<BrdfOutput> {
+    let name = &d.name;
+    let fail = |cx: &mut Ctx, msg: String, label: &str| {
+        cx.error(
+            Diagnostic::error(msg, name.span)
+                .with_span_label(label.to_string())
+                .with_note(
+                    "`Brdf` is opaque: it names a host BRDF through `brdf_type(\"...\")`, and no method reads or writes it; write e.g. `output: Brdf result { brdf_type(\"phong\"); };`",
+                ),
+        );
+        None
+    };
+    if role != VarRole::Output {
+        return fail(
+            cx,
+            format!("`{}` cannot have type `Brdf` here", name.name),
+            "`Brdf` is an output type only",
+        );
+    }
+    if !d.dims.is_empty() || d.init.is_some() {
+        return fail(
+            cx,
+            format!(
+                "the `Brdf` output `{}` cannot be an array or have a default",
+                name.name
+            ),
+            "a single `Brdf`",
+        );
+    }
+    let anns = annotations(cx, &d.annotations);
+    let ty = anns
+        .iter()
+        .find(|a| a.name == "brdf_type")
+        .map(|a| a.args.clone());
+    match ty.as_deref() {
+        Some([ConstValue::String(t)]) => Some(BrdfOutput {
+            name: name.name.clone(),
+            brdf_type: t.clone(),
+            annotations: anns,
+            span: d.span,
+        }),
+        Some(_) => fail(
+            cx,
+            format!("`brdf_type` of `{}` takes one string", name.name),
+            "write e.g. `brdf_type(\"phong\")`",
+        ),
+        None => fail(
+            cx,
+            format!(
+                "the `Brdf` output `{}` needs a `brdf_type` annotation",
+                name.name
+            ),
+            "which host BRDF?",
+        ),
+    }
+}
+
+/// A method with its resolved signature.
+pub(crate) struct ResolvedMethod<'p> {
+    pub def: &'p ast::FunctionDef,
+    pub ret: Type,
+    pub params: Vec<(Type, ParamMode, String)>,
+}
+
+/// Resolves the signatures of `methods` (the first `inherited` of them are the base's) and applies
+/// overriding: a method of the shader with an inherited method's name and parameter types (and
+/// modes) takes that method's place. What fails to resolve is reported and left out.
+pub(crate) fn resolve_methods<'p>(
+    cx: &mut Ctx,
+    methods: &[&'p ast::FunctionDef],
+    inherited: usize,
+    base: Option<&Shader>,
+) -> Vec<ResolvedMethod<'p>> {
+    let base_name = base.map(|b| b.name.clone()).unwrap_or_default();
+    let mut out: Vec<ResolvedMethod<'p>> = Vec::new();
+    for (i, f) in methods.iter().enumerate() {
+        let Some(ret) = cx.resolve_type(&f.ret, &[], false) else {
+            continue;
+        };
+        let Some(params) = super::resolve_params(cx, f) else {
+            continue;
+        };
+        let m = ResolvedMethod {
+            def: f,
+            ret,
+            params,
+        };
+        if i >= inherited {
+            let same = |o: &ResolvedMethod<'_>| {
+                o.def.name.name == f.name.name
+                    && o.params
+                        .iter()
+                        .map(|(t, m, _)| (t, m))
+                        .eq(m.params.iter().map(|(t, m, _)| (t, m)))
+            };
+            let overridden = out[..inherited.min(out.len())].iter().position(|o| same(o));
+            if let Some(j) = overridden {
+                if out[j].ret != m.ret {
+                    let (was, now) = (cx.type_name(&out[j].ret), cx.type_name(&m.ret));
+                    let base_span = out[j].def.name.span;
+                    cx.error(
+                        Diagnostic::error(
+                            format!(
+                                "`{}` overrides the method of base shader `{base_name}` but returns `{now}`, not `{was}`",
+                                f.name.name
+                            ),
+                            f.name.span,
+                        )
+                        .with_span_label(format!("returns `{now}`"))
+                        .with_label(base_span, format!("returns `{was}`"))
+                        .with_note("an overriding method has its base method's parameter and return types"),
+                    );
+                    continue;
+                }
+                out[j] = m;
+                continue;
+            }
+        }
+        out.push(m);
+    }
+    out
+}
+
+/// The error for a variable declared again: by the shader's base, or by the shader itself.
+pub(crate) fn duplicate_var(cx: &mut Ctx, name: &ast::Ident, previous: Span, base: Option<&str>) {
+    match base {
+        Some(b) => cx.error(
+            Diagnostic::error(
+                format!("`{}` is already declared by base shader `{b}`", name.name),
+                name.span,
+            )
+            .with_span_label("declared again here")
+            .with_label(previous, format!("declared in `{b}` here"))
+            .with_note("a derived shader inherits its base's inputs, outputs and members; choose another name"),
+        ),
+        None => duplicate(cx, "shader variable", name, previous),
+    }
+}

@@ -13,7 +13,7 @@
 //!   MetaSL 1.2's `bsdf` ([`later_bsdf_method`]).
 
 use super::{annotations, duplicate, global_name_taken};
-use crate::context::{Ctx, GlobalName, ShaderScope};
+use crate::context::{Ctx, GlobalName, ShaderScope, suggest};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
@@ -80,6 +80,12 @@ pub(crate) fn base_of(
     }
     let mut d = Diagnostic::error(format!("unknown base shader `{}`", base.name), base.span)
         .with_span_label("no shader of this name is declared before");
+    if let Some(s) = suggest(
+        &base.name,
+        cx.module.shaders.iter().map(|x| x.name.as_str()),
+    ) {
+        d = d.with_note(format!("did you mean `{s}`?"));
+    }
     let later = items.iter().find_map(|i| match i {
         ast::Item::Shader(x) if x.name.name == base.name && x.span.start > s.span.start => {
             Some(x.name.span)
@@ -432,6 +438,8 @@ pub(crate) fn resolve_methods<'p>(
 ) -> Vec<ResolvedMethod<'p>> {
     let base_name = base.map(|b| b.name.clone()).unwrap_or_default();
     let mut out: Vec<ResolvedMethod<'p>> = Vec::new();
+    // How many of `out` are the base's (they come first).
+    let mut kept_inherited = 0;
     for (i, f) in methods.iter().enumerate() {
         let Some(ret) = cx.resolve_type(&f.ret, &[], false) else {
             continue;
@@ -452,7 +460,7 @@ pub(crate) fn resolve_methods<'p>(
                         .map(|(t, m, _)| (t, m))
                         .eq(m.params.iter().map(|(t, m, _)| (t, m)))
             };
-            let overridden = out[..inherited.min(out.len())].iter().position(|o| same(o));
+            let overridden = out[..kept_inherited].iter().position(same);
             if let Some(j) = overridden {
                 if out[j].ret != m.ret {
                     let (was, now) = (cx.type_name(&out[j].ret), cx.type_name(&m.ret));
@@ -475,6 +483,7 @@ pub(crate) fn resolve_methods<'p>(
                 continue;
             }
         }
+        kept_inherited += usize::from(i < inherited);
         out.push(m);
     }
     out

@@ -24,6 +24,21 @@ fn looks_like_type(name: &str) -> bool {
         || BUILTIN.iter().any(|b| name.starts_with(b))
 }
 
+/// What to write instead of a shader-body word of other MetaSL compilers this dialect refuses.
+fn unsupported_member_word(word: &str) -> Option<&'static str> {
+    Some(match word {
+        "static" => {
+            "there are no static members, constructors or destructors: declare a member with a default (`float n = 0;`) or set it in a method"
+        }
+        "operator" => "operators cannot be overloaded: write a method with a name",
+        "native" => "there are no native (host-implemented) methods: give the method a MetaSL body",
+        "uniform" | "varying" => {
+            "storage qualifiers are not written in a shader: declare the variable without it"
+        }
+        _ => return None,
+    })
+}
+
 impl Parser<'_> {
     pub(crate) fn parse_file(&mut self) -> File {
         let mut items = Vec::new();
@@ -254,6 +269,27 @@ impl Parser<'_> {
                 }
                 self.bump();
                 self.bump();
+                continue;
+            }
+            // Words of other MetaSL compilers that this dialect does not have: one error naming
+            // the construct, then the declaration is skipped.
+            if let TokenKind::Ident(word) = self.kind()
+                && let Some(instead) = unsupported_member_word(word)
+                && !matches!(
+                    self.nth(1),
+                    TokenKind::Punct(Punct::Semi | Punct::Comma | Punct::Assign | Punct::LBrace)
+                )
+            {
+                let (word, span) = (word.clone(), self.span());
+                self.error(
+                    Diagnostic::error(
+                        format!("`{word}` declarations are not supported in a shader"),
+                        span,
+                    )
+                    .with_span_label(format!("`{word}`"))
+                    .with_note(instead),
+                );
+                self.sync_stmt();
                 continue;
             }
             // Types declared in the body (library code writes them in `input:`) are the shader's

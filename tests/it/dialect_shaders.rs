@@ -143,6 +143,13 @@ brdf Phong10 {
     spec = shininess / 10.0;
   }
 } { description("MetaSL 1.0 phong"); };
+
+brdf Phong11 : Phong10 {
+  output:
+    Brdf extra { brdf_type("lambert"); };
+    float doubled;
+  void main() { preview_result = diffuse; doubled = shininess * 2.0; }
+};
 "#;
 
 /// One run: a source (with imports), a shader, bound inputs, the methods to call in order and the
@@ -281,6 +288,19 @@ fn runs() -> Vec<Run> {
                 ("code", Value::Int(5)),
                 ("second_code", Value::Int(6)),
                 ("result", f(2.0)),
+            ],
+        },
+        Run {
+            what: "a derived brdf block overrides main",
+            src: &[BRDF],
+            imports: &[],
+            shader: "Phong11",
+            inputs: vec![],
+            calls: &["main"],
+            expect: vec![
+                ("preview_result", color([0.5, 0.25, 1.0, 1.0])),
+                ("doubled", f(40.0)),
+                ("spec", f(0.0)),
             ],
         },
         Run {
@@ -470,6 +490,16 @@ fn brdf_outputs_are_reflected_with_their_brdf_type() {
     let outputs: Vec<&str> = s.outputs.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(outputs, ["preview_result", "spec"]);
     assert_eq!(s.annotations[0].name, "description");
+    // A derived brdf block inherits the Brdf outputs and adds its own.
+    let d = &unit.shaders()[1];
+    let brdfs: Vec<(&str, &str)> = d
+        .brdf_outputs
+        .iter()
+        .map(|o| (o.name.as_str(), o.brdf_type.as_str()))
+        .collect();
+    assert_eq!(brdfs, [("result", "phong"), ("extra", "lambert")]);
+    let outputs: Vec<&str> = d.outputs.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(outputs, ["preview_result", "spec", "doubled"]);
 }
 
 /// Sources that must be refused: each with the number of errors it gives and what the first says.
@@ -561,6 +591,12 @@ const REFUSED: &[(&str, &str, usize, &[&str])] = &[
         "brdf P { output: Brdf result; };",
         1,
         &["the `Brdf` output `result` needs a `brdf_type` annotation"],
+    ),
+    (
+        "a Brdf local",
+        "float f() { Brdf b; return 0.0; }",
+        1,
+        &["`Brdf` is an output type only"],
     ),
     (
         "a Brdf input",

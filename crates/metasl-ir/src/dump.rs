@@ -49,12 +49,24 @@ pub fn dump(m: &Module) -> String {
             ShaderKind::Technique => "technique",
             ShaderKind::Brdf => "brdf",
         };
+        let base = s
+            .base
+            .and_then(|b| m.shaders.get(b.index()))
+            .map_or(String::new(), |b| format!(" : {}", b.name));
         let _ = writeln!(
             out,
-            "{kind} #{i} {}{} {{",
+            "{kind} #{i} {}{base}{} {{",
             s.name,
             annotations(m, &s.annotations)
         );
+        for o in &s.brdf_outputs {
+            let _ = writeln!(
+                out,
+                "  output Brdf {}{};",
+                o.name,
+                annotations(m, &o.annotations)
+            );
+        }
         for (vi, v) in s.vars.iter().enumerate() {
             let role = match v.role {
                 VarRole::Input => "input",

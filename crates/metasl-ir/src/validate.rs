@@ -77,6 +77,14 @@ pub fn validate(m: &Module) -> Result<(), ValidationError> {
                 )));
             }
         }
+        if let Some(b) = sh.base
+            && b.index() >= si
+        {
+            return Err(at(loc())(format!(
+                "base shader #{} is not declared before it",
+                b.0
+            )));
+        }
         for &fid in &sh.methods {
             let f = m
                 .functions

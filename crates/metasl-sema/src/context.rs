@@ -108,6 +108,14 @@ impl Ctx {
         if let Some((t, _)) = self.types.get(&name.name) {
             return Some(t.clone());
         }
+        if name.name == "Brdf" {
+            self.error(
+                Diagnostic::error("`Brdf` is an output type only", name.span)
+                    .with_span_label("not a value type")
+                    .with_note("a `Brdf` output of a shading block names a host BRDF (`output: Brdf result { brdf_type(\"phong\"); };`); nothing else has this type"),
+            );
+            return None;
+        }
         let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
             .with_span_label("not a type");
         let mut known = builtin_type_names();

@@ -473,6 +473,32 @@ fn enum_inputs_are_reflected_with_their_enumerators_and_default() {
 }
 
 #[test]
+fn an_enum_input_bound_with_a_value_of_another_type_is_refused_by_both_engines() {
+    let m = module(MODES, &[]);
+    let interp = Interpreter::new(&m).unwrap();
+    let unit = Engine::new(Default::default())
+        .unwrap()
+        .compile_module(m.clone())
+        .unwrap();
+    let sid = m.find_shader("Modes").unwrap();
+    for bad in [
+        Value::Float(1.0),
+        Value::Bool(true),
+        Value::String("mode_a".into()),
+    ] {
+        let inputs = [("mode", bad.clone())];
+        assert!(
+            interp.instantiate(sid, &inputs).is_err(),
+            "interpreter took {bad:?}"
+        );
+        assert!(
+            unit.instantiate("Modes", &inputs).is_err(),
+            "JIT took {bad:?}"
+        );
+    }
+}
+
+#[test]
 fn brdf_outputs_are_reflected_with_their_brdf_type() {
     let engine = Engine::new(Default::default()).unwrap();
     let unit = engine.compile_module(module(BRDF, &[])).unwrap();

@@ -129,6 +129,25 @@ shader Modes2 : Modes {
 };
 "#;
 
+/// A struct input declared and defaulted in `input:`, and an override whose parameters have the
+/// shader's own types.
+const PAIRS: &str = r#"
+shader Pairs {
+  input:
+    struct Pair { float a; float b; };
+    enum Pick { pick_a, pick_b };
+    Pair p = Pair(1.0, 2.0);
+    Pick which = pick_b;
+  output:
+    float r;
+  float f(Pair q, Pick k) { return k == pick_a ? q.a : q.b; }
+  void main() { r = f(p, which); }
+};
+shader Pairs10 : Pairs {
+  float f(Pair q, Pick k) { return 10.0 * (k == pick_a ? q.b : q.a); }
+};
+"#;
+
 const BRDF: &str = r#"
 brdf Phong10 {
   input:
@@ -289,6 +308,27 @@ fn runs() -> Vec<Run> {
                 ("second_code", Value::Int(6)),
                 ("result", f(2.0)),
             ],
+        },
+        Run {
+            what: "a struct input declared in input: with its default",
+            src: &[PAIRS],
+            imports: &[],
+            shader: "Pairs",
+            inputs: vec![],
+            calls: &["main"],
+            expect: vec![("r", f(2.0))],
+        },
+        Run {
+            what: "a struct input bound by the host, an override with the shader's types",
+            src: &[PAIRS],
+            imports: &[],
+            shader: "Pairs10",
+            inputs: vec![
+                ("p", Value::Struct(vec![f(3.0), f(4.0)])),
+                ("which", Value::Int(0)),
+            ],
+            calls: &["main"],
+            expect: vec![("r", f(40.0))],
         },
         Run {
             what: "a derived brdf block overrides main",

@@ -762,13 +762,9 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                         }
                         if let Some(prev) = var_spans.get(&d.name.name) {
                             let prev = *prev;
-                            let by_base = inherited_vars > 0
-                                && !from_base
-                                && inherited.vars.iter().any(|v| {
-                                    matches!(v, ast::ShaderMember::Var(_, x)
-                                        if x.declarators.iter().any(|y| y.name.span == prev))
-                                });
-                            let b = base_name.as_deref().filter(|_| by_base);
+                            let b = base_name
+                                .as_deref()
+                                .filter(|_| !from_base && inherited.declares(prev));
                             shaders::duplicate_var(cx, &d.name, prev, b);
                             continue;
                         }

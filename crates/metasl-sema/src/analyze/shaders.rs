@@ -32,6 +32,16 @@ pub(crate) struct Declared<'p> {
     pub methods: Vec<&'p ast::FunctionDef>,
 }
 
+impl Declared<'_> {
+    /// Whether one of the variables is the name declared at `name_span`.
+    pub fn declares(&self, name_span: Span) -> bool {
+        self.vars.iter().any(|v| {
+            matches!(v, ast::ShaderMember::Var(_, x)
+                if x.declarators.iter().any(|d| d.name.span == name_span))
+        })
+    }
+}
+
 /// The MetaSL 1.2 `bsdf` methods a MetaSL 1.0 `brdf` block cannot have.
 const LATER_BSDF_METHODS: [&str; 2] = ["eval", "sample"];
 

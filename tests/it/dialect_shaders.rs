@@ -683,6 +683,18 @@ const REFUSED: &[(&str, &str, usize, &[&str])] = &[
         &["duplicate declaration of type `P`"],
     ),
     (
+        "a shader's struct that contains itself",
+        "shader A { input: struct P { float a; P inner; }; };",
+        1,
+        &["struct `P` contains itself"],
+    ),
+    (
+        "a shader's type declared twice, once by the base",
+        "shader A { input: enum Mode { m_a }; };\nshader B : A { input: struct Mode { float a; }; };",
+        1,
+        &["duplicate declaration of type `Mode`"],
+    ),
+    (
         "a shader's enum in another shader",
         "shader A { input: enum Mode { m_a }; };\nshader B { input: Mode m; };",
         1,

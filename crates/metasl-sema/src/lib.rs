@@ -15,7 +15,8 @@
 //! 3. `context`: [`Options`] and what the whole analysis shares (global tables, the module being
 //!    built, the diagnostics sink);
 //! 4. `body`: lowering of one body to IR (its submodules are `impl` blocks of one lowering state);
-//! 5. `analyze`: the global pass, which declares everything and lowers every body through `body`;
+//! 5. `analyze`: the global pass, which declares everything and lowers every body through `body`
+//!    (its child `analyze::shaders`: inheritance, shader-scoped types, `shader_type`, `Brdf` outputs);
 //! 6. this root: the public entry points, which call `analyze`;
 //! 7. [`pipeline`]: loading with imports, then analysis through the root's entry points.
 

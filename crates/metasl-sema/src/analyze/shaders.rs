@@ -246,13 +246,20 @@ pub(crate) fn declare_scope(cx: &mut Ctx, sid: ShaderId, s: &ast::ShaderDef) {
                         let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
                             continue;
                         };
-                        if ty == Type::Void || fields.iter().any(|f| f.name == d.name.name) {
+                        if ty == Type::Void {
+                            cx.error(
+                                Diagnostic::error("field of type `void`", d.name.span)
+                                    .with_span_label("fields need a value type"),
+                            );
+                            continue;
+                        }
+                        if fields.iter().any(|f| f.name == d.name.name) {
                             cx.error(
                                 Diagnostic::error(
-                                    format!("invalid or duplicate field `{}`", d.name.name),
+                                    format!("duplicate field `{}`", d.name.name),
                                     d.name.span,
                                 )
-                                .with_span_label("fields need a value type and a new name"),
+                                .with_span_label("already a field of this struct"),
                             );
                             continue;
                         }

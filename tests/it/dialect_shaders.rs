@@ -595,6 +595,15 @@ const REFUSED: &[(&str, &str, usize, &[&str])] = &[
         &["unknown base shader `A`", "declared later here"],
     ),
     (
+        "a shader deriving from itself",
+        "shader A : A { };",
+        1,
+        &[
+            "unknown base shader `A`",
+            "a shader cannot derive from itself",
+        ],
+    ),
+    (
         "bsdf deriving from a shader",
         "shader A { };\nbsdf B : A { };",
         1,

@@ -102,7 +102,9 @@ pub(crate) fn base_of(
         }
         _ => None,
     });
-    if let Some(later) = later {
+    if base.name == s.name.name {
+        d = d.with_note("a shader cannot derive from itself");
+    } else if let Some(later) = later {
         d = d.with_label(later, "declared later here").with_note(
             "a base shader must be declared (or imported) before the shaders derived from it",
         );

@@ -297,6 +297,15 @@ fn runs() -> Vec<Run> {
             expect: vec![("result", f(3.0)), ("code", Value::Int(6))],
         },
         Run {
+            what: "enum input bound to an int that is no enumerator: the switch takes default",
+            src: &[MODES],
+            imports: &[],
+            shader: "Modes",
+            inputs: vec![("mode", Value::Int(42)), ("w", f(2.0))],
+            calls: &["main"],
+            expect: vec![("result", f(6.0)), ("code", Value::Int(42))],
+        },
+        Run {
             what: "a derived shader sees its base's enum and enumerators",
             src: &[MODES],
             imports: &[],

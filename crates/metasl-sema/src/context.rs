@@ -61,6 +61,14 @@ impl FnSig {
     }
 }
 
+/// The types and enumerators declared in a shader's body (and its bases'), visible only while that
+/// shader's declarations and bodies are analysed (`analyze::shaders`).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ShaderScope {
+    pub types: Vec<(String, (Type, Span))>,
+    pub names: Vec<(String, (GlobalName, Span))>,
+}
+
 /// Everything the analysis of one program shares.
 pub(crate) struct Ctx {
     pub diags: Vec<Diagnostic>,
@@ -74,6 +82,10 @@ pub(crate) struct Ctx {
     pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
     /// Integer values of global consts that fold (for array sizes and case labels).
     pub const_ints: HashMap<String, i64>,
+    /// Per shader (`ShaderId` indexes it): the types declared in its body and its bases'.
+    pub shader_scopes: Vec<ShaderScope>,
+    /// The shader whose scope a shader variable's default initialiser is analysed in.
+    pub init_scopes: HashMap<FunctionId, metasl_ir::ShaderId>,
 }
 
 impl ConstEnv for Ctx {
@@ -129,6 +141,14 @@ impl Ctx {
     pub fn resolve_type_name(&mut self, name: &ast::Ident) -> Option<Type> {
         if let Some(t) = self.type_named(&name.name, name.span) {
             return Some(t);
+        }
+        if name.name == "Brdf" {
+            self.error(
+                Diagnostic::error("`Brdf` is an output type only", name.span)
+                    .with_span_label("not a value type")
+                    .with_note("a `Brdf` output of a shading block names a host BRDF (`output: Brdf result { brdf_type(\"phong\"); };`); nothing else has this type"),
+            );
+            return None;
         }
         let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
             .with_span_label("not a type");

@@ -29,7 +29,7 @@ fn sample(ty: &Type, seed: u32) -> Value {
 
 /// A state with every non-string variable set to a sample value (seeded), and d/dx, d/dy of the
 /// float ones set too.
-fn full_state(seed: u32) -> State {
+pub(crate) fn full_state(seed: u32) -> State {
     let mut s = State::default();
     for (i, &v) in StateVar::ALL.iter().enumerate() {
         if v.ty() == Type::String {
@@ -49,7 +49,7 @@ fn full_state(seed: u32) -> State {
 /// Runs `shader` of `source` with `inputs` on the interpreter and the JIT (generic and specialised):
 /// `main` once per state, every variable compared after instantiation and after each call. Returns
 /// the interpreter's instance after each call.
-fn run_both(
+pub(crate) fn run_both(
     source: &str,
     shader: &str,
     inputs: &[(&str, Value)],

@@ -18,6 +18,7 @@ mod binding;
 mod budget;
 mod conformance;
 mod dialect_arrays;
+mod dialect_combined;
 mod dialect_names;
 mod dialect_preprocessor;
 mod dialect_shaders;

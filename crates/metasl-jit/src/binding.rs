@@ -96,6 +96,10 @@ pub(crate) enum RefreshStep {
         ret: usize,
         dst: usize,
         len: usize,
+        /// For an unsized input array: its element count. The default's result (a `T[count]`) then
+        /// stays in `args`, and the instance block's pointer and count are set to it, since the
+        /// block holds no elements of such an input (`abi::layout`, `T[]`).
+        array: Option<u32>,
     },
 }
 
@@ -222,14 +226,28 @@ pub(crate) fn bind(
             }
             Refresh::Default { var, init } => {
                 let f = m.function(init);
-                let (args, _) = unit.arg_block(init, &[])?;
+                let (mut args, _) = unit.arg_block(init, &[])?;
+                let ret = unit.inner.arg_layouts[init.index()].offsets[0] as usize;
+                // An unsized input's elements live in the step's argument block from now on:
+                // they start as the value bound above.
+                if let (Type::Array(_, None), Some(bound)) = (
+                    &plan.vars[var].ty,
+                    input_arrays.iter().find(|a: &&InputArray| a.var == var),
+                ) {
+                    let n = byte_size(m, &f.ret).min(bound.data.bytes().len());
+                    args.bytes_mut()[ret..ret + n].copy_from_slice(&bound.data.bytes()[..n]);
+                }
                 RefreshStep::Default {
                     func: init,
                     method: matches!(f.kind, FunctionKind::Method(_)),
                     args,
-                    ret: unit.inner.arg_layouts[init.index()].offsets[0] as usize,
+                    ret,
                     dst: layout.offsets[var] as usize,
-                    len: byte_size(m, &plan.vars[var].ty),
+                    len: byte_size(m, &f.ret),
+                    array: match (&plan.vars[var].ty, &f.ret) {
+                        (Type::Array(_, None), Type::Array(_, Some(n))) => Some(*n),
+                        _ => None,
+                    },
                 }
             }
         });

@@ -290,6 +290,7 @@ impl Instance {
                     ret,
                     dst,
                     len,
+                    array,
                 } => {
                     let entry = self.unit.entry(*func)?;
                     let need = self.unit.scratch_need(*func);
@@ -304,8 +305,18 @@ impl Instance {
                         need,
                     )?;
                     let (ret, dst, len) = (*ret, *dst, *len);
-                    self.block.bytes_mut()[dst..dst + len]
-                        .copy_from_slice(&args.bytes()[ret..ret + len]);
+                    match array {
+                        // The elements stay in this step's own argument block (each clone of the
+                        // instance has its own), so the pointer is set again on every call.
+                        Some(count) => {
+                            let at = args.ptr().wrapping_add(ret) as usize as u64;
+                            let slot = &mut self.block.bytes_mut()[dst..dst + 12];
+                            slot[..8].copy_from_slice(&at.to_le_bytes());
+                            slot[8..].copy_from_slice(&count.to_le_bytes());
+                        }
+                        None => self.block.bytes_mut()[dst..dst + len]
+                            .copy_from_slice(&args.bytes()[ret..ret + len]),
+                    }
                 }
             }
         }
@@ -436,6 +447,22 @@ impl Instance {
         let s = &m.shaders[self.shader.index()];
         let i = s.vars.iter().position(|v| v.name == name)?;
         if let metasl_ir::Type::Array(elem, None) = &s.vars[i].ty {
+            let at = self.unit.inner.instance_layouts[self.shader.index()].offsets[i] as usize;
+            // A per-point default's elements (its instantiation value until a call runs it).
+            let refreshed = self.refresh.iter().find_map(|r| match r {
+                RefreshStep::Default {
+                    args,
+                    ret,
+                    dst,
+                    array: Some(count),
+                    ..
+                } if *dst == at => Some((args, *ret, *count)),
+                _ => None,
+            });
+            if let Some((args, ret, count)) = refreshed {
+                let ty = metasl_ir::Type::array((**elem).clone(), Some(count));
+                return Some(read_value(m, args.bytes(), ret, &ty));
+            }
             let data = self.input_arrays.iter().find(|a| a.var == i)?;
             return Some(data.value(m, elem));
         }

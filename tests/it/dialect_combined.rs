@@ -1,0 +1,150 @@
+//! Dialect section 11 rules meeting each other, where each part's own module tests it alone: an
+//! inherited per-point default, bare state names in an overriding method, an unsized input array
+//! whose default reads the state, `.count` of an inherited unsized input, a macro and a
+//! component-wise `?:` in a derived shader. Every program runs on the interpreter and on the JIT
+//! (generic and specialised), every shader variable compared after each call
+//! ([`run_both`](crate::dialect_names::run_both)).
+
+use crate::dialect_names::{full_state, run_both};
+use crate::support::compile_text;
+use metasl::interp::{State, Value};
+use metasl::ir::StateVar;
+
+fn states() -> Vec<State> {
+    (1..4).map(full_state).collect()
+}
+
+fn var(src: &str, v: &metasl::interp::Instance, name: &str) -> Value {
+    let m = compile_text(src).expect("compiles");
+    v.get(&m, name).expect("variable").clone()
+}
+
+#[test]
+fn an_inherited_per_point_default_follows_the_state_in_the_derived_shader() {
+    let src = r#"
+        shader Base {
+        input:
+            float scale = 2;
+            float3 n = normal * scale;
+        output:
+            float3 result;
+            void main() { result = shade_n(); }
+            float3 shade_n() { return n; }
+        };
+        shader Derived : Base {
+            float3 shade_n() { return n + direction; }
+        };
+    "#;
+    let states = states();
+    let runs = run_both(src, "Derived", &[], &states);
+    for (run, s) in runs.iter().zip(&states) {
+        let (Value::Floats(nv), Value::Floats(dv)) =
+            (s.get(StateVar::Normal), s.get(StateVar::Direction))
+        else {
+            panic!("float3 state")
+        };
+        let want: Vec<f32> = nv.iter().zip(dv).map(|(n, d)| n * 2.0 + d).collect();
+        assert_eq!(var(src, run, "result"), Value::Floats(want));
+    }
+    // Bound, the input no longer follows the state.
+    let bound = [("n", Value::Floats(vec![1.0, 2.0, 3.0]))];
+    let runs = run_both(src, "Derived", &bound, &states);
+    for (run, s) in runs.iter().zip(&states) {
+        let Value::Floats(dv) = s.get(StateVar::Direction) else {
+            panic!("float3 state")
+        };
+        let want: Vec<f32> = [1.0f32, 2.0, 3.0]
+            .iter()
+            .zip(dv)
+            .map(|(n, d)| n + d)
+            .collect();
+        assert_eq!(var(src, run, "result"), Value::Floats(want));
+    }
+}
+
+#[test]
+fn unsized_inputs_inherited_and_with_state_defaults_agree() {
+    let src = r#"
+        #define OFFSET 0.5
+        shader Base {
+        input:
+            float w[] = {ray_length, OFFSET, 2};
+        output:
+            float result;
+            int n;
+            void main() {
+                result = 0;
+                for (int i = 0; i < w.count; i++) result += w[i];
+                n = w.count;
+            }
+        };
+        shader Derived : Base {
+        output:
+            float3 picked;
+            void main() {
+                result = w.count > 2 ? w[0] : -1.0;
+                n = w.count;
+                picked = normal > float3(0.5) ? normal : float3(OFFSET);
+            }
+        };
+    "#;
+    let states = states();
+    for shader in ["Base", "Derived"] {
+        run_both(src, shader, &[], &states);
+        run_both(
+            src,
+            shader,
+            &[("w", Value::Array(vec![Value::Float(4.0)]))],
+            &states,
+        );
+    }
+    let runs = run_both(src, "Base", &[], &states);
+    for (run, s) in runs.iter().zip(&states) {
+        let Value::Float(len) = s.get(StateVar::RayLength) else {
+            panic!("float state")
+        };
+        assert_eq!(var(src, run, "result"), Value::Float(len + 0.5 + 2.0));
+        assert_eq!(var(src, run, "n"), Value::Int(3));
+    }
+}
+
+#[test]
+fn a_clone_reads_its_own_per_point_array_after_the_original_is_dropped() {
+    let src = r#"
+        shader S {
+        input:
+            float w[] = {ray_length, 2};
+        output:
+            float result;
+            void main() { result = w[0] * w[1] + float(w.count); }
+        };
+    "#;
+    let unit = crate::support::engine()
+        .compile(src, "clone.msl")
+        .unwrap_or_else(|e| panic!("{e}"));
+    let original = unit.instantiate("S", &[]).unwrap();
+    let mut clone = original.clone();
+    drop(original);
+    for len in [0.25f32, 3.0] {
+        let mut state = State::default();
+        state.set(StateVar::RayLength, Value::Float(len));
+        let handle = std::thread::spawn({
+            let mut c = clone.clone();
+            let block = metasl::StateBlock::from_state(&state);
+            move || {
+                c.shade(&block).unwrap();
+                (c.get("result"), c.get("w"))
+            }
+        });
+        let (result, w) = handle.join().unwrap();
+        assert_eq!(result, Some(Value::Float(len * 2.0 + 2.0)));
+        assert_eq!(
+            w,
+            Some(Value::Array(vec![Value::Float(len), Value::Float(2.0)]))
+        );
+        clone
+            .shade(&metasl::StateBlock::from_state(&state))
+            .unwrap();
+        assert_eq!(clone.get("result"), Some(Value::Float(len * 2.0 + 2.0)));
+    }
+}

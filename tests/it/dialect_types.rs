@@ -137,6 +137,16 @@ const COLOR_VECTOR: &[Case] = &[
         &["Color3(1, 1, 1)", "float3(1, 2, 3)"],
         "Color3(2, 6, 12)",
     ),
+    (
+        "compound assignment of a Color to a float4 (and Color3 to float3) converts back",
+        "float4 f(float4 w, Color c, float3 v) { w *= c; w += Color(1); v -= Color3(c.rgb); return w + float4(v, 0); }",
+        &[
+            "float4(1, 2, 3, 4)",
+            "Color(2, 0.5, 1, 0.25)",
+            "float3(1, 1, 1)",
+        ],
+        "float4(2, 2.5, 4, 2)",
+    ),
 ];
 
 const OVERLOADS: &[Case] = &[

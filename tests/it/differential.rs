@@ -187,6 +187,8 @@ fn generator_produces_valid_programs_with_every_construct() {
         "-2147483648",
         "else",
         "state::",
+        "Color3(",
+        "Color(",
     ] {
         assert!(
             seen.contains(needle),

@@ -5,7 +5,8 @@
 //!
 //! What the generator covers: expression trees over `bool`, `int`, `int2..4`, `float`, `float2..4`
 //! (literals including `0`, `-0`, NaN as `0.0 / 0.0`, infinities, huge and tiny values, `INT_MIN`,
-//! `INT_MAX`; parameters; locals; state variables read bare or as `state::NAME`; arithmetic with int `/` and `%` by zero and `INT_MIN / -1`; shifts;
+//! `INT_MAX`; parameters; locals (float3/float4 ones also read as `Color3`/`Color`, converting back
+//! implicitly); state variables read bare or as `state::NAME`; arithmetic with int `/` and `%` by zero and `INT_MIN / -1`; shifts;
 //! bit operations; comparisons; `?:` (also component-wise with a `boolN` condition and a scalar operand);
 //! `&&`/`||`/`^^`; swizzles including scalar swizzles; constructors;
 //! conversions `int(x)`, `float(i)`, `bool(x)`; implicit int-to-float conversion and scalar broadcast
@@ -331,9 +332,17 @@ impl Gen {
                     .collect();
                 if !c.is_empty() {
                     let vi = c[self.pick(c.len())];
-                    let v = &self.vars[vi];
+                    let v = self.vars[vi].clone();
+                    // A float3/float4 read as a `Color3`/`Color` (dialect section 11: colours are
+                    // vectors), which converts back implicitly wherever the vector is expected.
+                    let colour = matches!((ty.k, ty.n), (K::Float, 3 | 4)) && self.pick(4) == 3;
+                    let s = match (ty.n, colour) {
+                        (3, true) => format!("Color3({})", v.name),
+                        (4, true) => format!("Color({})", v.name),
+                        _ => v.name.clone(),
+                    };
                     return E {
-                        s: v.name.clone(),
+                        s,
                         ty,
                         approx: v.approx,
                     };

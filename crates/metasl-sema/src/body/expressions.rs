@@ -482,6 +482,30 @@ impl FnLower<'_> {
                 );
                 None
             }
+            // A vector target and a colour operand (`w *= Color(...)`) meet at the colour, which
+            // converts back to the target (dialect section 11: colours are vectors): the operation is
+            // done at the target's type, lane for lane the same.
+            Some(t)
+                if t.result.is_color()
+                    && !ty.is_color()
+                    && implicit_cost(&t.result, &ty).is_some()
+                    && binary_typing(irop, &ty, &ty).is_some_and(|s| s.result == ty) =>
+            {
+                let op = binary_typing(irop, &ty, &ty).map_or(t.op, |s| s.op);
+                let value = self.convert(rv, &ty);
+                Some((
+                    self.push(
+                        Expr::Assign {
+                            place,
+                            op: Some(op),
+                            value,
+                        },
+                        ty.clone(),
+                        span,
+                    ),
+                    ty,
+                ))
+            }
             Some(t) => {
                 let (tp, tr) = (self.tn(&ty), self.tn(&t.result));
                 self.error(

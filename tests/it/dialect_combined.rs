@@ -148,3 +148,60 @@ fn a_clone_reads_its_own_per_point_array_after_the_original_is_dropped() {
         assert_eq!(clone.get("result"), Some(Value::Float(len * 2.0 + 2.0)));
     }
 }
+
+/// A base of `methods` methods (about 40 tokens each) and `aliases` shaders derived from it.
+fn many_derived(methods: usize, aliases: usize) -> String {
+    let mut src = String::from(
+        "shader Base {\ninput:\n  float a = ray_length;\noutput:\n  float r;\n  void main() { r = m0(a); }\n",
+    );
+    for i in 0..methods {
+        src.push_str(&format!(
+            "  float m{i}(float x) {{ float y = x; for (int k = 0; k < 4; k++) y = y * {i}.5 + normal.x; return y; }}\n"
+        ));
+    }
+    src.push_str("};\n");
+    for i in 0..aliases {
+        src.push_str(&format!("shader D{i} : Base {{}};\n"));
+    }
+    src
+}
+
+#[test]
+fn many_shaders_derived_from_a_large_base_are_refused_once_not_compiled() {
+    // Each derived shader lowers its own copy of the base: a few hundred kilobytes of source
+    // would otherwise cost gigabytes and minutes. One error, at the first shader over the bound.
+    let err = compile_text(&many_derived(100, 2000)).expect_err("over the inheritance bound");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains("inherits too much"), "{err}");
+    assert!(
+        err.contains("the shaders derived after this one are not checked"),
+        "{err}"
+    );
+    // What is charged is what is copied: a long chain of aliases of a small base compiles (its
+    // own empty bodies add nothing), and so does a library-sized family of a large one.
+    let mut chain = String::from("shader C0 { output: float r; void main() { r = 1; } };\n");
+    for i in 1..3000 {
+        chain.push_str(&format!("shader C{i} : C{} {{}};\n", i - 1));
+    }
+    compile_text(&chain).unwrap_or_else(|e| panic!("{e}"));
+    compile_text(&many_derived(100, 20)).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn an_unknown_base_lists_a_few_of_the_shaders_declared_before_it() {
+    // The note named every shader declared before: quadratic output for a file of many such errors.
+    let mut src = String::new();
+    for i in 0..20 {
+        src.push_str(&format!("shader S{i} {{}};\n"));
+    }
+    src.push_str("shader X : Nope {};\nshader Y : Later {};\nshader Later {};\n");
+    let err = compile_text(&src).expect_err("unknown bases");
+    assert!(
+        err.contains(
+            "the shaders declared before `X` are `S0`, `S1`, `S2`, `S3`, `S4`, `S5`, `S6`, `S7`, 12 more"
+        ),
+        "{err}"
+    );
+    // A base declared after its derived shader is still found and pointed at.
+    assert!(err.contains("declared later here"), "{err}");
+}

@@ -80,6 +80,10 @@ pub struct SourceFile {
 #[derive(Clone, Debug, Default)]
 pub struct SourceMap {
     files: Vec<SourceFile>,
+    /// Per file, the byte offset of each line's start (the first is 0), so [`SourceMap::line_col`]
+    /// is a binary search: a diagnostic's location costs no scan of the text before it, and a file
+    /// with many diagnostics renders in time linear in their number.
+    line_starts: Vec<Vec<usize>>,
 }
 
 impl SourceMap {
@@ -90,9 +94,14 @@ impl SourceMap {
 
     /// Adds a file and returns its id.
     pub fn add(&mut self, name: impl Into<String>, text: impl Into<String>) -> FileId {
+        let text = text.into();
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        self.line_starts.push(starts);
         self.files.push(SourceFile {
             name: name.into(),
-            text: text.into(),
+            text,
         });
         FileId(self.files.len() as u32 - 1)
     }
@@ -127,9 +136,10 @@ impl SourceMap {
         while !f.text.is_char_boundary(offset) {
             offset -= 1;
         }
-        let before = &f.text[..offset];
-        let line = before.bytes().filter(|&b| b == b'\n').count() + 1;
-        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let starts = &self.line_starts[file.0 as usize];
+        // The number of line starts at or before `offset` (the first, 0, always is).
+        let line = starts.partition_point(|&s| s <= offset);
+        let line_start = starts[line - 1];
         let col = f.text[line_start..offset].chars().count() + 1;
         (line, col)
     }
@@ -344,6 +354,12 @@ mod tests {
         let f = sm.add("a.msl", "é x\n  y");
         assert_eq!(sm.line_col(f, 3), (1, 3));
         assert_eq!(sm.line_col(f, 7), (2, 3));
+        // The newline ends its line; the next byte starts the next; past the end is the end.
+        assert_eq!(sm.line_col(f, 4), (1, 4));
+        assert_eq!(sm.line_col(f, 5), (2, 1));
+        assert_eq!(sm.line_col(f, 100), (2, 4));
+        let g = sm.add("b.msl", "");
+        assert_eq!(sm.line_col(g, 0), (1, 1));
     }
 
     #[test]

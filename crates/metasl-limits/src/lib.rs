@@ -45,6 +45,15 @@ pub const MAX_MACRO_STEPS: usize = 1 << 20;
 
 // ---- semantic limits (checked by `metasl-sema`, re-checked by `metasl_ir::validate`) ----------------
 
+/// Most tokens of inherited declarations one program may lower again: a derived shader
+/// (`shader B : A`, dialect section 11) compiles its own copy of its base's inputs, outputs, members
+/// and methods, so `N` shaders derived from a base of `T` tokens cost as much as `N * T` tokens of
+/// source. Checked by sema at each derived shader (the tokens of the bodies of its base and the
+/// base's bases, macro expansions included; one error at the first shader over the bound, which
+/// is then not declared); bounds the work and memory inheritance adds to a program's at about that
+/// of a largest source file (`MAX_SOURCE_BYTES` of short tokens).
+pub const MAX_INHERITED_TOKENS: u64 = 1 << 22;
+
 /// The deepest chain of nested function calls a program may have (the IR has no recursion). Checked
 /// by sema when it orders functions; bounds the recursion of the interpreter's calls and of the
 /// lowering's inlining, and the number of out-of-line frames compiled code stacks up.

@@ -12,7 +12,9 @@ use crate::consts::{fold_default, fold_int, fold_value};
 use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
-use metasl_ir::limits::{MAX_CALL_DEPTH, MAX_CALL_STORAGE_SLOTS, MAX_VALUE_SLOTS};
+use metasl_ir::limits::{
+    MAX_CALL_DEPTH, MAX_CALL_STORAGE_SLOTS, MAX_INHERITED_TOKENS, MAX_VALUE_SLOTS,
+};
 use metasl_ir::validate::slot_count;
 use metasl_ir::{
     Annotation, Builtin, EnumDef, EnumId, Expr, Field, FunctionId, FunctionKind, GlobalConst,
@@ -677,14 +679,17 @@ fn declare_functions<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<W
 fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
     // Per declared shader, what a shader derived from it starts with.
     let mut declared: Vec<shaders::Declared<'p>> = Vec::new();
+    let mut names = shaders::ShaderNames::new(items);
+    // Tokens of inherited declarations lowered again so far (`MAX_INHERITED_TOKENS`).
+    let mut inherited_tokens: u64 = 0;
+    let mut inherited_too_much = false;
     for item in items {
         let ast::Item::Shader(s) = item else { continue };
         if let Some(prev) = global_name_taken(cx, &s.name.name).or_else(|| {
-            cx.module
-                .shaders
-                .iter()
-                .find(|x| x.name == s.name.name)
-                .map(|x| x.span)
+            names
+                .declared
+                .get(&s.name.name)
+                .map(|id| cx.module.shaders[id.index()].span)
         }) {
             duplicate(cx, "name", &s.name, prev);
             continue;
@@ -698,9 +703,36 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         if shaders::later_bsdf_method(cx, s) {
             continue;
         }
-        let Ok(base) = shaders::base_of(cx, s, kind, items) else {
+        if inherited_too_much && s.base.is_some() {
+            // After the one error for the bound, derived shaders are not declared.
+            continue;
+        }
+        let Ok(base) = shaders::base_of(cx, s, kind, &names) else {
             continue;
         };
+        if let Some(b) = base {
+            // A derived shader lowers its base's declarations again: bound the total, so that
+            // many shaders derived from a large base cannot multiply a program's size.
+            let tokens = declared[b.index()].tokens;
+            inherited_tokens = inherited_tokens.saturating_add(tokens);
+            if inherited_tokens > MAX_INHERITED_TOKENS {
+                cx.error(
+                    Diagnostic::error(
+                        format!(
+                            "shader `{}` inherits too much: the shaders derived so far copy more than {} tokens of their bases' declarations",
+                            s.name.name,
+                            MAX_INHERITED_TOKENS
+                        ),
+                        s.name.span,
+                    )
+                    .with_span_label("derived here")
+                    .with_note("each derived shader compiles its own copy of its base's inputs, outputs, members and methods; derive fewer shaders from large bases")
+                    .with_note("the shaders derived after this one are not checked"),
+                );
+                inherited_too_much = true;
+                continue;
+            }
+        }
         let sid = ShaderId(cx.module.shaders.len() as u32);
         let (shader_annotations, shader_type) = shaders::shader_annotations(cx, s, base);
         let mut shader = Shader {
@@ -724,7 +756,10 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         shaders::enter(cx, sid);
         shaders::declare_scope(cx, sid, s);
         let inherited_vars = inherited.vars.len();
-        let mut own = shaders::Declared::default();
+        let mut own = shaders::Declared {
+            tokens: inherited.tokens.saturating_add(u64::from(s.body_tokens)),
+            ..Default::default()
+        };
         let mut var_spans: HashMap<String, Span> = HashMap::new();
         let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
         let mut method_work = inherited.methods.clone();
@@ -936,6 +971,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
             });
         }
         shaders::leave(cx, sid);
+        names.declared.insert(shader.name.clone(), sid);
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
         declared.push(own);

@@ -241,6 +241,9 @@ pub struct ShaderDef {
     pub members: Vec<ShaderMember>,
     /// Annotation block after the closing brace, if any.
     pub annotations: Vec<Annotation>,
+    /// How many tokens the body has between its braces, macro expansions included: the size of what a shader derived
+    /// from this one lowers again (sema bounds the total, `MAX_INHERITED_TOKENS`).
+    pub body_tokens: u32,
     /// Whole declaration.
     pub span: Span,
 }

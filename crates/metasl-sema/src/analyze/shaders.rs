@@ -21,6 +21,7 @@ use metasl_ir::{
     ShaderKind, ShaderType, StructDef, StructId, Type, VarRole,
 };
 use metasl_syntax::ast;
+use std::collections::HashMap;
 
 /// A declared shader as its derived shaders see it: variable declarations (base's first) and the
 /// methods left after overriding (base's first, an override in its base method's place).
@@ -30,6 +31,8 @@ pub(crate) struct Declared<'p> {
     pub vars: Vec<&'p ast::ShaderMember>,
     /// The methods.
     pub methods: Vec<&'p ast::FunctionDef>,
+    /// The tokens of the bodies of the shader and its bases: what a derived shader lowers again.
+    pub tokens: u64,
 }
 
 impl Declared<'_> {
@@ -39,6 +42,37 @@ impl Declared<'_> {
             matches!(v, ast::ShaderMember::Var(_, x)
                 if x.declarators.iter().any(|d| d.name.span == name_span))
         })
+    }
+}
+
+/// The shader names of a program, looked up once per shader declaration (a linear search each
+/// would make a file of many shaders quadratic).
+#[derive(Default)]
+pub(crate) struct ShaderNames {
+    /// The shaders declared so far, by name.
+    pub declared: HashMap<String, ShaderId>,
+    /// Every shader item by name: (start of the item, span of its name), in source order; where the
+    /// error for a base declared after its derived shader finds the later declaration.
+    pub items: HashMap<String, Vec<(u32, Span)>>,
+}
+
+impl ShaderNames {
+    /// The index of `items`' shader declarations.
+    pub fn new(items: &[&ast::Item]) -> Self {
+        let mut names = ShaderNames::default();
+        for i in items {
+            if let ast::Item::Shader(x) = i {
+                names
+                    .items
+                    .entry(x.name.name.clone())
+                    .or_default()
+                    .push((x.span.start, x.name.span));
+            }
+        }
+        for spans in names.items.values_mut() {
+            spans.sort_by_key(|(start, _)| *start);
+        }
+        names
     }
 }
 
@@ -61,12 +95,12 @@ pub(crate) fn base_of(
     cx: &mut Ctx,
     s: &ast::ShaderDef,
     kind: ShaderKind,
-    items: &[&ast::Item],
+    names: &ShaderNames,
 ) -> Result<Option<ShaderId>, ()> {
     let Some(base) = &s.base else {
         return Ok(None);
     };
-    if let Some(id) = cx.module.find_shader(&base.name) {
+    if let Some(&id) = names.declared.get(&base.name) {
         let b = &cx.module.shaders[id.index()];
         if b.kind != kind {
             let (bk, bspan) = (kind_name(b.kind), b.span);
@@ -96,11 +130,9 @@ pub(crate) fn base_of(
     ) {
         d = d.with_note(format!("did you mean `{s}`?"));
     }
-    let later = items.iter().find_map(|i| match i {
-        ast::Item::Shader(x) if x.name.name == base.name && x.span.start > s.span.start => {
-            Some(x.name.span)
-        }
-        _ => None,
+    let later = names.items.get(&base.name).and_then(|spans| {
+        let i = spans.partition_point(|(start, _)| *start <= s.span.start);
+        spans.get(i).map(|(_, name)| *name)
     });
     if base.name == s.name.name {
         d = d.with_note("a shader cannot derive from itself");
@@ -114,16 +146,22 @@ pub(crate) fn base_of(
             s.name.name
         ));
     } else {
-        let names: Vec<String> = cx
-            .module
-            .shaders
+        // At most a few names: a note per error that listed every shader would make a file of
+        // many such errors print a quadratic amount.
+        const LISTED: usize = 8;
+        let shaders = &cx.module.shaders;
+        let mut list: Vec<String> = shaders
             .iter()
+            .take(LISTED)
             .map(|x| format!("`{}`", x.name))
             .collect();
+        if shaders.len() > LISTED {
+            list.push(format!("{} more", shaders.len() - LISTED));
+        }
         d = d.with_note(format!(
             "the shaders declared before `{}` are {}",
             s.name.name,
-            names.join(", ")
+            list.join(", ")
         ));
     }
     cx.error(d);

@@ -245,6 +245,7 @@ impl Parser<'_> {
         if !self.expect(Punct::LBrace) {
             return None;
         }
+        let body_start = self.pos;
         let mut members = Vec::new();
         let mut section = Section::Member;
         while !self.is(Punct::RBrace) && !self.at_eof() {
@@ -342,6 +343,7 @@ impl Parser<'_> {
                 self.bump();
             }
         }
+        let body_tokens = u32::try_from(self.pos.saturating_sub(body_start)).unwrap_or(u32::MAX);
         self.expect(Punct::RBrace);
         let annotations = if self.is(Punct::LBrace) {
             self.parse_annotations()
@@ -355,6 +357,7 @@ impl Parser<'_> {
             base,
             members,
             annotations,
+            body_tokens,
             span: start.to(self.prev_span()),
         })
     }

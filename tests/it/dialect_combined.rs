@@ -205,3 +205,40 @@ fn an_unknown_base_lists_a_few_of_the_shaders_declared_before_it() {
     // A base declared after its derived shader is still found and pointed at.
     assert!(err.contains("declared later here"), "{err}");
 }
+
+#[test]
+fn names_a_derived_shader_adds_do_not_capture_the_inherited_bodies() {
+    // Base's `main` reads the state `direction`, the built-in `PI`, the global `K` and calls the
+    // global `g`; D declares inputs and methods of those names. The inherited `main` keeps Base's
+    // meaning (it used to read D's inputs and call D's `g`), the override it calls sees D's names.
+    let src = r#"
+        const float K = 2;
+        float g(float x) { return x + 1; }
+        shader Base {
+        output:
+            float3 r; float p; float q; float s;
+            void main() { r = direction; p = PI * K; q = g(2); s = extra(); }
+            float extra() { return 0; }
+        };
+        shader D : Base {
+        input:
+            float3 direction = float3(1, 2, 3);
+            float PI = 10;
+            float K = 100;
+            float g(float x) { return x * 100; }
+            float g(int x) { return x * 1000; }
+            float extra() { return direction.x + PI + K + g(2); }
+        };
+    "#;
+    let states = states();
+    let runs = run_both(src, "D", &[], &states);
+    for (run, s) in runs.iter().zip(&states) {
+        assert_eq!(&var(src, run, "r"), s.get(StateVar::Direction));
+        assert_eq!(var(src, run, "p"), Value::Float(std::f32::consts::PI * 2.0));
+        assert_eq!(var(src, run, "q"), Value::Float(3.0));
+        assert_eq!(
+            var(src, run, "s"),
+            Value::Float(1.0 + 10.0 + 100.0 + 2000.0)
+        );
+    }
+}

@@ -83,6 +83,7 @@ fn run_unsorted(
         sigs: Vec::new(),
         bodies: Vec::new(),
         methods: Vec::new(),
+        inherited_views: Vec::new(),
         const_ints: HashMap::new(),
         shader_scopes: Vec::new(),
         init_scopes: HashMap::new(),
@@ -763,6 +764,11 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         let mut var_spans: HashMap<String, Span> = HashMap::new();
         let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
         let mut method_work = inherited.methods.clone();
+        // The bodies this shader inherits as they are (not overridden) see only the base's part.
+        let inherited_bodies: std::collections::HashSet<*const ast::FunctionDef> =
+            inherited.methods.iter().map(|f| *f as *const _).collect();
+        let mut base_vars = 0;
+        let mut base_methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
         for (mi, m) in inherited.vars.iter().copied().chain(&s.members).enumerate() {
             let from_base = mi < inherited_vars;
             match m {
@@ -887,6 +893,9 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                             });
                         }
                         shader.vars.push(var);
+                        if from_base {
+                            base_vars = shader.vars.len();
+                        }
                     }
                 }
                 ast::ShaderMember::Method(f) => method_work.push(f),
@@ -904,6 +913,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         );
         for shaders::ResolvedMethod {
             def: f,
+            base_slot,
             ret,
             params,
         } in resolved
@@ -963,17 +973,25 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                 },
             );
             methods.entry(f.name.name.clone()).or_default().push(id);
+            if base_slot {
+                base_methods
+                    .entry(f.name.name.clone())
+                    .or_default()
+                    .push(id);
+            }
             shader.methods.push(id);
             work.push(Work::Method {
                 id,
                 shader: sid,
                 def: f,
+                inherited: inherited_bodies.contains(&(f as *const _)),
             });
         }
         shaders::leave(cx, sid);
         names.declared.insert(shader.name.clone(), sid);
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
+        cx.inherited_views.push((base_vars, base_methods));
         declared.push(own);
     }
 }

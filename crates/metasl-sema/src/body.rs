@@ -46,6 +46,9 @@ pub(crate) enum Work<'p> {
         id: FunctionId,
         shader: ShaderId,
         def: &'p ast::FunctionDef,
+        /// A body the shader inherits from its base: it sees the shader as the base declares it
+        /// (`Ctx::inherited_views`).
+        inherited: bool,
     },
     /// A global const initialiser or a shader variable default: `return expr;` converted to `ty`.
     Init {
@@ -100,6 +103,8 @@ pub(crate) struct FnLower<'c> {
     breakables: Vec<Breakable>,
     /// While lowering the default of shader variable `k`: `k` (only earlier inputs are in scope).
     default_of: Option<u32>,
+    /// Lowering a method body inherited from the base (`Work::Method::inherited`).
+    inherited: bool,
 }
 
 /// Whether a function writes shader variable `var` anywhere (assignment, increment or out argument).
@@ -135,6 +140,13 @@ impl<'c> FnLower<'c> {
             } => Some(*k),
             _ => None,
         };
+        let inherited = matches!(
+            work,
+            Work::Method {
+                inherited: true,
+                ..
+            }
+        );
         let f = Function {
             name: sig.name.clone(),
             kind: sig.kind,
@@ -152,6 +164,7 @@ impl<'c> FnLower<'c> {
             scopes: vec![HashMap::new()],
             breakables: Vec::new(),
             default_of,
+            inherited,
         };
         let errors_before = lw.cx.diags.iter().filter(|d| d.is_error()).count();
         match work {
@@ -276,13 +289,20 @@ impl<'c> FnLower<'c> {
     fn shader_var(&self, name: &str) -> Option<(ShaderVarId, Type, VarRole)> {
         let sid = self.shader?;
         let sh = &self.cx.module.shaders[sid.index()];
-        sh.vars.iter().position(|v| v.name == name).map(|i| {
-            (
-                ShaderVarId(i as u32),
-                sh.vars[i].ty.clone(),
-                sh.vars[i].role,
-            )
-        })
+        let visible = match self.inherited {
+            true => self.cx.inherited_views[sid.index()].0,
+            false => sh.vars.len(),
+        };
+        sh.vars[..visible]
+            .iter()
+            .position(|v| v.name == name)
+            .map(|i| {
+                (
+                    ShaderVarId(i as u32),
+                    sh.vars[i].ty.clone(),
+                    sh.vars[i].role,
+                )
+            })
     }
 
     fn visible_names(&self) -> Vec<String> {

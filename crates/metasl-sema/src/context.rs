@@ -80,6 +80,11 @@ pub(crate) struct Ctx {
     pub sigs: Vec<FnSig>,
     pub bodies: Vec<Option<Function>>,
     pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
+    /// Per shader: what the methods it inherits see of it (dialect section 11: as in their base):
+    /// the number of its variables that are the base's (they come first) and its methods that
+    /// stand in a base method's place (inherited or overriding). A variable or method the derived
+    /// shader adds does not capture a name an inherited body uses.
+    pub inherited_views: Vec<(usize, HashMap<String, Vec<FunctionId>>)>,
     /// Integer values of global consts that fold (for array sizes and case labels).
     pub const_ints: HashMap<String, i64>,
     /// Per shader (`ShaderId` indexes it): the types declared in its body and its bases'.

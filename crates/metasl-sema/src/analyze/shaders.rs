@@ -480,6 +480,8 @@ pub(crate) fn brdf_output(cx: &mut Ctx, role: VarRole, d: &ast::Declarator) -> O
 /// A method with its resolved signature.
 pub(crate) struct ResolvedMethod<'p> {
     pub def: &'p ast::FunctionDef,
+    /// It stands in a base method's place (inherited or overriding one).
+    pub base_slot: bool,
     pub ret: Type,
     pub params: Vec<(Type, ParamMode, String)>,
 }
@@ -506,6 +508,7 @@ pub(crate) fn resolve_methods<'p>(
         };
         let m = ResolvedMethod {
             def: f,
+            base_slot: i < inherited,
             ret,
             params,
         };
@@ -536,7 +539,10 @@ pub(crate) fn resolve_methods<'p>(
                     );
                     continue;
                 }
-                out[j] = m;
+                out[j] = ResolvedMethod {
+                    base_slot: true,
+                    ..m
+                };
                 continue;
             }
         }

@@ -75,11 +75,11 @@ impl FnLower<'_> {
         let user: Option<Vec<FunctionId>> = self
             .shader
             .and_then(|s| {
-                self.cx
-                    .methods
-                    .get(s.index())
-                    .and_then(|m| m.get(&name.name))
-                    .cloned()
+                let methods = match self.inherited {
+                    true => self.cx.inherited_views.get(s.index()).map(|v| &v.1),
+                    false => self.cx.methods.get(s.index()),
+                };
+                methods.and_then(|m| m.get(&name.name)).cloned()
             })
             .or_else(|| self.cx.functions.get(&name.name).cloned());
         if let Some(ids) = user {

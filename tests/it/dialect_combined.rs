@@ -242,3 +242,47 @@ fn names_a_derived_shader_adds_do_not_capture_the_inherited_bodies() {
         );
     }
 }
+
+#[test]
+fn an_inherited_body_sees_the_shader_as_the_base_that_declared_it_along_a_chain() {
+    // C inherits A's `main` and B's `h` (through B): `main` and A's default see A's names (the
+    // global `K`, the state `ray_length`, not B's input `K` nor C's enumerator `ray_length`); B's
+    // `h` sees B's `K`.
+    let src = r#"
+        const float K = 2;
+        shader A {
+        input:
+            float d = ray_length * K;
+        output:
+            float r; float s;
+            void main() { r = K + ray_length + d; s = h(); }
+            float h() { return 1; }
+        };
+        shader B : A {
+        input:
+            float K = 50;
+            float h() { return K; }
+        };
+        shader C : B {
+        input:
+            enum Mode { ray_length };
+            Mode m = ray_length;
+            float K2 = 3;
+        };
+    "#;
+    let states = states();
+    for shader in ["B", "C"] {
+        let runs = run_both(src, shader, &[], &states);
+        for (run, st) in runs.iter().zip(&states) {
+            let Value::Float(len) = st.get(StateVar::RayLength) else {
+                panic!("float state")
+            };
+            assert_eq!(
+                var(src, run, "r"),
+                Value::Float(2.0 + len + len * 2.0),
+                "{shader}"
+            );
+            assert_eq!(var(src, run, "s"), Value::Float(50.0), "{shader}");
+        }
+    }
+}

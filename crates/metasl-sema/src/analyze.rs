@@ -83,7 +83,8 @@ fn run_unsorted(
         sigs: Vec::new(),
         bodies: Vec::new(),
         methods: Vec::new(),
-        inherited_views: Vec::new(),
+        shader_depth: Vec::new(),
+        method_slot_depth: HashMap::new(),
         const_ints: HashMap::new(),
         shader_scopes: Vec::new(),
         init_scopes: HashMap::new(),
@@ -119,7 +120,8 @@ fn run_unsorted(
         let id = w.id();
         // A shader's methods and defaults see the types declared in its body.
         let scope = match &w {
-            Work::Method { shader, .. } => Some(*shader),
+            // An inherited body, in the scope of the shader that declared it.
+            Work::Method { origin, .. } => Some(*origin),
             _ => cx.init_scopes.get(&id).copied(),
         };
         if let Some(s) = scope {
@@ -764,11 +766,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         let mut var_spans: HashMap<String, Span> = HashMap::new();
         let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
         let mut method_work = inherited.methods.clone();
-        // The bodies this shader inherits as they are (not overridden) see only the base's part.
-        let inherited_bodies: std::collections::HashSet<*const ast::FunctionDef> =
-            inherited.methods.iter().map(|f| *f as *const _).collect();
-        let mut base_vars = 0;
-        let mut base_methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
+        let depth = base.map_or(0, |b| cx.shader_depth[b.index()] + 1);
         for (mi, m) in inherited.vars.iter().copied().chain(&s.members).enumerate() {
             let from_base = mi < inherited_vars;
             match m {
@@ -788,6 +786,14 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                         );
                     }
                     own.vars.push(m);
+                    // An inherited variable's default is analysed in the scope of the shader
+                    // that declared it, so the types this one adds do not capture its names.
+                    let origin = if from_base {
+                        inherited.var_origins[mi]
+                    } else {
+                        sid
+                    };
+                    own.var_origins.push(origin);
                     for d in &decl.declarators {
                         if shaders::is_brdf(cx, &decl.ty) {
                             if let Some(prev) = var_spans.get(&d.name.name) {
@@ -882,7 +888,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                                 },
                             );
                             var.default = Some(id);
-                            cx.init_scopes.insert(id, sid);
+                            cx.init_scopes.insert(id, origin);
                             var.default_value = fold_default(init, &init_ty, &cx.module, cx);
                             work.push(Work::Init {
                                 id,
@@ -893,9 +899,6 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                             });
                         }
                         shader.vars.push(var);
-                        if from_base {
-                            base_vars = shader.vars.len();
-                        }
                     }
                 }
                 ast::ShaderMember::Method(f) => method_work.push(f),
@@ -913,12 +916,19 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         );
         for shaders::ResolvedMethod {
             def: f,
-            base_slot,
+            index,
+            slot,
             ret,
             params,
         } in resolved
         {
+            let body_origin = match index < inherited.methods.len() {
+                true => inherited.method_origins[index].0,
+                false => sid,
+            };
+            let slot_depth = slot.map_or(depth, |j| inherited.method_origins[j].1);
             own.methods.push(f);
+            own.method_origins.push((body_origin, slot_depth));
             if f.body.is_none() {
                 cx.error(
                     Diagnostic::error(
@@ -973,25 +983,20 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                 },
             );
             methods.entry(f.name.name.clone()).or_default().push(id);
-            if base_slot {
-                base_methods
-                    .entry(f.name.name.clone())
-                    .or_default()
-                    .push(id);
-            }
+            cx.method_slot_depth.insert(id, slot_depth);
             shader.methods.push(id);
             work.push(Work::Method {
                 id,
                 shader: sid,
                 def: f,
-                inherited: inherited_bodies.contains(&(f as *const _)),
+                origin: body_origin,
             });
         }
         shaders::leave(cx, sid);
         names.declared.insert(shader.name.clone(), sid);
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
-        cx.inherited_views.push((base_vars, base_methods));
+        cx.shader_depth.push(depth);
         declared.push(own);
     }
 }

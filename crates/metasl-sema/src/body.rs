@@ -46,9 +46,9 @@ pub(crate) enum Work<'p> {
         id: FunctionId,
         shader: ShaderId,
         def: &'p ast::FunctionDef,
-        /// A body the shader inherits from its base: it sees the shader as the base declares it
-        /// (`Ctx::inherited_views`).
-        inherited: bool,
+        /// The shader that declared the body (the shader itself, or the base it inherits the body
+        /// from): the body sees the shader as that one declares it (`Ctx::shader_depth`).
+        origin: ShaderId,
     },
     /// A global const initialiser or a shader variable default: `return expr;` converted to `ty`.
     Init {
@@ -103,8 +103,8 @@ pub(crate) struct FnLower<'c> {
     breakables: Vec<Breakable>,
     /// While lowering the default of shader variable `k`: `k` (only earlier inputs are in scope).
     default_of: Option<u32>,
-    /// Lowering a method body inherited from the base (`Work::Method::inherited`).
-    inherited: bool,
+    /// For a method body or a variable's default inherited from a base: that base.
+    inherited_from: Option<ShaderId>,
 }
 
 /// Whether a function writes shader variable `var` anywhere (assignment, increment or out argument).
@@ -140,13 +140,13 @@ impl<'c> FnLower<'c> {
             } => Some(*k),
             _ => None,
         };
-        let inherited = matches!(
-            work,
-            Work::Method {
-                inherited: true,
-                ..
-            }
-        );
+        // A body or default inherited from a base (`Work::Method::origin`, `Ctx::init_scopes`).
+        let origin = match &work {
+            Work::Method { origin, .. } => Some(*origin),
+            Work::Init { var: Some(_), .. } => cx.init_scopes.get(&id).copied(),
+            _ => None,
+        };
+        let inherited_from = origin.filter(|o| Some(*o) != shader);
         let f = Function {
             name: sig.name.clone(),
             kind: sig.kind,
@@ -164,7 +164,7 @@ impl<'c> FnLower<'c> {
             scopes: vec![HashMap::new()],
             breakables: Vec::new(),
             default_of,
-            inherited,
+            inherited_from,
         };
         let errors_before = lw.cx.diags.iter().filter(|d| d.is_error()).count();
         match work {
@@ -289,9 +289,9 @@ impl<'c> FnLower<'c> {
     fn shader_var(&self, name: &str) -> Option<(ShaderVarId, Type, VarRole)> {
         let sid = self.shader?;
         let sh = &self.cx.module.shaders[sid.index()];
-        let visible = match self.inherited {
-            true => self.cx.inherited_views[sid.index()].0,
-            false => sh.vars.len(),
+        let visible = match self.inherited_from {
+            Some(o) => self.cx.module.shaders[o.index()].vars.len(),
+            None => sh.vars.len(),
         };
         sh.vars[..visible]
             .iter()

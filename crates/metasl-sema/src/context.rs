@@ -80,11 +80,13 @@ pub(crate) struct Ctx {
     pub sigs: Vec<FnSig>,
     pub bodies: Vec<Option<Function>>,
     pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
-    /// Per shader: what the methods it inherits see of it (dialect section 11: as in their base):
-    /// the number of its variables that are the base's (they come first) and its methods that
-    /// stand in a base method's place (inherited or overriding). A variable or method the derived
-    /// shader adds does not capture a name an inherited body uses.
-    pub inherited_views: Vec<(usize, HashMap<String, Vec<FunctionId>>)>,
+    /// Per shader: how many bases it has. A body a shader inherits from base `O` sees the shader as
+    /// `O` declares it (dialect section 11): `O`'s variables (they come first) and the methods in
+    /// the places of `O`'s and its bases' methods (inherited or overriding), in `O`'s type scope.
+    /// A name a derived shader adds does not capture a name an inherited body uses.
+    pub shader_depth: Vec<u32>,
+    /// Per method: the depth (`shader_depth`) of the shader that first declared its place.
+    pub method_slot_depth: HashMap<FunctionId, u32>,
     /// Integer values of global consts that fold (for array sizes and case labels).
     pub const_ints: HashMap<String, i64>,
     /// Per shader (`ShaderId` indexes it): the types declared in its body and its bases'.

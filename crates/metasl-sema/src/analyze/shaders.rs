@@ -29,8 +29,13 @@ use std::collections::HashMap;
 pub(crate) struct Declared<'p> {
     /// `ShaderMember::Var`s only.
     pub vars: Vec<&'p ast::ShaderMember>,
+    /// The shader that declared each variable (the shader or one of its bases).
+    pub var_origins: Vec<ShaderId>,
     /// The methods.
     pub methods: Vec<&'p ast::FunctionDef>,
+    /// Per method: the shader that declared its body, and the depth of the shader that first
+    /// declared its place (`Ctx::method_slot_depth`).
+    pub method_origins: Vec<(ShaderId, u32)>,
     /// The tokens of the bodies of the shader and its bases: what a derived shader lowers again.
     pub tokens: u64,
 }
@@ -480,8 +485,10 @@ pub(crate) fn brdf_output(cx: &mut Ctx, role: VarRole, d: &ast::Declarator) -> O
 /// A method with its resolved signature.
 pub(crate) struct ResolvedMethod<'p> {
     pub def: &'p ast::FunctionDef,
-    /// It stands in a base method's place (inherited or overriding one).
-    pub base_slot: bool,
+    /// Its index in the methods given to [`resolve_methods`].
+    pub index: usize,
+    /// The index of the inherited method whose place it takes (itself, or the one it overrides).
+    pub slot: Option<usize>,
     pub ret: Type,
     pub params: Vec<(Type, ParamMode, String)>,
 }
@@ -508,7 +515,8 @@ pub(crate) fn resolve_methods<'p>(
         };
         let m = ResolvedMethod {
             def: f,
-            base_slot: i < inherited,
+            index: i,
+            slot: (i < inherited).then_some(i),
             ret,
             params,
         };
@@ -540,7 +548,7 @@ pub(crate) fn resolve_methods<'p>(
                     continue;
                 }
                 out[j] = ResolvedMethod {
-                    base_slot: true,
+                    slot: out[j].slot,
                     ..m
                 };
                 continue;

@@ -75,11 +75,18 @@ impl FnLower<'_> {
         let user: Option<Vec<FunctionId>> = self
             .shader
             .and_then(|s| {
-                let methods = match self.inherited {
-                    true => self.cx.inherited_views.get(s.index()).map(|v| &v.1),
-                    false => self.cx.methods.get(s.index()),
-                };
-                methods.and_then(|m| m.get(&name.name)).cloned()
+                let mut ids = self.cx.methods.get(s.index())?.get(&name.name)?.clone();
+                if let Some(o) = self.inherited_from {
+                    // Only the methods in the places of the origin's (and its bases') methods.
+                    let depth = self.cx.shader_depth[o.index()];
+                    ids.retain(|id| {
+                        self.cx
+                            .method_slot_depth
+                            .get(id)
+                            .is_some_and(|d| *d <= depth)
+                    });
+                }
+                (!ids.is_empty()).then_some(ids)
             })
             .or_else(|| self.cx.functions.get(&name.name).cloned());
         if let Some(ids) = user {

@@ -286,3 +286,43 @@ fn an_inherited_body_sees_the_shader_as_the_base_that_declared_it_along_a_chain(
         }
     }
 }
+
+#[test]
+fn a_shader_scoped_ray_hides_the_built_in_only_in_its_shader_in_either_order() {
+    // The built-in `Ray` is added on first use; a shader's own `Ray` used to remove it for the
+    // shaders analysed after it ("expected `Ray`, found `Ray`"), or, declared after a use, was a
+    // duplicate of it.
+    let own = r#"
+        shader S {
+        input:
+            struct Ray { int z; };
+            Ray r;
+        output:
+            int k;
+            void main() { Ray x; x.z = 4; k = x.z + r.z; }
+        };
+    "#;
+    let builtin = r#"
+        shader T {
+        input:
+            Ray r = Ray(position, direction);
+        output:
+            float3 o;
+            void main() { Ray x = Ray(normal, r.direction); o = x.origin + x.direction; }
+        };
+    "#;
+    let states = states();
+    for src in [format!("{own}{builtin}"), format!("{builtin}{own}")] {
+        for (run, s) in run_both(&src, "T", &[], &states).iter().zip(&states) {
+            let (Value::Floats(nv), Value::Floats(dv)) =
+                (s.get(StateVar::Normal), s.get(StateVar::Direction))
+            else {
+                panic!("float3 state")
+            };
+            let want: Vec<f32> = nv.iter().zip(dv).map(|(n, d)| n + d).collect();
+            assert_eq!(var(&src, run, "o"), Value::Floats(want));
+        }
+        let runs = run_both(&src, "S", &[], &states);
+        assert_eq!(var(&src, &runs[0], "k"), Value::Int(4));
+    }
+}

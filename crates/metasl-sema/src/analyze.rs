@@ -84,6 +84,7 @@ fn run_unsorted(
         bodies: Vec::new(),
         methods: Vec::new(),
         shader_depth: Vec::new(),
+        builtin_ray: None,
         method_slot_depth: HashMap::new(),
         const_ints: HashMap::new(),
         shader_scopes: Vec::new(),

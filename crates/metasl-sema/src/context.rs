@@ -85,6 +85,9 @@ pub(crate) struct Ctx {
     /// the places of `O`'s and its bases' methods (inherited or overriding), in `O`'s type scope.
     /// A name a derived shader adds does not capture a name an inherited body uses.
     pub shader_depth: Vec<u32>,
+    /// The built-in struct `Ray` once a use added it ([`Ctx::type_named`]): a shader's own `Ray`
+    /// hides it only inside that shader ([`crate::analyze::shaders::leave`] brings it back).
+    pub builtin_ray: Option<(Type, Span)>,
     /// Per method: the depth (`shader_depth`) of the shader that first declared its place.
     pub method_slot_depth: HashMap<FunctionId, u32>,
     /// Integer values of global consts that fold (for array sizes and case labels).
@@ -141,6 +144,7 @@ impl Ctx {
             span,
         });
         self.types.insert(RAY.to_string(), (Type::Struct(id), span));
+        self.builtin_ray = Some((Type::Struct(id), span));
         Some(Type::Struct(id))
     }
 

@@ -380,8 +380,13 @@ fn new_type_name(cx: &mut Ctx, name: &ast::Ident) -> bool {
         );
         return false;
     }
-    // Global names and the shader's (and its bases') own names, which are entered in `cx` now.
-    if let Some(prev) = global_name_taken(cx, &name.name) {
+    // Global names and the shader's (and its bases') own names, which are entered in `cx` now;
+    // the built-in `Ray`, which an earlier shader's use may have added, a shader's type may hide.
+    let builtin_ray = cx
+        .builtin_ray
+        .as_ref()
+        .is_some_and(|(t, _)| cx.types.get(&name.name).is_some_and(|(u, _)| u == t));
+    if let Some(prev) = global_name_taken(cx, &name.name).filter(|_| !builtin_ray) {
         duplicate(cx, "type", name, prev);
         return false;
     }
@@ -413,6 +418,13 @@ pub(crate) fn leave(cx: &mut Ctx, sid: ShaderId) {
     let scope = &cx.shader_scopes[sid.index()];
     for (n, _) in &scope.types {
         cx.types.remove(n);
+        // The one global type a shader's type may hide: the built-in `Ray`, added on first use
+        // (perhaps after the shader's scope was declared).
+        if n == crate::context::RAY
+            && let Some(ray) = &cx.builtin_ray
+        {
+            cx.types.insert(n.clone(), ray.clone());
+        }
     }
     for (n, _) in &scope.names {
         cx.globals.remove(n);

@@ -326,3 +326,23 @@ fn a_shader_scoped_ray_hides_the_built_in_only_in_its_shader_in_either_order() {
         assert_eq!(var(&src, &runs[0], "k"), Value::Int(4));
     }
 }
+
+#[test]
+fn many_unknown_names_stop_suggesting_after_a_hundred_diagnostics() {
+    // Each suggestion scans every name in scope, and each body counted every diagnostic so far:
+    // a file of many unknown names took quadratic time (40,000 of them: 20 s). Now the first
+    // hundred diagnostics suggest, the later ones do not.
+    let mut src = String::new();
+    for i in 0..300 {
+        src.push_str(&format!(
+            "const float weight_{i} = 1;\nfloat fn{i}() {{ return weigth_{i}; }}\n"
+        ));
+    }
+    let err = compile_text(&src).expect_err("unknown names");
+    assert_eq!(err.matches("error: unknown name").count(), 300, "{err}");
+    let suggestions = err.matches("did you mean").count();
+    assert!(
+        (90..=100).contains(&suggestions),
+        "{suggestions} suggestions"
+    );
+}

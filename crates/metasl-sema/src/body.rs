@@ -166,7 +166,9 @@ impl<'c> FnLower<'c> {
             default_of,
             inherited_from,
         };
-        let errors_before = lw.cx.diags.iter().filter(|d| d.is_error()).count();
+        // Diagnostics are only appended: the body failed if one of those after this is an error
+        // (a count of all of them per body would make a file of many errors quadratic).
+        let diags_before = lw.cx.diags.len();
         match work {
             Work::Function { def, .. } | Work::Method { def, .. } => {
                 for (ty, mode, name) in &sig.params {
@@ -257,8 +259,8 @@ impl<'c> FnLower<'c> {
                 }
             }
         }
-        let errors_after = lw.cx.diags.iter().filter(|d| d.is_error()).count();
-        (errors_after == errors_before).then_some(lw.f)
+        let failed = lw.cx.diags[diags_before..].iter().any(|d| d.is_error());
+        (!failed).then_some(lw.f)
     }
 
     fn error(&mut self, d: Diagnostic) {
@@ -431,9 +433,11 @@ impl<'c> FnLower<'c> {
         }
         let mut d = Diagnostic::error(format!("unknown name `{}`", id.name), id.span)
             .with_span_label("not found in this scope");
-        let names = self.visible_names();
-        if let Some(s) = suggest(&id.name, names.iter().map(String::as_str)) {
-            d = d.with_note(format!("did you mean `{s}`?"));
+        if self.cx.may_suggest() {
+            let names = self.visible_names();
+            if let Some(s) = suggest(&id.name, names.iter().map(String::as_str)) {
+                d = d.with_note(format!("did you mean `{s}`?"));
+            }
         }
         self.error(d);
     }

@@ -115,9 +115,19 @@ impl ConstEnv for Ctx {
     }
 }
 
+/// After this many diagnostics, errors about unknown names no longer look for similar names: each
+/// look-up scans every name in scope, so a file of many such errors would take quadratic time.
+pub(crate) const SUGGESTING_DIAGNOSTICS: usize = 100;
+
 impl Ctx {
     pub fn error(&mut self, d: Diagnostic) {
         self.diags.push(d);
+    }
+
+    /// Whether an error about an unknown name may still suggest similar names
+    /// ([`SUGGESTING_DIAGNOSTICS`]).
+    pub fn may_suggest(&self) -> bool {
+        self.diags.len() < SUGGESTING_DIAGNOSTICS
     }
 
     /// The type a name denotes without reporting anything: a built-in type, a declared one, or the
@@ -163,10 +173,12 @@ impl Ctx {
         }
         let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
             .with_span_label("not a type");
-        let mut known = builtin_type_names();
-        known.extend(self.types.keys().cloned());
-        if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
-            d = d.with_note(format!("did you mean `{s}`?"));
+        if self.may_suggest() {
+            let mut known = builtin_type_names();
+            known.extend(self.types.keys().cloned());
+            if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
+                d = d.with_note(format!("did you mean `{s}`?"));
+            }
         }
         self.error(d);
         None

@@ -129,10 +129,16 @@ pub(crate) fn base_of(
     }
     let mut d = Diagnostic::error(format!("unknown base shader `{}`", base.name), base.span)
         .with_span_label("no shader of this name is declared before");
-    if let Some(s) = suggest(
-        &base.name,
-        cx.module.shaders.iter().map(|x| x.name.as_str()),
-    ) {
+    if let Some(s) = cx
+        .may_suggest()
+        .then(|| {
+            suggest(
+                &base.name,
+                cx.module.shaders.iter().map(|x| x.name.as_str()),
+            )
+        })
+        .flatten()
+    {
         d = d.with_note(format!("did you mean `{s}`?"));
     }
     let later = names.items.get(&base.name).and_then(|spans| {

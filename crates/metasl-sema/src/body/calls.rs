@@ -168,26 +168,30 @@ impl FnLower<'_> {
         }
         let mut d = Diagnostic::error(format!("unknown function `{}`", name.name), name.span)
             .with_span_label("not a function");
-        let type_names = crate::types::builtin_type_names();
-        let mut names: Vec<&str> = Builtin::ALL.iter().map(|b| b.name()).collect();
-        names.extend(type_names.iter().map(String::as_str));
-        names.extend(self.cx.types.keys().map(String::as_str));
-        names.extend(self.cx.functions.keys().map(String::as_str));
-        if let Some(s) = self.shader.and_then(|s| self.cx.methods.get(s.index())) {
-            names.extend(s.keys().map(String::as_str));
-        }
-        let sugg = suggest(&name.name, names.into_iter());
-        if let Some(s) = sugg {
-            d = d.with_note(format!("did you mean `{s}`?"));
+        if self.cx.may_suggest() {
+            let type_names = crate::types::builtin_type_names();
+            let mut names: Vec<&str> = Builtin::ALL.iter().map(|b| b.name()).collect();
+            names.extend(type_names.iter().map(String::as_str));
+            names.extend(self.cx.types.keys().map(String::as_str));
+            names.extend(self.cx.functions.keys().map(String::as_str));
+            if let Some(s) = self.shader.and_then(|s| self.cx.methods.get(s.index())) {
+                names.extend(s.keys().map(String::as_str));
+            }
+            let sugg = suggest(&name.name, names.into_iter());
+            if let Some(s) = sugg {
+                d = d.with_note(format!("did you mean `{s}`?"));
+            }
         }
         if self.lookup_local(&name.name).is_some() {
             d = d.with_note(format!("`{}` is a variable", name.name));
         }
-        let owner = self
-            .cx
-            .methods
-            .iter()
-            .position(|m| m.contains_key(&name.name));
+        let owner = self.cx.may_suggest().then(|| {
+            self.cx
+                .methods
+                .iter()
+                .position(|m| m.contains_key(&name.name))
+        });
+        let owner = owner.flatten();
         if let Some(si) = owner.filter(|si| self.shader.map(|s| s.index()) != Some(*si)) {
             let shader = &self.cx.module.shaders[si].name;
             d = d.with_note(format!(

@@ -148,3 +148,201 @@ fn a_clone_reads_its_own_per_point_array_after_the_original_is_dropped() {
         assert_eq!(clone.get("result"), Some(Value::Float(len * 2.0 + 2.0)));
     }
 }
+
+/// A base of `methods` methods (about 40 tokens each) and `aliases` shaders derived from it.
+fn many_derived(methods: usize, aliases: usize) -> String {
+    let mut src = String::from(
+        "shader Base {\ninput:\n  float a = ray_length;\noutput:\n  float r;\n  void main() { r = m0(a); }\n",
+    );
+    for i in 0..methods {
+        src.push_str(&format!(
+            "  float m{i}(float x) {{ float y = x; for (int k = 0; k < 4; k++) y = y * {i}.5 + normal.x; return y; }}\n"
+        ));
+    }
+    src.push_str("};\n");
+    for i in 0..aliases {
+        src.push_str(&format!("shader D{i} : Base {{}};\n"));
+    }
+    src
+}
+
+#[test]
+fn many_shaders_derived_from_a_large_base_are_refused_once_not_compiled() {
+    // Each derived shader lowers its own copy of the base: a few hundred kilobytes of source
+    // would otherwise cost gigabytes and minutes. One error, at the first shader over the bound.
+    let err = compile_text(&many_derived(100, 2000)).expect_err("over the inheritance bound");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains("inherits too much"), "{err}");
+    assert!(
+        err.contains("the shaders derived after this one are not checked"),
+        "{err}"
+    );
+    // What is charged is what is copied: a long chain of aliases of a small base compiles (its
+    // own empty bodies add nothing), and so does a library-sized family of a large one.
+    let mut chain = String::from("shader C0 { output: float r; void main() { r = 1; } };\n");
+    for i in 1..3000 {
+        chain.push_str(&format!("shader C{i} : C{} {{}};\n", i - 1));
+    }
+    compile_text(&chain).unwrap_or_else(|e| panic!("{e}"));
+    compile_text(&many_derived(100, 20)).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn an_unknown_base_lists_a_few_of_the_shaders_declared_before_it() {
+    // The note named every shader declared before: quadratic output for a file of many such errors.
+    let mut src = String::new();
+    for i in 0..20 {
+        src.push_str(&format!("shader S{i} {{}};\n"));
+    }
+    src.push_str("shader X : Nope {};\nshader Y : Later {};\nshader Later {};\n");
+    let err = compile_text(&src).expect_err("unknown bases");
+    assert!(
+        err.contains(
+            "the shaders declared before `X` are `S0`, `S1`, `S2`, `S3`, `S4`, `S5`, `S6`, `S7`, 12 more"
+        ),
+        "{err}"
+    );
+    // A base declared after its derived shader is still found and pointed at.
+    assert!(err.contains("declared later here"), "{err}");
+}
+
+#[test]
+fn names_a_derived_shader_adds_do_not_capture_the_inherited_bodies() {
+    // Base's `main` reads the state `direction`, the built-in `PI`, the global `K` and calls the
+    // global `g`; D declares inputs and methods of those names. The inherited `main` keeps Base's
+    // meaning (it used to read D's inputs and call D's `g`), the override it calls sees D's names.
+    let src = r#"
+        const float K = 2;
+        float g(float x) { return x + 1; }
+        shader Base {
+        output:
+            float3 r; float p; float q; float s;
+            void main() { r = direction; p = PI * K; q = g(2); s = extra(); }
+            float extra() { return 0; }
+        };
+        shader D : Base {
+        input:
+            float3 direction = float3(1, 2, 3);
+            float PI = 10;
+            float K = 100;
+            float g(float x) { return x * 100; }
+            float g(int x) { return x * 1000; }
+            float extra() { return direction.x + PI + K + g(2); }
+        };
+    "#;
+    let states = states();
+    let runs = run_both(src, "D", &[], &states);
+    for (run, s) in runs.iter().zip(&states) {
+        assert_eq!(&var(src, run, "r"), s.get(StateVar::Direction));
+        assert_eq!(var(src, run, "p"), Value::Float(std::f32::consts::PI * 2.0));
+        assert_eq!(var(src, run, "q"), Value::Float(3.0));
+        assert_eq!(
+            var(src, run, "s"),
+            Value::Float(1.0 + 10.0 + 100.0 + 2000.0)
+        );
+    }
+}
+
+#[test]
+fn an_inherited_body_sees_the_shader_as_the_base_that_declared_it_along_a_chain() {
+    // C inherits A's `main` and B's `h` (through B): `main` and A's default see A's names (the
+    // global `K`, the state `ray_length`, not B's input `K` nor C's enumerator `ray_length`); B's
+    // `h` sees B's `K`.
+    let src = r#"
+        const float K = 2;
+        shader A {
+        input:
+            float d = ray_length * K;
+        output:
+            float r; float s;
+            void main() { r = K + ray_length + d; s = h(); }
+            float h() { return 1; }
+        };
+        shader B : A {
+        input:
+            float K = 50;
+            float h() { return K; }
+        };
+        shader C : B {
+        input:
+            enum Mode { ray_length };
+            Mode m = ray_length;
+            float K2 = 3;
+        };
+    "#;
+    let states = states();
+    for shader in ["B", "C"] {
+        let runs = run_both(src, shader, &[], &states);
+        for (run, st) in runs.iter().zip(&states) {
+            let Value::Float(len) = st.get(StateVar::RayLength) else {
+                panic!("float state")
+            };
+            assert_eq!(
+                var(src, run, "r"),
+                Value::Float(2.0 + len + len * 2.0),
+                "{shader}"
+            );
+            assert_eq!(var(src, run, "s"), Value::Float(50.0), "{shader}");
+        }
+    }
+}
+
+#[test]
+fn a_shader_scoped_ray_hides_the_built_in_only_in_its_shader_in_either_order() {
+    // The built-in `Ray` is added on first use; a shader's own `Ray` used to remove it for the
+    // shaders analysed after it ("expected `Ray`, found `Ray`"), or, declared after a use, was a
+    // duplicate of it.
+    let own = r#"
+        shader S {
+        input:
+            struct Ray { int z; };
+            Ray r;
+        output:
+            int k;
+            void main() { Ray x; x.z = 4; k = x.z + r.z; }
+        };
+    "#;
+    let builtin = r#"
+        shader T {
+        input:
+            Ray r = Ray(position, direction);
+        output:
+            float3 o;
+            void main() { Ray x = Ray(normal, r.direction); o = x.origin + x.direction; }
+        };
+    "#;
+    let states = states();
+    for src in [format!("{own}{builtin}"), format!("{builtin}{own}")] {
+        for (run, s) in run_both(&src, "T", &[], &states).iter().zip(&states) {
+            let (Value::Floats(nv), Value::Floats(dv)) =
+                (s.get(StateVar::Normal), s.get(StateVar::Direction))
+            else {
+                panic!("float3 state")
+            };
+            let want: Vec<f32> = nv.iter().zip(dv).map(|(n, d)| n + d).collect();
+            assert_eq!(var(&src, run, "o"), Value::Floats(want));
+        }
+        let runs = run_both(&src, "S", &[], &states);
+        assert_eq!(var(&src, &runs[0], "k"), Value::Int(4));
+    }
+}
+
+#[test]
+fn many_unknown_names_stop_suggesting_after_a_hundred_diagnostics() {
+    // Each suggestion scans every name in scope, and each body counted every diagnostic so far:
+    // a file of many unknown names took quadratic time (40,000 of them: 20 s). Now the first
+    // hundred diagnostics suggest, the later ones do not.
+    let mut src = String::new();
+    for i in 0..300 {
+        src.push_str(&format!(
+            "const float weight_{i} = 1;\nfloat fn{i}() {{ return weigth_{i}; }}\n"
+        ));
+    }
+    let err = compile_text(&src).expect_err("unknown names");
+    assert_eq!(err.matches("error: unknown name").count(), 300, "{err}");
+    let suggestions = err.matches("did you mean").count();
+    assert!(
+        (90..=100).contains(&suggestions),
+        "{suggestions} suggestions"
+    );
+}

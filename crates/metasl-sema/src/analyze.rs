@@ -12,7 +12,9 @@ use crate::consts::{fold_default, fold_int, fold_value};
 use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
-use metasl_ir::limits::{MAX_CALL_DEPTH, MAX_CALL_STORAGE_SLOTS, MAX_VALUE_SLOTS};
+use metasl_ir::limits::{
+    MAX_CALL_DEPTH, MAX_CALL_STORAGE_SLOTS, MAX_INHERITED_TOKENS, MAX_VALUE_SLOTS,
+};
 use metasl_ir::validate::slot_count;
 use metasl_ir::{
     Annotation, Builtin, EnumDef, EnumId, Expr, Field, FunctionId, FunctionKind, GlobalConst,
@@ -81,6 +83,9 @@ fn run_unsorted(
         sigs: Vec::new(),
         bodies: Vec::new(),
         methods: Vec::new(),
+        shader_depth: Vec::new(),
+        builtin_ray: None,
+        method_slot_depth: HashMap::new(),
         const_ints: HashMap::new(),
         shader_scopes: Vec::new(),
         init_scopes: HashMap::new(),
@@ -116,7 +121,8 @@ fn run_unsorted(
         let id = w.id();
         // A shader's methods and defaults see the types declared in its body.
         let scope = match &w {
-            Work::Method { shader, .. } => Some(*shader),
+            // An inherited body, in the scope of the shader that declared it.
+            Work::Method { origin, .. } => Some(*origin),
             _ => cx.init_scopes.get(&id).copied(),
         };
         if let Some(s) = scope {
@@ -677,14 +683,17 @@ fn declare_functions<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<W
 fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Work<'p>>) {
     // Per declared shader, what a shader derived from it starts with.
     let mut declared: Vec<shaders::Declared<'p>> = Vec::new();
+    let mut names = shaders::ShaderNames::new(items);
+    // Tokens of inherited declarations lowered again so far (`MAX_INHERITED_TOKENS`).
+    let mut inherited_tokens: u64 = 0;
+    let mut inherited_too_much = false;
     for item in items {
         let ast::Item::Shader(s) = item else { continue };
         if let Some(prev) = global_name_taken(cx, &s.name.name).or_else(|| {
-            cx.module
-                .shaders
-                .iter()
-                .find(|x| x.name == s.name.name)
-                .map(|x| x.span)
+            names
+                .declared
+                .get(&s.name.name)
+                .map(|id| cx.module.shaders[id.index()].span)
         }) {
             duplicate(cx, "name", &s.name, prev);
             continue;
@@ -698,9 +707,36 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         if shaders::later_bsdf_method(cx, s) {
             continue;
         }
-        let Ok(base) = shaders::base_of(cx, s, kind, items) else {
+        if inherited_too_much && s.base.is_some() {
+            // After the one error for the bound, derived shaders are not declared.
+            continue;
+        }
+        let Ok(base) = shaders::base_of(cx, s, kind, &names) else {
             continue;
         };
+        if let Some(b) = base {
+            // A derived shader lowers its base's declarations again: bound the total, so that
+            // many shaders derived from a large base cannot multiply a program's size.
+            let tokens = declared[b.index()].tokens;
+            inherited_tokens = inherited_tokens.saturating_add(tokens);
+            if inherited_tokens > MAX_INHERITED_TOKENS {
+                cx.error(
+                    Diagnostic::error(
+                        format!(
+                            "shader `{}` inherits too much: the shaders derived so far copy more than {} tokens of their bases' declarations",
+                            s.name.name,
+                            MAX_INHERITED_TOKENS
+                        ),
+                        s.name.span,
+                    )
+                    .with_span_label("derived here")
+                    .with_note("each derived shader compiles its own copy of its base's inputs, outputs, members and methods; derive fewer shaders from large bases")
+                    .with_note("the shaders derived after this one are not checked"),
+                );
+                inherited_too_much = true;
+                continue;
+            }
+        }
         let sid = ShaderId(cx.module.shaders.len() as u32);
         let (shader_annotations, shader_type) = shaders::shader_annotations(cx, s, base);
         let mut shader = Shader {
@@ -724,10 +760,14 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         shaders::enter(cx, sid);
         shaders::declare_scope(cx, sid, s);
         let inherited_vars = inherited.vars.len();
-        let mut own = shaders::Declared::default();
+        let mut own = shaders::Declared {
+            tokens: inherited.tokens.saturating_add(u64::from(s.body_tokens)),
+            ..Default::default()
+        };
         let mut var_spans: HashMap<String, Span> = HashMap::new();
         let mut methods: HashMap<String, Vec<FunctionId>> = HashMap::new();
         let mut method_work = inherited.methods.clone();
+        let depth = base.map_or(0, |b| cx.shader_depth[b.index()] + 1);
         for (mi, m) in inherited.vars.iter().copied().chain(&s.members).enumerate() {
             let from_base = mi < inherited_vars;
             match m {
@@ -747,6 +787,14 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                         );
                     }
                     own.vars.push(m);
+                    // An inherited variable's default is analysed in the scope of the shader
+                    // that declared it, so the types this one adds do not capture its names.
+                    let origin = if from_base {
+                        inherited.var_origins[mi]
+                    } else {
+                        sid
+                    };
+                    own.var_origins.push(origin);
                     for d in &decl.declarators {
                         if shaders::is_brdf(cx, &decl.ty) {
                             if let Some(prev) = var_spans.get(&d.name.name) {
@@ -841,7 +889,7 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                                 },
                             );
                             var.default = Some(id);
-                            cx.init_scopes.insert(id, sid);
+                            cx.init_scopes.insert(id, origin);
                             var.default_value = fold_default(init, &init_ty, &cx.module, cx);
                             work.push(Work::Init {
                                 id,
@@ -869,11 +917,19 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         );
         for shaders::ResolvedMethod {
             def: f,
+            index,
+            slot,
             ret,
             params,
         } in resolved
         {
+            let body_origin = match index < inherited.methods.len() {
+                true => inherited.method_origins[index].0,
+                false => sid,
+            };
+            let slot_depth = slot.map_or(depth, |j| inherited.method_origins[j].1);
             own.methods.push(f);
+            own.method_origins.push((body_origin, slot_depth));
             if f.body.is_none() {
                 cx.error(
                     Diagnostic::error(
@@ -928,16 +984,20 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                 },
             );
             methods.entry(f.name.name.clone()).or_default().push(id);
+            cx.method_slot_depth.insert(id, slot_depth);
             shader.methods.push(id);
             work.push(Work::Method {
                 id,
                 shader: sid,
                 def: f,
+                origin: body_origin,
             });
         }
         shaders::leave(cx, sid);
+        names.declared.insert(shader.name.clone(), sid);
         cx.module.shaders.push(shader);
         cx.methods.push(methods);
+        cx.shader_depth.push(depth);
         declared.push(own);
     }
 }

@@ -46,6 +46,9 @@ pub(crate) enum Work<'p> {
         id: FunctionId,
         shader: ShaderId,
         def: &'p ast::FunctionDef,
+        /// The shader that declared the body (the shader itself, or the base it inherits the body
+        /// from): the body sees the shader as that one declares it (`Ctx::shader_depth`).
+        origin: ShaderId,
     },
     /// A global const initialiser or a shader variable default: `return expr;` converted to `ty`.
     Init {
@@ -100,6 +103,8 @@ pub(crate) struct FnLower<'c> {
     breakables: Vec<Breakable>,
     /// While lowering the default of shader variable `k`: `k` (only earlier inputs are in scope).
     default_of: Option<u32>,
+    /// For a method body or a variable's default inherited from a base: that base.
+    inherited_from: Option<ShaderId>,
 }
 
 /// Whether a function writes shader variable `var` anywhere (assignment, increment or out argument).
@@ -135,6 +140,13 @@ impl<'c> FnLower<'c> {
             } => Some(*k),
             _ => None,
         };
+        // A body or default inherited from a base (`Work::Method::origin`, `Ctx::init_scopes`).
+        let origin = match &work {
+            Work::Method { origin, .. } => Some(*origin),
+            Work::Init { var: Some(_), .. } => cx.init_scopes.get(&id).copied(),
+            _ => None,
+        };
+        let inherited_from = origin.filter(|o| Some(*o) != shader);
         let f = Function {
             name: sig.name.clone(),
             kind: sig.kind,
@@ -152,8 +164,11 @@ impl<'c> FnLower<'c> {
             scopes: vec![HashMap::new()],
             breakables: Vec::new(),
             default_of,
+            inherited_from,
         };
-        let errors_before = lw.cx.diags.iter().filter(|d| d.is_error()).count();
+        // Diagnostics are only appended: the body failed if one of those after this is an error
+        // (a count of all of them per body would make a file of many errors quadratic).
+        let diags_before = lw.cx.diags.len();
         match work {
             Work::Function { def, .. } | Work::Method { def, .. } => {
                 for (ty, mode, name) in &sig.params {
@@ -244,8 +259,8 @@ impl<'c> FnLower<'c> {
                 }
             }
         }
-        let errors_after = lw.cx.diags.iter().filter(|d| d.is_error()).count();
-        (errors_after == errors_before).then_some(lw.f)
+        let failed = lw.cx.diags[diags_before..].iter().any(|d| d.is_error());
+        (!failed).then_some(lw.f)
     }
 
     fn error(&mut self, d: Diagnostic) {
@@ -276,13 +291,20 @@ impl<'c> FnLower<'c> {
     fn shader_var(&self, name: &str) -> Option<(ShaderVarId, Type, VarRole)> {
         let sid = self.shader?;
         let sh = &self.cx.module.shaders[sid.index()];
-        sh.vars.iter().position(|v| v.name == name).map(|i| {
-            (
-                ShaderVarId(i as u32),
-                sh.vars[i].ty.clone(),
-                sh.vars[i].role,
-            )
-        })
+        let visible = match self.inherited_from {
+            Some(o) => self.cx.module.shaders[o.index()].vars.len(),
+            None => sh.vars.len(),
+        };
+        sh.vars[..visible]
+            .iter()
+            .position(|v| v.name == name)
+            .map(|i| {
+                (
+                    ShaderVarId(i as u32),
+                    sh.vars[i].ty.clone(),
+                    sh.vars[i].role,
+                )
+            })
     }
 
     fn visible_names(&self) -> Vec<String> {
@@ -411,9 +433,11 @@ impl<'c> FnLower<'c> {
         }
         let mut d = Diagnostic::error(format!("unknown name `{}`", id.name), id.span)
             .with_span_label("not found in this scope");
-        let names = self.visible_names();
-        if let Some(s) = suggest(&id.name, names.iter().map(String::as_str)) {
-            d = d.with_note(format!("did you mean `{s}`?"));
+        if self.cx.may_suggest() {
+            let names = self.visible_names();
+            if let Some(s) = suggest(&id.name, names.iter().map(String::as_str)) {
+                d = d.with_note(format!("did you mean `{s}`?"));
+            }
         }
         self.error(d);
     }

@@ -80,6 +80,16 @@ pub(crate) struct Ctx {
     pub sigs: Vec<FnSig>,
     pub bodies: Vec<Option<Function>>,
     pub methods: Vec<HashMap<String, Vec<FunctionId>>>,
+    /// Per shader: how many bases it has. A body a shader inherits from base `O` sees the shader as
+    /// `O` declares it (dialect section 11): `O`'s variables (they come first) and the methods in
+    /// the places of `O`'s and its bases' methods (inherited or overriding), in `O`'s type scope.
+    /// A name a derived shader adds does not capture a name an inherited body uses.
+    pub shader_depth: Vec<u32>,
+    /// The built-in struct `Ray` once a use added it ([`Ctx::type_named`]): a shader's own `Ray`
+    /// hides it only inside that shader ([`crate::analyze::shaders::leave`] brings it back).
+    pub builtin_ray: Option<(Type, Span)>,
+    /// Per method: the depth (`shader_depth`) of the shader that first declared its place.
+    pub method_slot_depth: HashMap<FunctionId, u32>,
     /// Integer values of global consts that fold (for array sizes and case labels).
     pub const_ints: HashMap<String, i64>,
     /// Per shader (`ShaderId` indexes it): the types declared in its body and its bases'.
@@ -105,9 +115,19 @@ impl ConstEnv for Ctx {
     }
 }
 
+/// After this many diagnostics, errors about unknown names no longer look for similar names: each
+/// look-up scans every name in scope, so a file of many such errors would take quadratic time.
+pub(crate) const SUGGESTING_DIAGNOSTICS: usize = 100;
+
 impl Ctx {
     pub fn error(&mut self, d: Diagnostic) {
         self.diags.push(d);
+    }
+
+    /// Whether an error about an unknown name may still suggest similar names
+    /// ([`SUGGESTING_DIAGNOSTICS`]).
+    pub fn may_suggest(&self) -> bool {
+        self.diags.len() < SUGGESTING_DIAGNOSTICS
     }
 
     /// The type a name denotes without reporting anything: a built-in type, a declared one, or the
@@ -134,6 +154,7 @@ impl Ctx {
             span,
         });
         self.types.insert(RAY.to_string(), (Type::Struct(id), span));
+        self.builtin_ray = Some((Type::Struct(id), span));
         Some(Type::Struct(id))
     }
 
@@ -152,10 +173,12 @@ impl Ctx {
         }
         let mut d = Diagnostic::error(format!("unknown type `{}`", name.name), name.span)
             .with_span_label("not a type");
-        let mut known = builtin_type_names();
-        known.extend(self.types.keys().cloned());
-        if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
-            d = d.with_note(format!("did you mean `{s}`?"));
+        if self.may_suggest() {
+            let mut known = builtin_type_names();
+            known.extend(self.types.keys().cloned());
+            if let Some(s) = suggest(&name.name, known.iter().map(String::as_str)) {
+                d = d.with_note(format!("did you mean `{s}`?"));
+            }
         }
         self.error(d);
         None

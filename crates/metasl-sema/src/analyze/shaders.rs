@@ -21,6 +21,7 @@ use metasl_ir::{
     ShaderKind, ShaderType, StructDef, StructId, Type, VarRole,
 };
 use metasl_syntax::ast;
+use std::collections::HashMap;
 
 /// A declared shader as its derived shaders see it: variable declarations (base's first) and the
 /// methods left after overriding (base's first, an override in its base method's place).
@@ -28,8 +29,15 @@ use metasl_syntax::ast;
 pub(crate) struct Declared<'p> {
     /// `ShaderMember::Var`s only.
     pub vars: Vec<&'p ast::ShaderMember>,
+    /// The shader that declared each variable (the shader or one of its bases).
+    pub var_origins: Vec<ShaderId>,
     /// The methods.
     pub methods: Vec<&'p ast::FunctionDef>,
+    /// Per method: the shader that declared its body, and the depth of the shader that first
+    /// declared its place (`Ctx::method_slot_depth`).
+    pub method_origins: Vec<(ShaderId, u32)>,
+    /// The tokens of the bodies of the shader and its bases: what a derived shader lowers again.
+    pub tokens: u64,
 }
 
 impl Declared<'_> {
@@ -39,6 +47,37 @@ impl Declared<'_> {
             matches!(v, ast::ShaderMember::Var(_, x)
                 if x.declarators.iter().any(|d| d.name.span == name_span))
         })
+    }
+}
+
+/// The shader names of a program, looked up once per shader declaration (a linear search each
+/// would make a file of many shaders quadratic).
+#[derive(Default)]
+pub(crate) struct ShaderNames {
+    /// The shaders declared so far, by name.
+    pub declared: HashMap<String, ShaderId>,
+    /// Every shader item by name: (start of the item, span of its name), in source order; where the
+    /// error for a base declared after its derived shader finds the later declaration.
+    pub items: HashMap<String, Vec<(u32, Span)>>,
+}
+
+impl ShaderNames {
+    /// The index of `items`' shader declarations.
+    pub fn new(items: &[&ast::Item]) -> Self {
+        let mut names = ShaderNames::default();
+        for i in items {
+            if let ast::Item::Shader(x) = i {
+                names
+                    .items
+                    .entry(x.name.name.clone())
+                    .or_default()
+                    .push((x.span.start, x.name.span));
+            }
+        }
+        for spans in names.items.values_mut() {
+            spans.sort_by_key(|(start, _)| *start);
+        }
+        names
     }
 }
 
@@ -61,12 +100,12 @@ pub(crate) fn base_of(
     cx: &mut Ctx,
     s: &ast::ShaderDef,
     kind: ShaderKind,
-    items: &[&ast::Item],
+    names: &ShaderNames,
 ) -> Result<Option<ShaderId>, ()> {
     let Some(base) = &s.base else {
         return Ok(None);
     };
-    if let Some(id) = cx.module.find_shader(&base.name) {
+    if let Some(&id) = names.declared.get(&base.name) {
         let b = &cx.module.shaders[id.index()];
         if b.kind != kind {
             let (bk, bspan) = (kind_name(b.kind), b.span);
@@ -90,17 +129,21 @@ pub(crate) fn base_of(
     }
     let mut d = Diagnostic::error(format!("unknown base shader `{}`", base.name), base.span)
         .with_span_label("no shader of this name is declared before");
-    if let Some(s) = suggest(
-        &base.name,
-        cx.module.shaders.iter().map(|x| x.name.as_str()),
-    ) {
+    if let Some(s) = cx
+        .may_suggest()
+        .then(|| {
+            suggest(
+                &base.name,
+                cx.module.shaders.iter().map(|x| x.name.as_str()),
+            )
+        })
+        .flatten()
+    {
         d = d.with_note(format!("did you mean `{s}`?"));
     }
-    let later = items.iter().find_map(|i| match i {
-        ast::Item::Shader(x) if x.name.name == base.name && x.span.start > s.span.start => {
-            Some(x.name.span)
-        }
-        _ => None,
+    let later = names.items.get(&base.name).and_then(|spans| {
+        let i = spans.partition_point(|(start, _)| *start <= s.span.start);
+        spans.get(i).map(|(_, name)| *name)
     });
     if base.name == s.name.name {
         d = d.with_note("a shader cannot derive from itself");
@@ -114,16 +157,22 @@ pub(crate) fn base_of(
             s.name.name
         ));
     } else {
-        let names: Vec<String> = cx
-            .module
-            .shaders
+        // At most a few names: a note per error that listed every shader would make a file of
+        // many such errors print a quadratic amount.
+        const LISTED: usize = 8;
+        let shaders = &cx.module.shaders;
+        let mut list: Vec<String> = shaders
             .iter()
+            .take(LISTED)
             .map(|x| format!("`{}`", x.name))
             .collect();
+        if shaders.len() > LISTED {
+            list.push(format!("{} more", shaders.len() - LISTED));
+        }
         d = d.with_note(format!(
             "the shaders declared before `{}` are {}",
             s.name.name,
-            names.join(", ")
+            list.join(", ")
         ));
     }
     cx.error(d);
@@ -337,8 +386,13 @@ fn new_type_name(cx: &mut Ctx, name: &ast::Ident) -> bool {
         );
         return false;
     }
-    // Global names and the shader's (and its bases') own names, which are entered in `cx` now.
-    if let Some(prev) = global_name_taken(cx, &name.name) {
+    // Global names and the shader's (and its bases') own names, which are entered in `cx` now;
+    // the built-in `Ray`, which an earlier shader's use may have added, a shader's type may hide.
+    let builtin_ray = cx
+        .builtin_ray
+        .as_ref()
+        .is_some_and(|(t, _)| cx.types.get(&name.name).is_some_and(|(u, _)| u == t));
+    if let Some(prev) = global_name_taken(cx, &name.name).filter(|_| !builtin_ray) {
         duplicate(cx, "type", name, prev);
         return false;
     }
@@ -370,6 +424,13 @@ pub(crate) fn leave(cx: &mut Ctx, sid: ShaderId) {
     let scope = &cx.shader_scopes[sid.index()];
     for (n, _) in &scope.types {
         cx.types.remove(n);
+        // The one global type a shader's type may hide: the built-in `Ray`, added on first use
+        // (perhaps after the shader's scope was declared).
+        if n == crate::context::RAY
+            && let Some(ray) = &cx.builtin_ray
+        {
+            cx.types.insert(n.clone(), ray.clone());
+        }
     }
     for (n, _) in &scope.names {
         cx.globals.remove(n);
@@ -442,6 +503,10 @@ pub(crate) fn brdf_output(cx: &mut Ctx, role: VarRole, d: &ast::Declarator) -> O
 /// A method with its resolved signature.
 pub(crate) struct ResolvedMethod<'p> {
     pub def: &'p ast::FunctionDef,
+    /// Its index in the methods given to [`resolve_methods`].
+    pub index: usize,
+    /// The index of the inherited method whose place it takes (itself, or the one it overrides).
+    pub slot: Option<usize>,
     pub ret: Type,
     pub params: Vec<(Type, ParamMode, String)>,
 }
@@ -468,6 +533,8 @@ pub(crate) fn resolve_methods<'p>(
         };
         let m = ResolvedMethod {
             def: f,
+            index: i,
+            slot: (i < inherited).then_some(i),
             ret,
             params,
         };
@@ -498,7 +565,10 @@ pub(crate) fn resolve_methods<'p>(
                     );
                     continue;
                 }
-                out[j] = m;
+                out[j] = ResolvedMethod {
+                    slot: out[j].slot,
+                    ..m
+                };
                 continue;
             }
         }

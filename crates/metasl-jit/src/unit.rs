@@ -64,11 +64,18 @@ pub(crate) struct ScratchChunk([u8; 16]);
 
 impl Scratch {
     /// At least `bytes` bytes of memory: its address (16-byte aligned) and size, or null and 0 when none
-    /// is needed.
+    /// is needed. Inlined: it is on every call's path, and most entries need none.
+    #[inline]
     pub(crate) fn reserve(&mut self, bytes: usize) -> (*mut u8, u64) {
         if bytes == 0 {
             return (std::ptr::null_mut(), 0);
         }
+        self.reserve_some(bytes)
+    }
+
+    /// [`Scratch::reserve`] of a non-zero size, out of line.
+    #[inline(never)]
+    fn reserve_some(&mut self, bytes: usize) -> (*mut u8, u64) {
         let chunks = bytes.div_ceil(16);
         if self.0.len() < chunks {
             self.0.resize(chunks, ScratchChunk([0; 16]));

@@ -8,7 +8,7 @@
 //! 5. [`metasl_ir::validate`]: a failure is an internal error.
 
 use crate::body::{FnLower, Work};
-use crate::consts::{fold_default, fold_int, fold_value};
+use crate::consts::{fold_int, fold_value};
 use crate::context::{Ctx, EVAL_FUNCTION, FnSig, GlobalName, Options, is_reserved_global};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span, has_errors};
@@ -18,8 +18,7 @@ use metasl_ir::limits::{
 use metasl_ir::validate::slot_count;
 use metasl_ir::{
     Annotation, Builtin, EnumDef, EnumId, Expr, Field, FunctionId, FunctionKind, GlobalConst,
-    GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, ShaderVar, StructDef, StructId,
-    Type, VarRole,
+    GlobalId, Module, ParamMode, Shader, ShaderId, ShaderKind, StructDef, StructId, Type, VarRole,
 };
 use metasl_syntax::{Program, ast};
 use std::collections::{HashMap, HashSet};
@@ -796,110 +795,23 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
                     };
                     own.var_origins.push(origin);
                     for d in &decl.declarators {
-                        if shaders::is_brdf(cx, &decl.ty) {
-                            if let Some(prev) = var_spans.get(&d.name.name) {
-                                let prev = *prev;
-                                shaders::duplicate_var(cx, &d.name, prev, None);
-                            } else if let Some(out) = shaders::brdf_output(cx, role, d) {
-                                var_spans.insert(d.name.name.clone(), d.name.span);
-                                shader.brdf_outputs.push(out);
-                            }
-                            continue;
-                        }
-                        let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
-                            continue;
-                        };
-                        // An unsized input array (dialect section 11) keeps its type; its default,
-                        // if any, is a sized array. Other variables take their size from the list.
-                        let unsized_input = role == VarRole::Input && ty.is_unsized_array();
-                        let mut default_ty = None;
-                        if let (Type::Array(elem, None), Some(init)) = (&ty, &d.init) {
-                            let sized = unsized_default_size(cx, init, &d.name.name);
-                            let Some(n) = sized else { continue };
-                            let sized = Type::array((**elem).clone(), Some(n));
-                            if unsized_input {
-                                default_ty = Some(sized);
-                            } else {
-                                ty = sized;
-                            }
-                        }
-                        if ty == Type::Void || (ty.is_unsized_array() && !unsized_input) {
-                            let mut diag = Diagnostic::error(
-                                format!(
-                                    "shader variable `{}` cannot have type `{}`",
-                                    d.name.name,
-                                    cx.type_name(&ty)
-                                ),
-                                d.name.span,
-                            )
-                            .with_span_label("invalid type");
-                            if ty.is_unsized_array() {
-                                diag = diag.with_note(
-                                    "only an input may be an unsized array (the host gives its elements): give this one a size",
-                                );
-                            }
-                            cx.error(diag);
-                            continue;
-                        }
-                        if let Some(prev) = var_spans.get(&d.name.name) {
-                            let prev = *prev;
-                            let b = base_name
-                                .as_deref()
-                                .filter(|_| !from_base && inherited.declares(prev));
-                            shaders::duplicate_var(cx, &d.name, prev, b);
-                            continue;
-                        }
-                        if role == VarRole::Output && d.init.is_some() {
-                            cx.error(
-                                Diagnostic::error(
-                                    format!("output `{}` cannot have a default", d.name.name),
-                                    d.name.span,
-                                )
-                                .with_span_label("outputs are written by the methods"),
-                            );
-                        }
-                        if role != VarRole::Input && !d.annotations.is_empty() {
-                            cx.error(
-                                Diagnostic::warning(format!("annotations on `{}` are ignored: only inputs carry annotations", d.name.name), d.name.span)
-                                    .with_span_label("not an input"),
-                            );
-                        }
-                        var_spans.insert(d.name.name.clone(), d.name.span);
-                        let anns = annotations(cx, &d.annotations);
-                        let mut var = ShaderVar {
-                            name: d.name.name.clone(),
-                            ty: ty.clone(),
-                            role,
-                            span: d.span,
-                            default: None,
-                            default_value: None,
-                            annotations: anns,
-                        };
-                        if let (Some(init), false) = (&d.init, role == VarRole::Output) {
-                            let init_ty = default_ty.unwrap_or_else(|| ty.clone());
-                            let id = new_function(
-                                cx,
-                                FnSig {
-                                    name: format!("{}.{}", s.name.name, d.name.name),
-                                    params: Vec::new(),
-                                    ret: init_ty.clone(),
-                                    kind: FunctionKind::Init,
-                                    span: d.span,
-                                    defined: true,
-                                },
-                            );
-                            var.default = Some(id);
-                            cx.init_scopes.insert(id, origin);
-                            var.default_value = fold_default(init, &init_ty, &cx.module, cx);
-                            work.push(Work::Init {
-                                id,
-                                expr: init,
-                                ty: init_ty,
-                                texture_default: matches!(ty, Type::Texture(_)),
-                                var: Some((sid, shader.vars.len() as u32)),
-                            });
-                        }
-                        shader.vars.push(var);
+                        shaders::declare_var(
+                            cx,
+                            shaders::VarSite {
+                                shader_name: &s.name.name,
+                                sid,
+                                decl,
+                                role,
+                                origin,
+                                from_base,
+                                base_name: base_name.as_deref(),
+                                inherited: &inherited,
+                            },
+                            d,
+                            &mut var_spans,
+                            &mut shader,
+                            work,
+                        );
                     }
                 }
                 ast::ShaderMember::Method(f) => method_work.push(f),
@@ -915,84 +827,17 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
             inherited.methods.len(),
             base_shader.as_ref(),
         );
-        for shaders::ResolvedMethod {
-            def: f,
-            index,
-            slot,
-            ret,
-            params,
-        } in resolved
-        {
-            let body_origin = match index < inherited.methods.len() {
-                true => inherited.method_origins[index].0,
-                false => sid,
-            };
-            let slot_depth = slot.map_or(depth, |j| inherited.method_origins[j].1);
-            own.methods.push(f);
-            own.method_origins.push((body_origin, slot_depth));
-            if f.body.is_none() {
-                cx.error(
-                    Diagnostic::error(
-                        format!("method `{}` needs a body", f.name.name),
-                        f.name.span,
-                    )
-                    .with_span_label("prototype without definition"),
-                );
-                continue;
-            }
-            if Builtin::from_name(&f.name.name).is_some() {
-                cx.error(
-                    Diagnostic::error(
-                        format!(
-                            "`{}` is a standard-library function and cannot be redefined",
-                            f.name.name
-                        ),
-                        f.name.span,
-                    )
-                    .with_span_label("choose another name"),
-                );
-                continue;
-            }
-            let entry = methods.entry(f.name.name.clone()).or_default();
-            if let Some(prev) = entry.iter().find(|id| {
-                cx.sigs[id.index()]
-                    .params
-                    .iter()
-                    .map(|(t, m, _)| (t, m))
-                    .eq(params.iter().map(|(t, m, _)| (t, m)))
-            }) {
-                let prev_span = cx.sigs[prev.index()].span;
-                cx.error(
-                    Diagnostic::error(
-                        format!("method `{}` is defined twice", f.name.name),
-                        f.name.span,
-                    )
-                    .with_span_label("defined again here")
-                    .with_label(prev_span, "first defined here"),
-                );
-                continue;
-            }
-            let id = new_function(
-                cx,
-                FnSig {
-                    name: f.name.name.clone(),
-                    params,
-                    ret,
-                    kind: FunctionKind::Method(sid),
-                    span: f.name.span,
-                    defined: true,
-                },
-            );
-            methods.entry(f.name.name.clone()).or_default().push(id);
-            cx.method_slot_depth.insert(id, slot_depth);
-            shader.methods.push(id);
-            work.push(Work::Method {
-                id,
-                shader: sid,
-                def: f,
-                origin: body_origin,
-            });
-        }
+        shaders::declare_methods(
+            cx,
+            sid,
+            resolved,
+            &inherited,
+            depth,
+            &mut own,
+            &mut methods,
+            &mut shader,
+            work,
+        );
         shaders::leave(cx, sid);
         names.declared.insert(shader.name.clone(), sid);
         cx.module.shaders.push(shader);

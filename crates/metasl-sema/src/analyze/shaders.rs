@@ -10,15 +10,21 @@
 //!   make them visible while the shader's declarations and bodies are analysed);
 //! - shader annotations after the body, inherited, with `shader_type` checked ([`shader_annotations`]);
 //! - `Brdf` outputs ([`brdf_output`]) and the one error for a `brdf` block that uses a method of
-//!   MetaSL 1.2's `bsdf` ([`later_bsdf_method`]).
+//!   MetaSL 1.2's `bsdf` ([`later_bsdf_method`]);
+//! - declaring one variable ([`declare_var`]) and the methods ([`declare_methods`]) of a shader, own
+//!   and inherited alike.
 
-use super::{annotations, duplicate, global_name_taken};
+use super::{
+    FnSig, Work, annotations, duplicate, global_name_taken, new_function, unsized_default_size,
+};
+use crate::consts::fold_default;
 use crate::context::{Ctx, GlobalName, ShaderScope, suggest};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
-    Annotation, BrdfOutput, ConstValue, EnumDef, EnumId, Field, ParamMode, Shader, ShaderId,
-    ShaderKind, ShaderType, StructDef, StructId, Type, VarRole,
+    Annotation, BrdfOutput, Builtin, ConstValue, EnumDef, EnumId, Field, FunctionId, FunctionKind,
+    ParamMode, Shader, ShaderId, ShaderKind, ShaderType, ShaderVar, StructDef, StructId, Type,
+    VarRole,
 };
 use metasl_syntax::ast;
 use std::collections::HashMap;
@@ -591,5 +597,246 @@ pub(crate) fn duplicate_var(cx: &mut Ctx, name: &ast::Ident, previous: Span, bas
             .with_note("a derived shader inherits its base's inputs, outputs and members; choose another name"),
         ),
         None => duplicate(cx, "shader variable", name, previous),
+    }
+}
+
+/// Where a shader variable is declared: what [`declare_var`] needs of the declaration around it.
+pub(super) struct VarSite<'a, 'p> {
+    pub(super) shader_name: &'a str,
+    pub(super) sid: ShaderId,
+    pub(super) decl: &'p ast::VarDecl,
+    pub(super) role: VarRole,
+    /// The shader that declared the variable (this one or a base).
+    pub(super) origin: ShaderId,
+    /// Whether the variable is inherited.
+    pub(super) from_base: bool,
+    pub(super) base_name: Option<&'a str>,
+    pub(super) inherited: &'a Declared<'p>,
+}
+
+/// Declares one declarator `d` of a shader variable declaration: its type (an unsized input array keeps
+/// its type, another unsized array takes its default's size), the checks of its role, and its default
+/// (an `Init` function queued for lowering, folded when constant); `Brdf` outputs go to the shader's
+/// `brdf_outputs`.
+pub(super) fn declare_var<'p>(
+    cx: &mut Ctx,
+    site: VarSite<'_, 'p>,
+    d: &'p ast::Declarator,
+    var_spans: &mut HashMap<String, Span>,
+    shader: &mut Shader,
+    work: &mut Vec<Work<'p>>,
+) {
+    let VarSite {
+        shader_name,
+        sid,
+        decl,
+        role,
+        origin,
+        from_base,
+        base_name,
+        inherited,
+    } = site;
+    if is_brdf(cx, &decl.ty) {
+        if let Some(prev) = var_spans.get(&d.name.name) {
+            let prev = *prev;
+            duplicate_var(cx, &d.name, prev, None);
+        } else if let Some(out) = brdf_output(cx, role, d) {
+            var_spans.insert(d.name.name.clone(), d.name.span);
+            shader.brdf_outputs.push(out);
+        }
+        return;
+    }
+    let Some(mut ty) = cx.resolve_type(&decl.ty, &d.dims, true) else {
+        return;
+    };
+    // An unsized input array (dialect section 11) keeps its type; its default,
+    // if any, is a sized array. Other variables take their size from the list.
+    let unsized_input = role == VarRole::Input && ty.is_unsized_array();
+    let mut default_ty = None;
+    if let (Type::Array(elem, None), Some(init)) = (&ty, &d.init) {
+        let sized = unsized_default_size(cx, init, &d.name.name);
+        let Some(n) = sized else { return };
+        let sized = Type::array((**elem).clone(), Some(n));
+        if unsized_input {
+            default_ty = Some(sized);
+        } else {
+            ty = sized;
+        }
+    }
+    if ty == Type::Void || (ty.is_unsized_array() && !unsized_input) {
+        let mut diag = Diagnostic::error(
+            format!(
+                "shader variable `{}` cannot have type `{}`",
+                d.name.name,
+                cx.type_name(&ty)
+            ),
+            d.name.span,
+        )
+        .with_span_label("invalid type");
+        if ty.is_unsized_array() {
+            diag = diag.with_note(
+                "only an input may be an unsized array (the host gives its elements): give this one a size",
+            );
+        }
+        cx.error(diag);
+        return;
+    }
+    if let Some(prev) = var_spans.get(&d.name.name) {
+        let prev = *prev;
+        let b = base_name.filter(|_| !from_base && inherited.declares(prev));
+        duplicate_var(cx, &d.name, prev, b);
+        return;
+    }
+    if role == VarRole::Output && d.init.is_some() {
+        cx.error(
+            Diagnostic::error(
+                format!("output `{}` cannot have a default", d.name.name),
+                d.name.span,
+            )
+            .with_span_label("outputs are written by the methods"),
+        );
+    }
+    if role != VarRole::Input && !d.annotations.is_empty() {
+        cx.error(
+            Diagnostic::warning(
+                format!(
+                    "annotations on `{}` are ignored: only inputs carry annotations",
+                    d.name.name
+                ),
+                d.name.span,
+            )
+            .with_span_label("not an input"),
+        );
+    }
+    var_spans.insert(d.name.name.clone(), d.name.span);
+    let anns = annotations(cx, &d.annotations);
+    let mut var = ShaderVar {
+        name: d.name.name.clone(),
+        ty: ty.clone(),
+        role,
+        span: d.span,
+        default: None,
+        default_value: None,
+        annotations: anns,
+    };
+    if let (Some(init), false) = (&d.init, role == VarRole::Output) {
+        let init_ty = default_ty.unwrap_or_else(|| ty.clone());
+        let id = new_function(
+            cx,
+            FnSig {
+                name: format!("{}.{}", shader_name, d.name.name),
+                params: Vec::new(),
+                ret: init_ty.clone(),
+                kind: FunctionKind::Init,
+                span: d.span,
+                defined: true,
+            },
+        );
+        var.default = Some(id);
+        cx.init_scopes.insert(id, origin);
+        var.default_value = fold_default(init, &init_ty, &cx.module, cx);
+        work.push(Work::Init {
+            id,
+            expr: init,
+            ty: init_ty,
+            texture_default: matches!(ty, Type::Texture(_)),
+            var: Some((sid, shader.vars.len() as u32)),
+        });
+    }
+    shader.vars.push(var);
+}
+
+/// Declares the methods of shader `sid` (`resolved`: its base's, with overrides in their places, then its
+/// own) as IR functions, reporting prototypes without a body, standard-library names and duplicates, and
+/// queues their bodies; `own` records each method's origin for the shaders derived from this one.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn declare_methods<'p>(
+    cx: &mut Ctx,
+    sid: ShaderId,
+    resolved: Vec<ResolvedMethod<'p>>,
+    inherited: &Declared<'p>,
+    depth: u32,
+    own: &mut Declared<'p>,
+    methods: &mut HashMap<String, Vec<FunctionId>>,
+    shader: &mut Shader,
+    work: &mut Vec<Work<'p>>,
+) {
+    for ResolvedMethod {
+        def: f,
+        index,
+        slot,
+        ret,
+        params,
+    } in resolved
+    {
+        let body_origin = match index < inherited.methods.len() {
+            true => inherited.method_origins[index].0,
+            false => sid,
+        };
+        let slot_depth = slot.map_or(depth, |j| inherited.method_origins[j].1);
+        own.methods.push(f);
+        own.method_origins.push((body_origin, slot_depth));
+        if f.body.is_none() {
+            cx.error(
+                Diagnostic::error(
+                    format!("method `{}` needs a body", f.name.name),
+                    f.name.span,
+                )
+                .with_span_label("prototype without definition"),
+            );
+            continue;
+        }
+        if Builtin::from_name(&f.name.name).is_some() {
+            cx.error(
+                Diagnostic::error(
+                    format!(
+                        "`{}` is a standard-library function and cannot be redefined",
+                        f.name.name
+                    ),
+                    f.name.span,
+                )
+                .with_span_label("choose another name"),
+            );
+            continue;
+        }
+        let entry = methods.entry(f.name.name.clone()).or_default();
+        if let Some(prev) = entry.iter().find(|id| {
+            cx.sigs[id.index()]
+                .params
+                .iter()
+                .map(|(t, m, _)| (t, m))
+                .eq(params.iter().map(|(t, m, _)| (t, m)))
+        }) {
+            let prev_span = cx.sigs[prev.index()].span;
+            cx.error(
+                Diagnostic::error(
+                    format!("method `{}` is defined twice", f.name.name),
+                    f.name.span,
+                )
+                .with_span_label("defined again here")
+                .with_label(prev_span, "first defined here"),
+            );
+            continue;
+        }
+        let id = new_function(
+            cx,
+            FnSig {
+                name: f.name.name.clone(),
+                params,
+                ret,
+                kind: FunctionKind::Method(sid),
+                span: f.name.span,
+                defined: true,
+            },
+        );
+        methods.entry(f.name.name.clone()).or_default().push(id);
+        cx.method_slot_depth.insert(id, slot_depth);
+        shader.methods.push(id);
+        work.push(Work::Method {
+            id,
+            shader: sid,
+            def: f,
+            origin: body_origin,
+        });
     }
 }

@@ -323,41 +323,7 @@ fn declare_types(cx: &mut Ctx, items: &[&ast::Item]) {
         }
     }
     for (id, s) in struct_defs {
-        let mut fields: Vec<Field> = Vec::new();
-        for decl in &s.fields {
-            for d in &decl.declarators {
-                if let Some(init) = &d.init {
-                    cx.error(
-                        Diagnostic::error("struct fields cannot have initialisers", init.span)
-                            .with_span_label("remove the initialiser"),
-                    );
-                }
-                let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
-                    continue;
-                };
-                if ty == Type::Void {
-                    cx.error(
-                        Diagnostic::error("field of type `void`", d.name.span)
-                            .with_span_label("fields need a value type"),
-                    );
-                    continue;
-                }
-                if fields.iter().any(|f| f.name == d.name.name) {
-                    cx.error(
-                        Diagnostic::error(
-                            format!("duplicate field `{}`", d.name.name),
-                            d.name.span,
-                        )
-                        .with_span_label("already a field of this struct"),
-                    );
-                    continue;
-                }
-                fields.push(Field {
-                    name: d.name.name.clone(),
-                    ty,
-                });
-            }
-        }
+        let fields = struct_fields(cx, &s.fields);
         cx.module.structs[id.index()].fields = fields;
     }
     check_structs(cx, 0);
@@ -845,6 +811,44 @@ fn declare_shaders<'p>(cx: &mut Ctx, items: &[&'p ast::Item], work: &mut Vec<Wor
         cx.shader_depth.push(depth);
         declared.push(own);
     }
+}
+
+/// The fields of a struct declaration (global or declared in a shader body), with its errors:
+/// initialisers, `void` fields and duplicate names.
+pub(crate) fn struct_fields(cx: &mut Ctx, decls: &[ast::VarDecl]) -> Vec<Field> {
+    let mut fields: Vec<Field> = Vec::new();
+    for decl in decls {
+        for d in &decl.declarators {
+            if let Some(init) = &d.init {
+                cx.error(
+                    Diagnostic::error("struct fields cannot have initialisers", init.span)
+                        .with_span_label("remove the initialiser"),
+                );
+            }
+            let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
+                continue;
+            };
+            if ty == Type::Void {
+                cx.error(
+                    Diagnostic::error("field of type `void`", d.name.span)
+                        .with_span_label("fields need a value type"),
+                );
+                continue;
+            }
+            if fields.iter().any(|f| f.name == d.name.name) {
+                cx.error(
+                    Diagnostic::error(format!("duplicate field `{}`", d.name.name), d.name.span)
+                        .with_span_label("already a field of this struct"),
+                );
+                continue;
+            }
+            fields.push(Field {
+                name: d.name.name.clone(),
+                ty,
+            });
+        }
+    }
+    fields
 }
 
 /// The length of the default of an array variable declared without a size (`T a[] = ...`): an

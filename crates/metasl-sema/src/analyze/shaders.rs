@@ -15,14 +15,15 @@
 //!   and inherited alike.
 
 use super::{
-    FnSig, Work, annotations, duplicate, global_name_taken, new_function, unsized_default_size,
+    FnSig, Work, annotations, duplicate, global_name_taken, new_function, struct_fields,
+    unsized_default_size,
 };
 use crate::consts::fold_default;
 use crate::context::{Ctx, GlobalName, ShaderScope, suggest};
 use crate::types::builtin_type;
 use metasl_diagnostics::{Diagnostic, Span};
 use metasl_ir::{
-    Annotation, BrdfOutput, Builtin, ConstValue, EnumDef, EnumId, Field, FunctionId, FunctionKind,
+    Annotation, BrdfOutput, Builtin, ConstValue, EnumDef, EnumId, FunctionId, FunctionKind,
     ParamMode, Shader, ShaderId, ShaderKind, ShaderType, ShaderVar, StructDef, StructId, Type,
     VarRole,
 };
@@ -288,44 +289,7 @@ pub(crate) fn declare_scope(cx: &mut Ctx, sid: ShaderId, s: &ast::ShaderDef) {
                     span: st.span,
                 });
                 add_type(cx, sid, &st.name, Type::Struct(id));
-                let mut fields: Vec<Field> = Vec::new();
-                for decl in &st.fields {
-                    for d in &decl.declarators {
-                        if let Some(init) = &d.init {
-                            cx.error(
-                                Diagnostic::error(
-                                    "struct fields cannot have initialisers",
-                                    init.span,
-                                )
-                                .with_span_label("remove the initialiser"),
-                            );
-                        }
-                        let Some(ty) = cx.resolve_type(&decl.ty, &d.dims, false) else {
-                            continue;
-                        };
-                        if ty == Type::Void {
-                            cx.error(
-                                Diagnostic::error("field of type `void`", d.name.span)
-                                    .with_span_label("fields need a value type"),
-                            );
-                            continue;
-                        }
-                        if fields.iter().any(|f| f.name == d.name.name) {
-                            cx.error(
-                                Diagnostic::error(
-                                    format!("duplicate field `{}`", d.name.name),
-                                    d.name.span,
-                                )
-                                .with_span_label("already a field of this struct"),
-                            );
-                            continue;
-                        }
-                        fields.push(Field {
-                            name: d.name.name.clone(),
-                            ty,
-                        });
-                    }
-                }
+                let fields = struct_fields(cx, &st.fields);
                 cx.module.structs[id.index()].fields = fields;
             }
             ast::ShaderMember::Enum(e) => {

@@ -11,5 +11,6 @@ pub mod parse;
 #[allow(dead_code)]
 mod program_gen;
 #[path = "../../tests/it/support.rs"]
-#[allow(dead_code)]
+// The fuzz targets use the comparison helpers, not the test binaries' process helpers.
+#[allow(dead_code, unused_imports)]
 mod support;

@@ -339,6 +339,30 @@ pub fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
     Ok(())
 }
 
+/// Calls `compare` on every call the differential tests make of a generated program: `f` and every
+/// helper on each argument tuple (name, arguments, the result's ulp bound, the `out` arguments' bounds),
+/// adding the program's text to a failure.
+fn each_call(
+    p: &Program,
+    tuples: &[Args],
+    mut compare: impl FnMut(&str, &[Value], Option<u32>, &[Option<u32>]) -> Result<(), String>,
+) -> Result<(), String> {
+    let with_text = |e: String| format!("{e}\nprogram:\n{}", p.text);
+    for t in tuples {
+        compare("f", &t.main_values(), p.ret_bound, &[p.q_bound, None]).map_err(with_text)?;
+        for h in &p.helpers {
+            let args: Vec<Value> = h
+                .params
+                .iter()
+                .enumerate()
+                .map(|(n, (ty, _))| t.value_of(*ty, n))
+                .collect();
+            compare(&h.name, &args, None, &[]).map_err(with_text)?;
+        }
+    }
+    Ok(())
+}
+
 /// [`compare_budgets`] of `f` and every helper of a generated program on each argument tuple.
 pub fn check_budgets(
     p: &Program,
@@ -347,29 +371,9 @@ pub fn check_budgets(
     unit: &metasl::Unit,
     tuples: &[Args],
 ) -> Result<(), String> {
-    for t in tuples {
-        compare_budgets(
-            module,
-            bounded,
-            unit,
-            "f",
-            &t.main_values(),
-            p.ret_bound,
-            &[p.q_bound, None],
-        )
-        .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
-        for h in &p.helpers {
-            let args: Vec<Value> = h
-                .params
-                .iter()
-                .enumerate()
-                .map(|(n, (ty, _))| t.value_of(*ty, n))
-                .collect();
-            compare_budgets(module, bounded, unit, &h.name, &args, None, &[])
-                .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
-        }
-    }
-    Ok(())
+    each_call(p, tuples, |name, args, ret, outs| {
+        compare_budgets(module, bounded, unit, name, args, ret, outs).map(|_| ())
+    })
 }
 
 /// [`check_program`] for one compiled unit.
@@ -380,27 +384,7 @@ pub fn check_program_unit(
     unit: &metasl::Unit,
     tuples: &[Args],
 ) -> Result<(), String> {
-    for t in tuples {
-        compare_call(
-            module,
-            interp,
-            unit,
-            "f",
-            &t.main_values(),
-            p.ret_bound,
-            &[p.q_bound, None],
-        )
-        .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
-        for h in &p.helpers {
-            let args: Vec<Value> = h
-                .params
-                .iter()
-                .enumerate()
-                .map(|(n, (ty, _))| t.value_of(*ty, n))
-                .collect();
-            compare_call(module, interp, unit, &h.name, &args, None, &[])
-                .map_err(|e| format!("{e}\nprogram:\n{}", p.text))?;
-        }
-    }
-    Ok(())
+    each_call(p, tuples, |name, args, ret, outs| {
+        compare_call(module, interp, unit, name, args, ret, outs)
+    })
 }

@@ -35,7 +35,8 @@ pub use metasl_ir as ir;
 pub use metasl_jit as jit;
 pub use metasl_jit::{
     CallError, Engine, EngineConfig, FloatOutput, FunctionHandle, Instance, InterruptHandle,
-    MathMode, MethodHandle, StateBlock, Texture, TextureHandle, TextureStore, Unit, Value,
+    MathMode, MethodHandle, QUAD, QuadState, StateBatch, StateBlock, Texture, TextureHandle,
+    TextureStore, Unit, Value,
 };
 pub use metasl_sema as sema;
 pub use metasl_sema::pipeline::Source;

@@ -35,7 +35,31 @@ fn jit_precise(m: &Module, f: FunctionId) -> Result<Value, String> {
     jit(m, f, EngineConfig::default())
 }
 
-const ENGINES: &[(&str, Engine)] = &[("interp", interpreter), ("jit", jit_precise)];
+/// The quad kernel: all four lanes must give the same value, bit for bit (the run lines read no
+/// state, so the lanes compute the same thing), and lane 0 is compared.
+fn quad_precise(m: &Module, f: FunctionId) -> Result<Value, String> {
+    let engine = metasl::Engine::new(EngineConfig::default()).map_err(|e| e.to_string())?;
+    let unit = engine
+        .compile_module(m.clone())
+        .map_err(|e| e.to_string())?;
+    let lanes = unit
+        .call_quad_id(f, [&[], &[], &[], &[]], &metasl::QuadState::new())
+        .map_err(|e| e.to_string())?;
+    let bits = |v: &Value| format!("{v:?}");
+    if lanes.iter().any(|l| bits(&l.0) != bits(&lanes[0].0)) {
+        return Err(format!(
+            "the lanes of the quad differ: {:?}",
+            lanes.iter().map(|l| &l.0).collect::<Vec<_>>()
+        ));
+    }
+    Ok(lanes[0].0.clone())
+}
+
+const ENGINES: &[(&str, Engine)] = &[
+    ("interp", interpreter),
+    ("jit", jit_precise),
+    ("quad", quad_precise),
+];
 
 #[derive(Debug)]
 enum Check {
@@ -214,7 +238,11 @@ fn run_area(area: &str) {
                 }
             };
             for (engine, eval) in ENGINES {
-                match eval(&module, func) {
+                // A panic names the line instead of ending the whole area.
+                let result =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| eval(&module, func)))
+                        .unwrap_or_else(|_| Err("panicked".into()));
+                match result {
                     Ok(got) if values_match(&got, &want, &run.check) => {}
                     Ok(got) => failures.push(format!(
                         "{rel}:{}: [{engine}] `{}` gave {}, expected {} ({:?})",

@@ -95,6 +95,24 @@ pub fn entry_symbol(f: FunctionId) -> String {
     format!("metasl_fn_{}", f.0)
 }
 
+/// The exported symbol of IR function `f`'s quad entry (four points in lock step, the blocks in the
+/// quad layout: see [`QUAD_LANES`]).
+pub fn quad_entry_symbol(f: FunctionId) -> String {
+    format!("metasl_quad_{}", f.0)
+}
+
+/// Quad kernels' blocks (arguments, instance, state, state differentials) are the single-point
+/// blocks with every 4-byte lane widened to four, lane `j` of the lane at offset `o` at `4 * o + 4 * j`
+/// (8-byte pointers, the same in every lane, at `4 * o`): [`quad_offset`]; this constant names the
+/// widening (the `quad_layout`). The size of a quad block is
+/// four times the single-point block's.
+pub const QUAD_LANES: usize = 4;
+
+/// Where lane `j` of the 4-byte lane at single-point offset `offset` is in a quad block.
+pub fn quad_offset(offset: usize, j: usize) -> usize {
+    QUAD_LANES * offset + 4 * j
+}
+
 /// The signature of every entry: `(ctx: pointer) -> u32`.
 pub fn entry_signature<M: Module>(module: &M) -> Signature {
     let mut sig = module.make_signature();

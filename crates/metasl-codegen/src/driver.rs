@@ -20,10 +20,10 @@ use cranelift_jit::JITModule;
 use cranelift_module::{FuncId, Linkage, Module};
 use metasl_ir::FunctionId;
 
-use crate::abi::{entry_signature, entry_symbol};
+use crate::abi::{entry_signature, entry_symbol, quad_entry_symbol};
 use crate::error::{CodegenError, Result};
 use crate::jit::{Jit, build_function};
-use crate::lower::{LowerEnv, lower_entry};
+use crate::lower::{LowerEnv, lower_entry, lower_quad_entry};
 
 /// Where [`define_entries`] declares and defines functions: a module of type `M`, and how a function
 /// body is compiled into it.
@@ -149,6 +149,32 @@ pub fn define_entries<M: Module, D: DefineFunction<M>>(
             .map_err(|e| name_function(e, &env.ir.function(*f).name))?;
     }
     Ok(ids)
+}
+
+/// Defines the quad entries of `funcs` (exported, under [`quad_entry_symbol`]; the quad kernels of
+/// [`crate::lower::lower_quad_entry`], which inline every call) and checks their stack and scratch.
+/// Returns, per requested function, the entry's id and the scratch memory a call needs.
+pub fn define_quad_entries<M: Module, D: DefineFunction<M>>(
+    definer: &mut D,
+    env: &LowerEnv<'_>,
+    funcs: &[FunctionId],
+    mut defined: impl FnMut(&D, FunctionId),
+) -> Result<Vec<(FuncId, u64)>> {
+    let sig = entry_signature(definer.module());
+    let mut out = Vec::with_capacity(funcs.len());
+    for f in funcs {
+        let id = definer.declare(&quad_entry_symbol(*f), Linkage::Export, &sig)?;
+        let name = &env.ir.function(*f).name;
+        definer
+            .define(id, |b, m| lower_quad_entry(b, m, env, *f))
+            .map_err(|e| name_function(e, name))?;
+        defined(definer, *f);
+        let scratch = env
+            .quad_scratch_bytes(*f)
+            .map_err(|e| name_function(e, name))?;
+        out.push((id, scratch));
+    }
+    Ok(out)
 }
 
 /// `e`, naming `name` as the function when it is a compile error that names none.

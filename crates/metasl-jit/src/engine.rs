@@ -4,7 +4,7 @@
 use crate::error::Error;
 use crate::unit::{Unit, UnitInner};
 use cranelift_jit::JITModule;
-use metasl_codegen::driver::define_entries;
+use metasl_codegen::driver::{define_entries, define_quad_entries};
 use metasl_codegen::lower::{LowerEnv, LowerOptions, Specialization, arg_layout, instance_layout};
 use metasl_codegen::precise::{PreciseFn, PreciseImports};
 use metasl_codegen::{CodegenError, CodegenOptions, MathMode, OptLevel, Target, jit::Jit};
@@ -188,6 +188,12 @@ impl Engine {
         let scratch_needs: Vec<AtomicUsize> = (0..module.functions.len())
             .map(|_| AtomicUsize::new(0))
             .collect();
+        let quad_entries: Vec<AtomicUsize> = (0..module.functions.len())
+            .map(|_| AtomicUsize::new(0))
+            .collect();
+        let quad_scratch: Vec<AtomicUsize> = (0..module.functions.len())
+            .map(|_| AtomicUsize::new(0))
+            .collect();
         for (f, addr, scratch) in compiled {
             scratch_needs[f.index()].store(scratch, Ordering::Relaxed);
             entries[f.index()].store(addr, Ordering::Release);
@@ -210,6 +216,8 @@ impl Engine {
                 entries,
                 code: Mutex::new(vec![code]),
                 scratch_needs,
+                quad_entries,
+                quad_scratch,
                 scratch_pool: Mutex::new(Vec::new()),
                 engine: self.clone(),
                 serial: crate::unit::next_serial(),
@@ -237,6 +245,26 @@ pub(crate) fn build_entries(
     build_entries_with(target, config, module, funcs, None, None)
 }
 
+/// Which entries a build defines: single-point ones, or quad kernels (four points in lock step, blocks
+/// in the quad layout, `metasl_codegen::abi::QUAD_LANES`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Kernel {
+    Point,
+    Quad,
+}
+
+/// [`build_entries`] for quad kernels.
+pub(crate) fn build_quad_entries(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+    spec: Option<Specialization<'_>>,
+    listing: Option<&mut String>,
+) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
+    build_kernels(target, config, module, funcs, spec, listing, Kernel::Quad)
+}
+
 /// [`build_entries`], with input values compiled in for `spec`, and appending each function's optimised
 /// CLIF and machine code to `listing` when given.
 pub(crate) fn build_entries_with(
@@ -245,7 +273,19 @@ pub(crate) fn build_entries_with(
     module: &Module,
     funcs: &[FunctionId],
     spec: Option<Specialization<'_>>,
+    listing: Option<&mut String>,
+) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
+    build_kernels(target, config, module, funcs, spec, listing, Kernel::Point)
+}
+
+fn build_kernels(
+    target: &Target,
+    config: &EngineConfig,
+    module: &Module,
+    funcs: &[FunctionId],
+    spec: Option<Specialization<'_>>,
     mut listing: Option<&mut String>,
+    kernel: Kernel,
 ) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
     let symbols: Vec<(&str, *const u8)> = metasl_runtime::math_symbols()
         .iter()
@@ -270,15 +310,25 @@ pub(crate) fn build_entries_with(
     }
     // The requested entries, every function they call out of line and what those call, then the stack
     // check of each requested entry.
-    let ids = define_entries(&mut jit, &env, funcs, |jit, f| {
+    let mut add_listing = |jit: &Jit, f: FunctionId| {
         if let (Some(out), Some(text)) = (listing.as_deref_mut(), jit.last_disassembly()) {
             out.push_str(&format!("; {}\n{text}\n", module.function(f).name));
         }
-    })?;
-    let scratch: Vec<usize> = funcs
-        .iter()
-        .map(|f| usize::try_from(env.scratch_bytes(*f)).unwrap_or(usize::MAX))
-        .collect();
+    };
+    let (ids, scratch): (Vec<_>, Vec<usize>) = match kernel {
+        Kernel::Point => {
+            let ids = define_entries(&mut jit, &env, funcs, add_listing)?;
+            let scratch = funcs
+                .iter()
+                .map(|f| usize::try_from(env.scratch_bytes(*f)).unwrap_or(usize::MAX))
+                .collect();
+            (ids, scratch)
+        }
+        Kernel::Quad => define_quad_entries(&mut jit, &env, funcs, &mut add_listing)?
+            .into_iter()
+            .map(|(id, s)| (id, usize::try_from(s).unwrap_or(usize::MAX)))
+            .unzip(),
+    };
     let finalized = jit.finalize()?;
     let addrs = funcs
         .iter()

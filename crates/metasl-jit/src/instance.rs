@@ -72,6 +72,7 @@ impl Unit {
             specialized: None,
             shade_entry: 0,
             shade_scratch: 0,
+            quad: None,
         };
         if self.inner.engine.config.specialize && main.is_some() {
             instance.specialize()?;
@@ -141,6 +142,19 @@ pub struct Instance {
     /// Scratch memory for `shade`'s large arrays (`CallContext::scratch`), the instance's own so the
     /// per-point path allocates nothing after the first call (and takes no lock).
     arrays: Scratch,
+    /// Quad calls ([`Instance::shade_quad`]): the variables of the four lanes (the quad layout), made
+    /// from `block` at the first quad call; the quad kernel's address and scratch need (0 until first
+    /// resolved) and `main()`'s argument block in the quad layout.
+    quad: Option<QuadParts>,
+}
+
+/// What quad calls of an instance keep ([`Instance::quad`]).
+#[derive(Clone)]
+struct QuadParts {
+    block: Buffer,
+    entry: usize,
+    scratch: usize,
+    args: Buffer,
 }
 
 /// Code of one instance's specialised `main()`: its entry address and the module holding it.
@@ -438,6 +452,96 @@ impl Instance {
             &self.table.0,
             &mut self.arrays,
             self.shade_scratch,
+        )
+    }
+
+    pub(crate) fn main_function(&self) -> Result<FunctionId, CallError> {
+        self.main.ok_or_else(|| CallError::NotFound {
+            what: "method",
+            name: "main".into(),
+        })
+    }
+
+    pub(crate) fn has_refresh(&self) -> bool {
+        !self.refresh.is_empty()
+    }
+
+    /// Runs the per-point steps ([`Self::refresh`]) against `state` on the single-point block.
+    pub(crate) fn refresh_for(&mut self, state: &StateBlock) -> Result<(), CallError> {
+        self.refresh(state)
+    }
+
+    pub(crate) fn block_bytes(&self) -> &[u8] {
+        self.block.bytes()
+    }
+
+    pub(crate) fn block_bytes_mut(&mut self) -> &mut [u8] {
+        self.block.bytes_mut()
+    }
+
+    /// The four lanes' variables, made from the single-point block at the first use.
+    pub(crate) fn quad_block_mut(&mut self) -> &mut Buffer {
+        if self.quad.is_none() {
+            let size = self.block.bytes().len();
+            let mut block = Buffer::new((crate::quad::QUAD * size) as u32);
+            let b = self.block.bytes();
+            crate::quad::widen([b, b, b, b], block.bytes_mut());
+            let args = match self.main {
+                Some(main) => {
+                    let n = self.unit.inner.arg_layouts[main.index()].size as usize;
+                    Buffer::new((crate::quad::QUAD * n.next_multiple_of(8)) as u32)
+                }
+                None => Buffer::new(16),
+            };
+            self.quad = Some(QuadParts {
+                block,
+                entry: 0,
+                scratch: 0,
+                args,
+            });
+        }
+        &mut self.quad.as_mut().expect("made above").block
+    }
+
+    pub(crate) fn quad_block(&self) -> Option<&Buffer> {
+        self.quad.as_ref().map(|q| &q.block)
+    }
+
+    /// Where `output`'s lanes are in the single-point block, if it is a handle of this shader.
+    pub(crate) fn output_place(&self, output: FloatOutput) -> Option<(usize, usize)> {
+        if output.shader != self.shader || output.unit != Arc::as_ptr(&self.unit.inner) as usize {
+            return None;
+        }
+        Some((output.offset, output.lanes))
+    }
+
+    /// A copy of this instance to read one lane's variables through (`get_lane`).
+    pub(crate) fn clone_for_lane(&self) -> Instance {
+        let mut c = self.clone();
+        c.quad = None;
+        c
+    }
+
+    /// Runs `main`'s quad kernel on `state` with the quad block.
+    pub(crate) fn run_quad(
+        &mut self,
+        main: FunctionId,
+        state: &crate::quad::QuadState,
+    ) -> Result<(), CallError> {
+        self.quad_block_mut();
+        let parts = self.quad.as_mut().expect("made by quad_block_mut");
+        if parts.entry == 0 {
+            parts.entry = self.unit.quad_entry(main)?;
+            parts.scratch = self.unit.quad_scratch_need(main);
+        }
+        self.unit.run_entry_at(
+            parts.entry,
+            &mut parts.args,
+            Some(&mut parts.block),
+            state.blocks(),
+            &self.table.0,
+            &mut self.arrays,
+            parts.scratch,
         )
     }
 

@@ -31,6 +31,7 @@ mod error;
 mod instance;
 mod interrupt;
 mod marshal;
+mod quad;
 mod reflection;
 mod state_block;
 mod unit;
@@ -45,6 +46,7 @@ pub use metasl_ir::{StateVar, Type};
 /// Textures a host makes or loads itself and binds with [`Unit::instantiate_with_textures`].
 pub use metasl_runtime::{Texture, TextureHandle, TextureKind, TextureStore};
 pub use metasl_value::Value;
+pub use quad::{QUAD, QuadState, StateBatch};
 pub use reflection::{EnumInfo, FunctionInfo, ParamInfo, ShaderInfo, VarInfo};
 pub use state_block::{StateBlock, state_layout};
 pub use unit::{FunctionHandle, Unit};

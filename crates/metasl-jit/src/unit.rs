@@ -30,6 +30,10 @@ pub(crate) struct UnitInner {
     /// Per IR function: the scratch memory a call of its entry needs (`CallContext::scratch_size`; 0
     /// for most), stored before its entry address is published.
     pub(crate) scratch_needs: Vec<AtomicUsize>,
+    /// Per function: its quad kernel's address (0: not compiled yet) and the scratch memory a call of
+    /// it needs, compiled on first use like `entries`.
+    pub(crate) quad_entries: Vec<AtomicUsize>,
+    pub(crate) quad_scratch: Vec<AtomicUsize>,
     /// Scratch buffers for calls by function ([`Unit::run`]): a call takes one (or makes one, when every
     /// buffer is in use by a call on another thread) and puts it back, so calls allocate only until
     /// there is one per thread calling at once, each as large as the largest need seen.
@@ -170,6 +174,55 @@ impl Unit {
             return Ok(addr);
         }
         self.compile_entry(func)
+    }
+
+    /// The address of `func`'s quad kernel, compiled on first use.
+    pub(crate) fn quad_entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let addr = self.inner.quad_entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        self.compile_quad_entry(func)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn compile_quad_entry(&self, func: FunctionId) -> Result<usize, CallError> {
+        let inner = &self.inner;
+        let f = inner.module.function(func);
+        if f.kind == FunctionKind::Init {
+            return Err(CallError::NotFound {
+                what: "compiled entry (constant initialisers are inlined)",
+                name: f.name.clone(),
+            });
+        }
+        let mut code = inner
+            .code
+            .lock()
+            .map_err(|_| CallError::LazyCompilePanicked)?;
+        let addr = inner.quad_entries[func.index()].load(Ordering::Acquire);
+        if addr != 0 {
+            return Ok(addr);
+        }
+        let (module, compiled) = crate::engine::build_quad_entries(
+            &inner.engine.target,
+            &inner.engine.config,
+            &inner.module,
+            &[func],
+            None,
+            None,
+        )?;
+        code.push(module);
+        for (f, a, scratch) in compiled {
+            inner.quad_scratch[f.index()].store(scratch, Ordering::Relaxed);
+            inner.quad_entries[f.index()].store(a, Ordering::Release);
+        }
+        Ok(inner.quad_entries[func.index()].load(Ordering::Acquire))
+    }
+
+    /// The scratch memory a call of `func`'s quad kernel needs (0 when it is not compiled yet).
+    pub(crate) fn quad_scratch_need(&self, func: FunctionId) -> usize {
+        self.inner.quad_scratch[func.index()].load(Ordering::Relaxed)
     }
 
     /// [`Unit::entry`] for a function not compiled yet.
@@ -315,6 +368,28 @@ impl Unit {
         scratch: &mut Scratch,
         scratch_need: usize,
     ) -> Result<(), CallError> {
+        let blocks = StateBlocks {
+            values: state.values.0.as_ptr().cast(),
+            dx: state.dx.0.as_ptr().cast(),
+            dy: state.dy.0.as_ptr().cast(),
+        };
+        self.run_entry_at(entry, args, instance, blocks, table, scratch, scratch_need)
+    }
+
+    /// [`Unit::run_entry`] with the state blocks given by address: a [`StateBlock`]'s, or a quad
+    /// kernel's quad-layout blocks (`crate::quad::QuadState`), which are four times as large.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn run_entry_at(
+        &self,
+        entry: usize,
+        args: &mut Buffer,
+        instance: Option<&mut Buffer>,
+        state: StateBlocks,
+        table: &MslRuntimeTable,
+        scratch: &mut Scratch,
+        scratch_need: usize,
+    ) -> Result<(), CallError> {
         let (scratch, scratch_size) = scratch.reserve(scratch_need);
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
         let interrupt = self
@@ -324,9 +399,9 @@ impl Unit {
             .map_or(std::ptr::null(), InterruptHandle::flag_ptr);
         let mut ctx = CallContext {
             runtime: table,
-            state: state.values.0.as_ptr().cast(),
-            state_dx: state.dx.0.as_ptr().cast(),
-            state_dy: state.dy.0.as_ptr().cast(),
+            state: state.values,
+            state_dx: state.dx,
+            state_dy: state.dy,
             instance: instance_ptr,
             args: args.ptr(),
             scratch,
@@ -339,7 +414,8 @@ impl Unit {
         // its code is alive while `self.inner` is (or, for a specialised `main`, while the calling
         // instance). The context points to blocks of the sizes the layout of this module computes
         // (argument block via `arg_layout`, instance block via `instance_layout`, state blocks via
-        // `BlockLayout::state`) and scratch memory of the size the compilation of `entry` reported
+        // `BlockLayout::state`; for a quad kernel, callers give blocks of four times those sizes, in
+        // the quad layout, `crate::quad`) and scratch memory of the size the compilation of `entry` reported
         // (`scratch_need`, checked by the code again), borrowed for the call only, which is all
         // compiled code accesses besides its own stack, the runtime
         // table (a valid `MslRuntimeTable` whose host context outlives the call) and, when compiled
@@ -414,7 +490,7 @@ impl Unit {
         Ok((block, arrays))
     }
 
-    fn find_global(&self, name: &str, args: &[Value]) -> Result<FunctionId, CallError> {
+    pub(crate) fn find_global(&self, name: &str, args: &[Value]) -> Result<FunctionId, CallError> {
         let m = &self.inner.module;
         let candidates: Vec<usize> = m
             .functions
@@ -530,6 +606,14 @@ impl Unit {
             &block,
         ))
     }
+}
+
+/// The addresses of the state blocks a call reads (values, d/dx, d/dy).
+#[derive(Clone, Copy)]
+pub(crate) struct StateBlocks {
+    pub(crate) values: *const u8,
+    pub(crate) dx: *const u8,
+    pub(crate) dy: *const u8,
 }
 
 pub(crate) fn read_results(

@@ -49,6 +49,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             };
             return Ok(Val::Lanes(smallvec![v]));
         }
+        if matches!(op, BinaryOp::And | BinaryOp::Or) && ty.is_scalar() && self.x4() {
+            let a = self.scalar(lhs)?;
+            return self.quad_short_circuit(op == BinaryOp::And, a, rhs);
+        }
         if matches!(op, BinaryOp::And | BinaryOp::Or) && ty.is_scalar() {
             // Short-circuit: the right operand runs only when it decides the result.
             let a = self.scalar(lhs)?;
@@ -118,6 +122,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 (Add, Some(Scalar::Int)) | (Add, None) => self.b.ins().iadd(p, q),
                 (Sub, Some(Scalar::Int)) | (Sub, None) => self.b.ins().isub(p, q),
                 (Mul, Some(Scalar::Int)) | (Mul, None) => self.b.ins().imul(p, q),
+                (Div | Rem | Shl | Shr, Some(Scalar::Int) | None) if self.x4() => {
+                    // No vector division, nor shifts by a per-lane count: one lane at a time.
+                    self.per_lane_ints(&[p, q], |lw, a| match op {
+                        Div => lw.int_div(a[0], a[1], false),
+                        Rem => lw.int_div(a[0], a[1], true),
+                        Shl => lw.b.ins().ishl(a[0], a[1]),
+                        _ => lw.b.ins().sshr(a[0], a[1]),
+                    })
+                }
                 (Div, Some(Scalar::Int)) => self.int_div(p, q, false),
                 (Rem, Some(Scalar::Int)) => self.int_div(p, q, true),
                 (Shl, _) => self.b.ins().ishl(p, q),
@@ -204,7 +217,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let mut s = if double {
                     self.b.ins().f64const(0.0)
                 } else {
-                    self.b.ins().f32const(0.0)
+                    self.fconst(0.0)
                 };
                 for t in 0..k {
                     let p = self.b.ins().fmul(x[i * k + t], y[t * c + j]);
@@ -221,11 +234,21 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             return Ok(v);
         }
         match (from, to) {
+            (c, Type::Spectrum) | (Type::Spectrum, c) if c.is_color() && self.x4() => {
+                // Through the runtime, one lane at a time.
+                let (from, to) = (from.clone(), to.clone());
+                return self.per_lane(&[(&v, &from)], &to, |lw, a| {
+                    let mut a = a;
+                    lw.convert(a.remove(0), &from, &to)
+                });
+            }
             (Type::Array(elem, Some(n)), Type::Array(_, None)) => {
                 let Val::Mem { addr, .. } = v else {
                     return Err(unsupported("array conversion"));
                 };
-                let len = self.b.ins().iconst(types::I32, i64::from(*n));
+                // In a quad kernel the elements stay in the quad layout, which a length of four lanes
+                // tells (`Lower::shared_elements`).
+                let len = self.konst(self.reg(crate::layout::LaneKind::I32), u64::from(*n));
                 return Ok(Val::Unsized {
                     addr,
                     len,
@@ -266,7 +289,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 );
                 let mut lanes = self.load_f32s(out, 3);
                 if *to == Type::Color {
-                    lanes.push(self.b.ins().f32const(1.0));
+                    lanes.push(self.fconst(1.0));
                 }
                 return Ok(Val::Lanes(lanes.into()));
             }
@@ -298,6 +321,22 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let f = |s: Scalar| matches!(s, Float | Half);
         match (from, to) {
             _ if from == to || (f(from) && f(to)) => x,
+            (Bool, Int) if self.x4() => {
+                let one = self.konst(types::I32X4, 1);
+                self.b.ins().band(x, one)
+            }
+            (Bool, Float | Half) if self.x4() => {
+                let one = self.konst(types::I32X4, 1);
+                let i = self.b.ins().band(x, one);
+                self.b.ins().fcvt_from_sint(types::F32X4, i)
+            }
+            (Int, Bool) if self.x4() => self.icmp_k(IntCC::NotEqual, x, 0),
+            (Int, Float | Half) if self.x4() => self.b.ins().fcvt_from_sint(types::F32X4, x),
+            (Float | Half, Bool) if self.x4() => {
+                let z = self.fconst(0.0);
+                self.b.ins().fcmp(FloatCC::NotEqual, x, z)
+            }
+            (Float | Half, Int) if self.x4() => self.b.ins().fcvt_to_sint_sat(types::I32X4, x),
             (Bool, Int) => self.b.ins().uextend(types::I32, x),
             (Bool, Double) => {
                 let i = self.b.ins().uextend(types::I32, x);
@@ -323,7 +362,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.b.ins().fcmp(FloatCC::NotEqual, x, z)
             }
             (_, Bool) => {
-                let z = self.b.ins().f32const(0.0);
+                let z = self.fconst(0.0);
                 self.b.ins().fcmp(FloatCC::NotEqual, x, z)
             }
             (_, Int) => {
@@ -402,12 +441,21 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     pub(super) fn fmin(&mut self, a: Value, b: Value) -> Value {
         let lt = self.b.ins().fcmp(FloatCC::LessThan, a, b);
-        self.b.ins().select(lt, a, b)
+        self.select_any(lt, a, b)
     }
 
     pub(super) fn fmax(&mut self, a: Value, b: Value) -> Value {
         let gt = self.b.ins().fcmp(FloatCC::GreaterThan, a, b);
-        self.b.ins().select(gt, a, b)
+        self.select_any(gt, a, b)
+    }
+
+    /// `c ? a : b`: a plain `select` on one point (see [`Self::select_branchless`]), lane by lane on four.
+    pub(super) fn select_any(&mut self, c: Value, a: Value, b: Value) -> Value {
+        if self.b.func.dfg.value_type(a).is_vector() {
+            self.bitselect_lanes(c, a, b)
+        } else {
+            self.b.ins().select(c, a, b)
+        }
     }
 
     pub(super) fn saturate(&mut self, x: Value) -> Value {

@@ -3,7 +3,7 @@
 //! arguments passed in place, and calls of runtime services through the [`MslRuntimeTable`].
 
 use crate::error::{CodegenError, Result};
-use crate::layout::{flat_lanes, is_flat, size_align};
+use crate::layout::{flat_lanes, is_flat};
 use cranelift_codegen::ir::{
     AbiParam, InstBuilder, MemFlagsData, SigRef, StackSlotData, StackSlotKind, Type as ClifType,
     Value, types,
@@ -20,7 +20,7 @@ use crate::abi::{
     CallContext, MAX_FRAME_STACK_BYTES, SCRATCH_THRESHOLD_BYTES, arg_layout, entry_signature,
     entry_symbol,
 };
-use crate::lower::values::{Frame, LaneValues, LaneVars, Slot, Val, reg_ty};
+use crate::lower::values::{Frame, LaneValues, LaneVars, Slot, Val};
 use crate::lower::{ALWAYS_INLINED_EXPRS, Lower, MAX_INLINED_EXPRS, unsupported};
 
 /// How the calls of each IR function are lowered, decided once per module from the inline limit
@@ -123,6 +123,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// A function that cannot be called at an entry (a method, a function with unsized array parameters)
     /// is inlined past the budget; it is recorded, so the error at [`MAX_INLINED_EXPRS`] can name it.
     pub(super) fn call_out_of_line(&mut self, func: FunctionId) -> bool {
+        // Quad kernels inline every call: entries are single-point code.
+        if self.x4() {
+            return false;
+        }
         let plan = &self.env.calls;
         let i = func.index();
         if plan.out_of_line[i] {
@@ -284,11 +288,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     if is_flat(self.ir(), t) {
                         let vars = flat_lanes(self.ir(), t)
                             .into_iter()
-                            .map(|k| self.b.declare_var(reg_ty(k)))
+                            .map(|k| {
+                                let ty = self.reg(k);
+                                self.b.declare_var(ty)
+                            })
                             .collect();
                         Slot::Vars(vars)
                     } else {
-                        let (size, align) = size_align(self.ir(), t);
+                        let (size, align) = self.mem_size_align(t);
                         Slot::Mem(self.stack_alloc(size, align)?)
                     }
                 }
@@ -319,7 +326,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     },
                 ) => Slot::Unsized {
                     addr,
-                    len: self.b.ins().iconst(types::I32, i64::from(n)),
+                    // Four lanes in a quad kernel: the elements are in the quad layout.
+                    len: self.konst(self.reg(crate::layout::LaneKind::I32), u64::from(n)),
                 },
                 (slot, v) => {
                     let slot = slot.clone();
@@ -329,6 +337,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             };
             locals[p.local.index()] = slot;
         }
+        // A quad kernel's lanes that return stop executing in the callee; all go on after the call.
+        let exec_at_call = self.exec.map(|var| (self.b.use_var(var), self.exec_full));
         self.frames.push(Frame {
             func,
             locals,
@@ -352,6 +362,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.enter(ret_block);
         }
         let frame = self.frames.pop().expect("frame pushed above");
+        if let Some((mask, full)) = exec_at_call {
+            self.set_exec(mask);
+            self.exec_full = full;
+        }
         let ret = match &frame.ret_vars {
             Some(slot) => Some(self.take_slot(slot, &f.ret)?),
             None => None,

@@ -3,7 +3,7 @@
 //! assignments and `++`/`--`, state variables and their differentials, single-point derivatives).
 
 use crate::error::Result;
-use crate::layout::{array_stride, field_offset, is_flat, lane_count, size_align};
+use crate::layout::{array_stride, field_offset, is_flat, lane_count};
 use cranelift_codegen::ir::condcodes::IntCC;
 use cranelift_codegen::ir::{Block, InstBuilder, Value, types};
 use cranelift_module::Module;
@@ -43,6 +43,13 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let node = &f.exprs[id.index()];
         let ty = &node.ty;
         match &node.kind {
+            Expr::Literal(lit) if self.x4() => Ok(Val::Lanes(smallvec![match lit {
+                Literal::Bool(v) => self.konst(types::I32X4, if *v { u64::MAX } else { 0 }),
+                Literal::Int(v) => self.konst(types::I32X4, i64::from(*v) as u64),
+                Literal::Float(v) => self.fconst(*v),
+                Literal::Double(_) => return Err(unsupported("double in a quad kernel")),
+                Literal::String(_) => return Err(unsupported("String values")),
+            }])),
             Expr::Literal(lit) => Ok(Val::Lanes(smallvec![match lit {
                 Literal::Bool(v) => self.konst(types::I8, u64::from(*v)),
                 Literal::Int(v) => self.konst(types::I32, i64::from(*v) as u64),
@@ -63,6 +70,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .map(|x| match (op, s) {
                         (UnaryOp::Neg, Some(Scalar::Int)) => self.b.ins().ineg(x),
                         (UnaryOp::Neg, _) => self.b.ins().fneg(x),
+                        (UnaryOp::Not, _) if self.x4() => self.b.ins().bnot(x),
                         (UnaryOp::Not, _) => self.b.ins().icmp_imm_s(IntCC::Equal, x, 0),
                         (UnaryOp::BitNot, _) => self.b.ins().bnot(x),
                     })
@@ -82,6 +90,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         .map(|(x, y)| self.select_branchless(c, *x, *y))
                         .collect();
                     return Ok(Val::Lanes(lanes));
+                }
+                if self.x4() {
+                    return self.quad_select(c, *then, *else_, ty);
                 }
                 self.branch_value(c, *then, *else_, ty)
             }
@@ -113,11 +124,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.field_of(v, &bty, *field)
             }
             Expr::ArrayLength { array } => match self.expr(*array)? {
-                Val::Unsized { len, .. } => Ok(Val::Lanes(smallvec![len])),
+                Val::Unsized { len, .. } => {
+                    let len = if self.b.func.dfg.value_type(len).is_vector() {
+                        len
+                    } else {
+                        self.widen(crate::layout::LaneKind::I32, len)
+                    };
+                    Ok(Val::Lanes(smallvec![len]))
+                }
                 _ => match self.node_ty(*array) {
                     Type::Array(_, Some(n)) => {
-                        let n = i64::from(*n);
-                        Ok(Val::Lanes(smallvec![self.b.ins().iconst(types::I32, n)]))
+                        let t = self.reg(crate::layout::LaneKind::I32);
+                        Ok(Val::Lanes(smallvec![self.konst(t, i64::from(*n) as u64)]))
                     }
                     _ => Err(unsupported("length of a value that is not an array")),
                 },
@@ -135,6 +153,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Expr::Call { func, args } => self.call(*func, args),
             Expr::Builtin { func, args } => self.builtin(*func, args, ty),
+            // Quad kernels: differences across the quad, of any argument.
+            Expr::Derivative { axis, arg, .. } if self.x4() => self.quad_derivative(*axis, *arg),
             // Single-point: the form sema built from the argument (dialect section 8).
             Expr::Derivative {
                 single_point: Some(d),
@@ -178,6 +198,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .lanes()
                     .iter()
                     .map(|&x| match (s, increment) {
+                        (Scalar::Int, inc) if self.x4() => {
+                            let one = self.konst(types::I32X4, 1);
+                            if *inc {
+                                self.b.ins().iadd(x, one)
+                            } else {
+                                self.b.ins().isub(x, one)
+                            }
+                        }
                         (Scalar::Int, true) => self.b.ins().iadd_imm_s(x, 1),
                         (Scalar::Int, false) => self.b.ins().iadd_imm_s(x, -1),
                         (Scalar::Double, inc) => {
@@ -189,7 +217,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                             }
                         }
                         (_, inc) => {
-                            let one = self.b.ins().f32const(1.0);
+                            let one = self.fconst(1.0);
                             if *inc {
                                 self.b.ins().fadd(x, one)
                             } else {
@@ -206,7 +234,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     pub(super) fn state_var(&mut self, v: StateVar, block: Value) -> Result<Val> {
-        let off = self.env.state_layout.offsets[v.index()];
+        let off = self.env.state_layout.offsets[v.index()] * self.scale();
         let addr = self.b.ins().iadd_imm_s(block, i64::from(off));
         let ty = v.ty();
         if !is_flat(self.ir(), &ty) {
@@ -289,8 +317,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let m = self.ir();
         match ty {
             Type::Struct(_) | Type::Array(..) if !is_flat(m, ty) => {
-                let (size, align) = size_align(m, ty);
+                let (size, align) = self.mem_size_align(ty);
                 let addr = self.stack_alloc(size, align)?;
+                let scale = self.scale();
                 for (k, a) in args.iter().enumerate() {
                     let (off, ety) = match ty {
                         Type::Array(elem, _) => {
@@ -298,6 +327,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         }
                         _ => (field_offset(m, ty, k as u32), struct_field(m, ty, k as u32)),
                     };
+                    let off = off * scale;
                     let v = self.expr(*a)?;
                     let at = self.b.ins().iadd_imm_s(addr, i64::from(off));
                     self.store_value(at, &ety, &v)?;

@@ -76,6 +76,7 @@ mod builtin;
 mod call;
 mod expr;
 mod place;
+mod quad;
 mod stmt;
 mod values;
 
@@ -201,6 +202,8 @@ pub struct LowerEnv<'a> {
     called: std::cell::RefCell<Vec<FunctionId>>,
     /// Per lowered function: what its frame allocates itself, and the functions it calls out of line.
     frames: std::cell::RefCell<std::collections::HashMap<FunctionId, FrameUse>>,
+    /// The same for quad entries (which call nothing out of line).
+    quad_frames: std::cell::RefCell<std::collections::HashMap<FunctionId, FrameUse>>,
 }
 
 /// What one lowered function's frame allocates itself, and whom it calls out of line.
@@ -251,7 +254,34 @@ impl<'a> LowerEnv<'a> {
             calls: call_plan(ir, options.inline_limit),
             called: std::cell::RefCell::new(Vec::new()),
             frames: std::cell::RefCell::new(std::collections::HashMap::new()),
+            quad_frames: std::cell::RefCell::new(std::collections::HashMap::new()),
         }
+    }
+
+    /// The scratch memory a call of `entry`'s quad entry needs; checks its stack and scratch against
+    /// the bounds of [`Self::check_stack`]. `entry`'s quad entry must have been lowered.
+    pub fn quad_scratch_bytes(&self, entry: FunctionId) -> Result<u64> {
+        let own = self
+            .quad_frames
+            .borrow()
+            .get(&entry)
+            .cloned()
+            .unwrap_or_default();
+        if u64::from(own.stack) + u64::from(FRAME_ALLOWANCE) > u64::from(MAX_STACK_BYTES) {
+            return Err(unsupported(&format!(
+                "a quad kernel using {} KiB of stack (more than {} KiB)",
+                own.stack / 1024,
+                MAX_STACK_BYTES / 1024
+            )));
+        }
+        if own.scratch > MAX_SCRATCH_BYTES {
+            return Err(unsupported(&format!(
+                "a quad kernel using {} MiB of scratch memory for its arrays (more than {} MiB)",
+                own.scratch >> 20,
+                MAX_SCRATCH_BYTES >> 20
+            )));
+        }
+        Ok(own.scratch)
     }
 
     /// The deepest chains of out-of-line calls from `entry`: (stack, scratch) in bytes, each frame's
@@ -377,6 +407,31 @@ pub fn lower_entry<M: Module>(
     env: &LowerEnv<'_>,
     func: FunctionId,
 ) -> Result<()> {
+    lower_entry_at(b, module, env, func, Width::Scalar)
+}
+
+/// Builds the quad entry of `func` ([`quad`]): the same signature as [`lower_entry`]'s, with the
+/// argument, instance and state blocks in the quad layout ([`crate::abi::QUAD_LANES`]). Every call
+/// it makes is inlined.
+pub fn lower_quad_entry<M: Module>(
+    b: &mut FunctionBuilder,
+    module: &mut M,
+    env: &LowerEnv<'_>,
+    func: FunctionId,
+) -> Result<()> {
+    lower_entry_at(b, module, env, func, Width::X4)
+}
+
+fn lower_entry_at<M: Module>(
+    b: &mut FunctionBuilder,
+    module: &mut M,
+    env: &LowerEnv<'_>,
+    func: FunctionId,
+    width: Width,
+) -> Result<()> {
+    if width == Width::X4 {
+        quad::check_quad_support(env.ir, func)?;
+    }
     let ptr = module.target_config().pointer_type();
     let entry = b.create_block();
     b.append_block_params_for_function_params(entry);
@@ -461,18 +516,52 @@ pub fn lower_entry<M: Module>(
         dead: None,
         continued: Vec::new(),
         callees: Vec::new(),
+        width,
+        exec: None,
+        exec_full: true,
+        lane_exits: Vec::new(),
     };
+    if width == Width::X4 {
+        let var = lw.b.declare_var(types::I32X4);
+        let all = lw.full_mask();
+        lw.b.def_var(var, all);
+        lw.exec = Some(var);
+        // Folded inputs are the same in every lane.
+        let folded = std::mem::take(&mut lw.spec_inputs);
+        lw.spec_inputs = folded
+            .into_iter()
+            .map(|lanes| {
+                lanes.map(|lanes| {
+                    lanes
+                        .into_iter()
+                        .map(|v| {
+                            let k = values::lane_kind_of(lw.b.func.dfg.value_type(v));
+                            let k = if lw.b.func.dfg.value_type(v) == types::I8 {
+                                LaneKind::Bool
+                            } else {
+                                k
+                            };
+                            lw.widen(k, v)
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+    }
+    let scale = i64::from(lw.scale());
     // Parameters come from the argument block.
     let layout = arg_layout(env.ir, f);
     let mut param_vals = Vec::new();
     for (i, p) in f.params.iter().enumerate() {
-        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        let addr =
+            lw.b.ins()
+                .iadd_imm_s(args, i64::from(layout.offsets[i]) * scale);
         let v = match (&p.ty, p.mode) {
             (Type::Array(elem, None), _) => {
-                let data = lw.b.ins().load(ptr, MemFlagsData::trusted(), addr, 0);
+                let data = lw.load_block_ptr(addr, 0);
                 let len =
                     lw.b.ins()
-                        .load(types::I32, MemFlagsData::trusted(), addr, 8);
+                        .load(types::I32, MemFlagsData::trusted(), addr, 8 * scale as i32);
                 Val::Unsized {
                     addr: data,
                     len,
@@ -497,7 +586,9 @@ pub fn lower_entry<M: Module>(
         .filter(|(_, p)| p.mode != ParamMode::In)
         .zip(outs)
     {
-        let addr = lw.b.ins().iadd_imm_s(args, i64::from(layout.offsets[i]));
+        let addr =
+            lw.b.ins()
+                .iadd_imm_s(args, i64::from(layout.offsets[i]) * scale);
         lw.store_value(addr, &p.ty, &v)?;
     }
     if f.ret != Type::Void
@@ -505,14 +596,19 @@ pub fn lower_entry<M: Module>(
     {
         let addr =
             lw.b.ins()
-                .iadd_imm_s(args, i64::from(layout.offsets[f.params.len()]));
+                .iadd_imm_s(args, i64::from(layout.offsets[f.params.len()]) * scale);
         lw.store_value(addr, &f.ret, &ret)?;
     }
     let mut callees = std::mem::take(&mut lw.callees);
     callees.sort();
     callees.dedup();
     lw.patch_scratch_bases();
-    env.frames.borrow_mut().insert(
+    let frames = if width == Width::X4 {
+        &env.quad_frames
+    } else {
+        &env.frames
+    };
+    frames.borrow_mut().insert(
         func,
         FrameUse {
             stack: lw.stack_bytes,
@@ -584,6 +680,14 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// The continue targets some `continue` has jumped to (a loop whose body never continues runs its
     /// `continuing` part in the block where the body ends).
     continued: Vec<Block>,
+    /// One point (`Scalar`) or a quad (`X4`, [`quad`]).
+    width: Width,
+    /// Quad kernels: the lanes executing.
+    exec: Option<Variable>,
+    /// Quad kernels: the executing lanes are known to be all four (writes need no mask).
+    exec_full: bool,
+    /// Quad kernels: the lanes that left each enclosing loop or `switch`.
+    lane_exits: Vec<quad::LaneExits>,
 }
 
 fn unsupported(what: &str) -> CodegenError {
@@ -611,6 +715,6 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     fn emit(&mut self) -> Emit<'_, 'b> {
-        Emit::new(self.b, Width::Scalar, self.env.features)
+        Emit::new(self.b, self.width, self.env.features)
     }
 }

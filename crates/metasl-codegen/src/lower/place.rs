@@ -16,6 +16,7 @@ use metasl_ir::{
 use smallvec::{SmallVec, smallvec};
 
 use crate::abi::instance_layout;
+use crate::lower::quad::PerLaneSource;
 use crate::lower::values::{LaneIndices, LaneValues, LaneVars, Slot, Val, lane_kind_of};
 use crate::lower::{Lower, unsupported};
 
@@ -46,6 +47,15 @@ pub(super) enum LocBase {
     },
     /// An unsized array.
     Unsized { addr: Value, len: Value, elem: Type },
+    /// Quad kernels: an element picked by a per-lane index, so at a different address in each lane:
+    /// lane `j`'s address (of the element in the quad layout, or in the single-point layout when
+    /// `shared`: an unsized array's elements) and whether its index was in bounds.
+    PerLane {
+        addrs: [Value; 4],
+        valids: [Value; 4],
+        ty: Type,
+        shared: bool,
+    },
 }
 
 /// A place base in memory at `addr`: flat (loaded and stored whole) or an aggregate.
@@ -101,19 +111,20 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     // An unsized input array: the instance block holds a pointer to the
                     // instance's elements and their count (`abi::layout`, `T[]`).
                     let layout = instance_layout(m, shader);
-                    let off = i32::try_from(layout.offsets[v.index()])
-                        .map_err(|_| unsupported("instance block over 2 GiB"))?;
+                    let off = layout.offsets[v.index()]
+                        .checked_mul(self.scale())
+                        .and_then(|o| i32::try_from(o).ok())
+                        .ok_or_else(|| unsupported("instance block over 2 GiB"))?;
                     let flags = MemFlagsData::trusted();
-                    let addr = self.b.ins().load(self.ptr, flags, self.instance, off);
-                    let len = self.b.ins().load(types::I32, flags, self.instance, off + 8);
+                    let addr = self.load_block_ptr(self.instance, off);
+                    let at_len = off + 8 * self.scale() as i32;
+                    let len = self.b.ins().load(types::I32, flags, self.instance, at_len);
                     let elem = (**elem).clone();
                     (LocBase::Unsized { addr, len, elem }, ty)
                 } else {
                     let layout = instance_layout(m, shader);
-                    let addr = self
-                        .b
-                        .ins()
-                        .iadd_imm_s(self.instance, i64::from(layout.offsets[v.index()]));
+                    let off = i64::from(layout.offsets[v.index()]) * i64::from(self.scale());
+                    let addr = self.b.ins().iadd_imm_s(self.instance, off);
                     (mem_base(m, addr, &ty, None), ty)
                 }
             }
@@ -131,7 +142,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     },
                     Projection::Field(k),
                 ) => {
-                    let off = field_offset(m, mty, *k);
+                    let off = field_offset(m, mty, *k) * self.scale();
                     let fty = struct_field(m, mty, *k);
                     let a = self.b.ins().iadd_imm_s(*addr, i64::from(off));
                     let v = *valid;
@@ -148,10 +159,19 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Projection::Index(e),
                 ) => {
                     let (addr, n, elem, valid) = (*addr, *n, (**elem).clone(), *valid);
-                    let (a, valid) = match literal_index(self.func(), *e) {
+                    let literal = literal_index(self.func(), *e);
+                    if self.x4() && !matches!(literal, Some(k) if (0..i64::from(n)).contains(&k)) {
+                        let i = self.scalar(*e)?;
+                        let len = self.b.ins().iconst(types::I32, i64::from(n));
+                        base = self.per_lane_element([addr; 4], None, i, len, &elem, false);
+                        alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
+                        ty = elem;
+                        continue;
+                    }
+                    let (a, valid) = match literal {
                         // A literal in-bounds index: a fixed offset, nothing to check.
                         Some(k) if (0..i64::from(n)).contains(&k) => {
-                            let stride = i64::from(array_stride(m, &elem));
+                            let stride = i64::from(array_stride(m, &elem) * self.scale());
                             (self.b.ins().iadd_imm_s(addr, k * stride), valid)
                         }
                         _ => {
@@ -166,6 +186,54 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         }
                     };
                     base = mem_base(m, a, &elem, valid);
+                    alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
+                    ty = elem;
+                }
+                (LocBase::Unsized { addr, len, elem }, Projection::Index(e)) if self.x4() => {
+                    let (addr, len, elem) = (*addr, *len, elem.clone());
+                    let i = self.scalar(*e)?;
+                    let shared = self.shared_elements(len);
+                    base = self.per_lane_element([addr; 4], None, i, len, &elem, shared);
+                    alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
+                    ty = elem;
+                }
+                (
+                    LocBase::PerLane {
+                        addrs,
+                        valids,
+                        ty: pty,
+                        shared,
+                    },
+                    Projection::Field(k),
+                ) if !is_flat(m, pty) => {
+                    let scale = if *shared { 1 } else { 4 };
+                    let off = i64::from(field_offset(m, pty, *k) * scale);
+                    let fty = struct_field(m, pty, *k);
+                    let (addrs, valids, shared) = (*addrs, *valids, *shared);
+                    let addrs = addrs.map(|a| self.b.ins().iadd_imm_s(a, off));
+                    base = LocBase::PerLane {
+                        addrs,
+                        valids,
+                        ty: fty.clone(),
+                        shared,
+                    };
+                    alts = smallvec![(None, (0..lane_count(m, &fty)).collect())];
+                    ty = fty;
+                }
+                (
+                    LocBase::PerLane {
+                        addrs,
+                        valids,
+                        ty: Type::Array(elem, Some(n)),
+                        shared,
+                    },
+                    Projection::Index(e),
+                ) => {
+                    let (addrs, valids, n, elem, shared) =
+                        (*addrs, *valids, *n, (**elem).clone(), *shared);
+                    let i = self.scalar(*e)?;
+                    let len = self.b.ins().iconst(types::I32, i64::from(n));
+                    base = self.per_lane_element(addrs, Some(valids), i, len, &elem, shared);
                     alts = smallvec![(None, (0..lane_count(m, &elem)).collect())];
                     ty = elem;
                 }
@@ -214,7 +282,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                             Some(_) => {}
                             None => {
                                 for k in 0..count {
-                                    let is_k = self.b.ins().icmp_imm_s(IntCC::Equal, i, k as i64);
+                                    let is_k = self.icmp_k(IntCC::Equal, i, k as i64);
                                     let c = match cond {
                                         Some(c) => self.b.ins().band(*c, is_k),
                                         None => is_k,
@@ -266,6 +334,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 Some((lanes, kinds))
             }
             LocBase::Consts(values, kinds) => Some((values.clone(), kinds.clone())),
+            LocBase::PerLane {
+                addrs,
+                valids,
+                ty,
+                shared,
+            } if is_flat(m, ty) => {
+                let lanes = self.per_lane_load(addrs, valids, ty, *shared, None)?;
+                let Val::Lanes(l) = lanes else {
+                    return Err(unsupported("flat load"));
+                };
+                Some((l, flat_lanes(m, ty)))
+            }
             LocBase::FlatMem { addr, ty, .. } => {
                 let Val::Lanes(l) = self.load_value(*addr, ty)? else {
                     return Err(unsupported("flat load"));
@@ -298,6 +378,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 len: *len,
                 elem: elem.clone(),
             }),
+            LocBase::PerLane {
+                addrs,
+                valids,
+                ty,
+                shared,
+            } if !is_flat(m, ty) => {
+                let (size, align) = self.mem_size_align(ty);
+                let dst = self.stack_alloc(size, align)?;
+                self.per_lane_load(addrs, valids, ty, *shared, Some(dst))
+            }
             base => {
                 let valid = match base {
                     LocBase::FlatMem { valid, .. } => *valid,
@@ -352,6 +442,19 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 self.guarded(valid, |lw| lw.store_value(addr, &ty, v))
             }
             LocBase::Unsized { .. } => Err(unsupported("assigning to an unsized array")),
+            LocBase::PerLane {
+                addrs,
+                valids,
+                ty,
+                shared,
+            } if !is_flat(self.ir(), ty) => {
+                let Val::Mem { addr: src, .. } = v else {
+                    return Err(unsupported("storing lanes as an array"));
+                };
+                let (addrs, valids, ty, shared, src) = (*addrs, *valids, ty.clone(), *shared, *src);
+                let all: LaneIndices = (0..lane_count(self.ir(), &ty)).collect();
+                self.per_lane_store(&addrs, &valids, &ty, shared, PerLaneSource::Mem(src), &all)
+            }
             LocBase::FlatMem { addr, ty, valid }
                 if loc.alts.len() == 1 && loc.alts[0].0.is_none() =>
             {
@@ -382,7 +485,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 match base {
                     LocBase::Vars(vars) => {
                         for (var, l) in vars.iter().zip(&lanes) {
-                            self.b.def_var(*var, *l);
+                            self.def_lane_var(*var, *l);
                         }
                         Ok(())
                     }
@@ -392,6 +495,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         self.guarded(valid, |lw| lw.store_value(addr, &ty, &val))
                     }
                     LocBase::Consts(..) => Err(unsupported("a write to a shader input")),
+                    LocBase::PerLane {
+                        addrs,
+                        valids,
+                        ty,
+                        shared,
+                    } => {
+                        let (addrs, valids, ty, shared) = (*addrs, *valids, ty.clone(), *shared);
+                        let written: LaneIndices = {
+                            let mut w: LaneIndices =
+                                loc.alts.iter().flat_map(|a| a.1.iter().copied()).collect();
+                            w.sort_unstable();
+                            w.dedup();
+                            w
+                        };
+                        let src = PerLaneSource::Lanes(lanes);
+                        self.per_lane_store(&addrs, &valids, &ty, shared, src, &written)
+                    }
                     _ => Ok(()),
                 }
             }
@@ -424,10 +544,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Val::Mem { addr, ty } => {
                 let fty = struct_field(m, &ty, k);
-                let a = self
-                    .b
-                    .ins()
-                    .iadd_imm_s(addr, i64::from(field_offset(m, &ty, k)));
+                let off = i64::from(field_offset(m, &ty, k) * self.scale());
+                let a = self.b.ins().iadd_imm_s(addr, off);
                 self.load_value(a, &fty)
             }
             Val::Unsized { .. } => Err(unsupported("field of an array")),
@@ -443,7 +561,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let kinds = flat_lanes(m, &ety);
                 let mut out: Vec<Value> = kinds.iter().map(|k| self.zero_lane(*k)).collect();
                 for k in (0..count).rev() {
-                    let is_k = self.b.ins().icmp_imm_s(IntCC::Equal, i, k as i64);
+                    let is_k = self.icmp_k(IntCC::Equal, i, k as i64);
                     for j in 0..per {
                         out[j] = self.select_branchless(is_k, l[k * per + j], out[j]);
                     }
@@ -455,9 +573,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 ty: Type::Array(elem, Some(n)),
             } => {
                 let len = self.b.ins().iconst(types::I32, i64::from(n));
-                self.read_element(addr, len, &elem, i)
+                self.read_element(addr, len, &elem, i, false)
             }
-            Val::Unsized { addr, len, elem } => self.read_element(addr, len, &elem, i),
+            Val::Unsized { addr, len, elem } => {
+                let shared = self.shared_elements(len);
+                self.read_element(addr, len, &elem, i, shared)
+            }
             Val::Mem { .. } => Err(unsupported("index of a struct")),
         }
     }
@@ -483,7 +604,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 addr,
                 ty: Type::Array(elem, Some(n)),
             } if (0..i64::from(*n)).contains(&k) => {
-                let stride = i64::from(array_stride(m, elem));
+                let stride = i64::from(array_stride(m, elem) * self.scale());
                 let a = self.b.ins().iadd_imm_s(*addr, k * stride);
                 let loc = Loc {
                     base: mem_base(m, a, elem, None),
@@ -502,10 +623,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         len: Value,
         elem: &Type,
         i: Value,
+        shared: bool,
     ) -> Result<Val> {
         let m = self.ir();
-        let (a, ok) = self.element_addr(addr, i, len, elem);
-        let base = mem_base(m, a, elem, Some(ok));
+        let base = if self.x4() {
+            self.per_lane_element([addr; 4], None, i, len, elem, shared)
+        } else {
+            let (a, ok) = self.element_addr(addr, i, len, elem);
+            mem_base(m, a, elem, Some(ok))
+        };
         let alts = smallvec![(None, (0..lane_count(m, elem)).collect())];
         self.read_loc(&Loc {
             base,

@@ -207,6 +207,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 };
                 self.write_slot(&slot, &ty, &v)?;
             }
+            Stmt::If { cond, then, else_ } if self.x4() => {
+                let c = self.scalar(*cond)?;
+                self.quad_if(c, then, else_)?;
+            }
+            Stmt::Loop { body, continuing } if self.x4() => self.quad_loop(body, continuing)?,
+            Stmt::Switch { selector, cases } if self.x4() => {
+                let sel = self.scalar(*selector)?;
+                self.quad_switch(sel, cases)?;
+            }
+            Stmt::Break if self.x4() => self.quad_break(false),
+            Stmt::Continue if self.x4() => self.quad_break(true),
+            Stmt::Return(v) if self.x4() => self.quad_return(*v)?,
             Stmt::If { cond, then, else_ } => {
                 let c = self.scalar(*cond)?;
                 if let Some(vars) = self.if_convertible(then, else_) {
@@ -354,6 +366,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// (bsdf_select's lobe masks); done on the bit patterns it is a `cmov`. Conditions that almost
     /// always go one way (bounds, NaN and zero checks inside the math) keep the plain `select`.
     pub(super) fn select_branchless(&mut self, c: Value, a: Value, b: Value) -> Value {
+        if self.b.func.dfg.value_type(a).is_vector() {
+            return self.bitselect_lanes(c, a, b);
+        }
         let int_ty = match self.b.func.dfg.value_type(a) {
             types::F32 => types::I32,
             types::F64 => types::I64,

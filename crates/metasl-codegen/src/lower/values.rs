@@ -11,9 +11,7 @@
 //! [`Lower::patch_scratch_bases`]). Each scratch allocation first checks that the caller gave enough.
 
 use crate::error::Result;
-use crate::layout::{
-    LaneKind, array_stride, flat_lanes, is_flat, lane_count, lane_offsets, size_align,
-};
+use crate::layout::{LaneKind, array_stride, flat_lanes, is_flat, lane_count, lane_offsets};
 use cranelift_codegen::ir::condcodes::IntCC;
 use cranelift_codegen::ir::{
     Block, InstBuilder, MemFlagsData, StackSlotData, StackSlotKind, Type as ClifType, Value, types,
@@ -100,7 +98,7 @@ pub(super) fn reg_ty(k: LaneKind) -> ClifType {
 pub(super) fn lane_kind_of(ty: ClifType) -> LaneKind {
     match ty {
         types::F64 => LaneKind::F64,
-        types::I32 => LaneKind::I32,
+        types::I32 | types::I32X4 => LaneKind::I32,
         types::I8 => LaneKind::Bool,
         types::I64 => LaneKind::Ptr,
         _ => LaneKind::F32,
@@ -200,25 +198,49 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// Loads the lane of kind `k` at `off` (an offset in the single-point layout) of the value at `addr`
+    /// (in the current layout: quad kernels widen every lane to 16 bytes, [`super::quad`]).
     pub(super) fn load_lane(&mut self, k: LaneKind, addr: Value, off: u32) -> Value {
         let fl = MemFlagsData::trusted();
+        let at = (off * self.scale()) as i32;
         match k {
+            LaneKind::Bool if self.x4() => {
+                let v = self.b.ins().load(types::I32X4, fl, addr, at);
+                let z = self.konst(types::I32X4, 0);
+                self.b.ins().icmp(IntCC::NotEqual, v, z)
+            }
             LaneKind::Bool => {
-                let v = self.b.ins().load(types::I32, fl, addr, off as i32);
+                let v = self.b.ins().load(types::I32, fl, addr, at);
                 self.b.ins().icmp_imm_s(IntCC::NotEqual, v, 0)
             }
-            _ => self.b.ins().load(reg_ty(k), fl, addr, off as i32),
+            _ => {
+                let t = self.reg(k);
+                self.b.ins().load(t, fl, addr, at)
+            }
         }
     }
 
+    /// Stores lane `v` of kind `k` (see [`Self::load_lane`]); in a quad kernel only in the executing lanes.
     pub(super) fn store_lane(&mut self, k: LaneKind, v: Value, addr: Value, off: u32) {
-        let fl = MemFlagsData::trusted();
-        let v = if k == LaneKind::Bool {
-            self.b.ins().uextend(types::I32, v)
-        } else {
-            v
+        let at = (off * self.scale()) as i32;
+        let v = match k {
+            LaneKind::Bool if self.x4() => {
+                let one = self.konst(types::I32X4, 1);
+                self.b.ins().band(v, one)
+            }
+            LaneKind::Bool => self.b.ins().uextend(types::I32, v),
+            _ => v,
         };
-        self.b.ins().store(fl, v, addr, off as i32);
+        self.store_exec(v, addr, at);
+    }
+
+    /// The register type a lane of kind `k` is copied through memory in (bools as their stored integers).
+    pub(super) fn raw_ty(&self, k: LaneKind) -> ClifType {
+        match k {
+            LaneKind::Bool if self.x4() => types::I32X4,
+            LaneKind::Bool => types::I32,
+            other => self.reg(other),
+        }
     }
 
     /// Reads a value of type `ty` at `addr` (flat: into lanes; otherwise a copy in a fresh slot).
@@ -234,7 +256,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 .collect();
             return Ok(Val::Lanes(lanes));
         }
-        let (size, align) = size_align(m, ty);
+        let (size, align) = self.mem_size_align(ty);
         let dst = self.stack_alloc(size, align)?;
         self.copy_mem(dst, addr, ty);
         Ok(Val::Mem {
@@ -275,7 +297,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if lane_count(m, ty) <= 64 {
             return false;
         }
-        let stride = array_stride(m, elem);
+        let stride = array_stride(m, elem) * self.scale();
         let elem = (**elem).clone();
         self.counted_loop(*n, |lw, i| {
             let off = lw.b.ins().imul_imm_s(i, i64::from(stride));
@@ -296,17 +318,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let kinds = flat_lanes(m, ty);
         let offs = lane_offsets(m, ty);
         for (k, o) in kinds.iter().zip(&offs) {
-            let raw = match k {
-                LaneKind::Bool => types::I32,
-                other => reg_ty(*other),
-            };
-            let v = self
-                .b
-                .ins()
-                .load(raw, MemFlagsData::trusted(), src, *o as i32);
-            self.b
-                .ins()
-                .store(MemFlagsData::trusted(), v, dst, *o as i32);
+            let raw = self.raw_ty(*k);
+            let at = (*o * self.scale()) as i32;
+            let v = self.b.ins().load(raw, MemFlagsData::trusted(), src, at);
+            self.store_exec(v, dst, at);
         }
     }
 
@@ -321,14 +336,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let kinds = flat_lanes(m, ty);
         let offs = lane_offsets(m, ty);
         for (k, o) in kinds.iter().zip(&offs) {
-            let raw = match k {
-                LaneKind::Bool => types::I32,
-                other => reg_ty(*other),
-            };
+            let raw = self.raw_ty(*k);
             let z = self.zero_lane_raw(raw);
-            self.b
-                .ins()
-                .store(MemFlagsData::trusted(), z, dst, *o as i32);
+            self.store_exec(z, dst, (*o * self.scale()) as i32);
         }
     }
 
@@ -361,7 +371,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     pub(super) fn zero_lane(&mut self, k: LaneKind) -> Value {
-        self.zero_lane_raw(reg_ty(k))
+        self.zero_lane_raw(self.reg(k))
     }
 
     /// The zero value of a type.
@@ -374,7 +384,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 .collect();
             return Ok(Val::Lanes(lanes));
         }
-        let (size, align) = size_align(m, ty);
+        let (size, align) = self.mem_size_align(ty);
         let addr = self.stack_alloc(size, align)?;
         self.zero_mem(addr, ty);
         Ok(Val::Mem {
@@ -402,16 +412,19 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let kinds = flat_lanes(m, ty);
             let mut vars = LaneVars::with_capacity(kinds.len());
             for k in kinds {
-                let var = self.b.declare_var(reg_ty(k));
+                let var = self.b.declare_var(self.reg(k));
                 let z = self.zero_lane(k);
                 self.b.def_var(var, z);
                 vars.push(var);
             }
             return Ok(Slot::Vars(vars));
         }
-        let (size, align) = size_align(m, ty);
+        let (size, align) = self.mem_size_align(ty);
         let addr = self.stack_alloc(size, align)?;
+        // A fresh slot: zeroed in every lane, whatever the mask.
+        let full = std::mem::replace(&mut self.exec_full, true);
         self.zero_mem(addr, ty);
+        self.exec_full = full;
         Ok(Slot::Mem(addr))
     }
 
@@ -436,7 +449,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         match (slot, v) {
             (Slot::Vars(vars), Val::Lanes(lanes)) => {
                 for (var, l) in vars.iter().zip(lanes) {
-                    self.b.def_var(*var, *l);
+                    self.def_lane_var(*var, *l);
                 }
                 Ok(())
             }
@@ -445,8 +458,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// A float lane constant at the current width.
     pub(super) fn fconst(&mut self, v: f32) -> Value {
-        self.konst(types::F32, u64::from(v.to_bits()))
+        let t = self.reg(LaneKind::F32);
+        self.konst(t, u64::from(v.to_bits()))
     }
 
     /// A constant of type `ty` with these bits (ints sign-extended), made once per block.
@@ -468,6 +483,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let v = match ty {
             types::F32 => self.b.ins().f32const(f32::from_bits(bits as u32)),
             types::F64 => self.b.ins().f64const(f64::from_bits(bits)),
+            t if t.is_vector() => self.vsplat_bits(t, bits),
             t => self.b.ins().iconst(t, bits as i64),
         };
         if let Some(key) = key {

@@ -6,6 +6,7 @@ mod handles;
 mod host_textures;
 mod large_arrays;
 mod lazy_compile;
+mod quad;
 mod specialize;
 mod state_defaults;
 mod support;

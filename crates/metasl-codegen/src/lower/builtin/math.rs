@@ -340,7 +340,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         {
             return Ok(self.fconst(value));
         }
-        let mut e = Emit::new(self.b, Width::Scalar, self.env.features);
+        let mut e = Emit::new(self.b, self.width, self.env.features);
         self.precise
             .emit(self.module, &mut e, f, args)
             .ok_or_else(|| {
@@ -361,6 +361,22 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         args: &[LaneValues],
     ) -> Result<LaneValues> {
         let n = args[0].len();
+        if self.x4() {
+            // Every lane is four points already.
+            let mut out = LaneValues::with_capacity(n);
+            for i in 0..n {
+                let lane: SmallVec<[Value; 2]> = args.iter().map(|a| a[i]).collect();
+                out.push(
+                    if self.env.options.math == MathMode::Fast && f != Builtin::Rsqrt {
+                        let mut e = Emit::new(self.b, Width::X4, self.env.features);
+                        fast_fn(&mut e, f, &lane)?
+                    } else {
+                        self.libm_lane(f, &lane)?
+                    },
+                );
+            }
+            return Ok(out);
+        }
         if self.env.options.math != MathMode::Fast || n < 2 || f == Builtin::Rsqrt {
             let mut out = LaneValues::with_capacity(n);
             for i in 0..n {
@@ -382,22 +398,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 })
                 .collect();
             let mut e = Emit::new(self.b, Width::X4, self.env.features);
-            let r = match f {
-                Builtin::Sin => fastmath::sin(&mut e, packed[0]),
-                Builtin::Cos => fastmath::cos(&mut e, packed[0]),
-                Builtin::Tan => fastmath::tan(&mut e, packed[0]),
-                Builtin::Asin => fastmath::asin(&mut e, packed[0]),
-                Builtin::Acos => fastmath::acos(&mut e, packed[0]),
-                Builtin::Atan => fastmath::atan(&mut e, packed[0]),
-                Builtin::Atan2 => fastmath::atan2(&mut e, packed[0], packed[1]),
-                Builtin::Exp => fastmath::exp(&mut e, packed[0]),
-                Builtin::Exp2 => fastmath::exp2(&mut e, packed[0]),
-                Builtin::Log => fastmath::log(&mut e, packed[0]),
-                Builtin::Log2 => fastmath::log2(&mut e, packed[0]),
-                Builtin::Log10 => fastmath::log10(&mut e, packed[0]),
-                Builtin::Pow => fastmath::pow(&mut e, packed[0], packed[1]),
-                _ => return Err(unsupported("fast math function")),
-            };
+            let r = fast_fn(&mut e, f, &packed)?;
             for k in 0..chunk.len() {
                 out.push(self.b.ins().extractlane(r, k as u8));
             }
@@ -444,6 +445,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// exact value, which no f32 rounding boundary comes close enough to for an f32 argument (checked
     /// for every float by `metasl-interp`'s exhaustive test; the cost is in `crates/metasl-codegen/README.md`).
     pub(in crate::lower) fn rsqrt(&mut self, x: Value) -> Value {
+        if self.x4() {
+            return self.rsqrt_x4(x);
+        }
         let wide = self.b.ins().fpromote(types::F64, x);
         let root = self.b.ins().sqrt(wide);
         let one = self.b.ins().f64const(1.0);
@@ -500,4 +504,24 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let negv = self.b.ins().select(is1, one, negv);
         self.b.ins().select(neg, negv, pos)
     }
+}
+
+/// Fast-mode `f` at the width of `e` (the polynomials of [`fastmath`]).
+fn fast_fn(e: &mut Emit, f: Builtin, a: &[Value]) -> Result<Value> {
+    Ok(match f {
+        Builtin::Sin => fastmath::sin(e, a[0]),
+        Builtin::Cos => fastmath::cos(e, a[0]),
+        Builtin::Tan => fastmath::tan(e, a[0]),
+        Builtin::Asin => fastmath::asin(e, a[0]),
+        Builtin::Acos => fastmath::acos(e, a[0]),
+        Builtin::Atan => fastmath::atan(e, a[0]),
+        Builtin::Atan2 => fastmath::atan2(e, a[0], a[1]),
+        Builtin::Exp => fastmath::exp(e, a[0]),
+        Builtin::Exp2 => fastmath::exp2(e, a[0]),
+        Builtin::Log => fastmath::log(e, a[0]),
+        Builtin::Log2 => fastmath::log2(e, a[0]),
+        Builtin::Log10 => fastmath::log10(e, a[0]),
+        Builtin::Pow => fastmath::pow(e, a[0], a[1]),
+        _ => return Err(unsupported("fast math function")),
+    })
 }

@@ -8,6 +8,7 @@ mod bsdf;
 mod color;
 mod geometry;
 mod math;
+mod quad;
 mod texture;
 
 use crate::error::{CodegenError, Result};
@@ -119,6 +120,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     };
                     let v = match borrowed {
                         Some(v) => v,
+                        // Quad kernels pass the sized array itself (the lanes are split per point
+                        // before the single-point lowering sees it, `quad_builtin`).
+                        None if self.x4() && inner != *e => self.expr(inner)?,
                         None => self.expr(*e)?,
                     };
                     tys.push(ty);
@@ -138,29 +142,42 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// Lowers a builtin call: its arguments, then the lowering of its family.
     pub(super) fn builtin(&mut self, func: Builtin, args: &[Arg], ty: &Type) -> Result<Val> {
-        use Builtin::*;
         let (vals, tys, locs) = self.arg_values(args)?;
+        if self.x4() {
+            return self.quad_builtin(func, vals, tys, locs, ty);
+        }
         let n = ty.component_count().unwrap_or(1) as usize;
-        let all_int = tys.iter().all(|t| t.is_int_based());
         let a = BuiltinArgs { vals, tys, locs, n };
+        self.builtin_dispatch(func, &a, ty)
+    }
+
+    /// Lowers builtin `func` on evaluated arguments `a` (at the current width).
+    pub(super) fn builtin_dispatch(
+        &mut self,
+        func: Builtin,
+        a: &BuiltinArgs,
+        ty: &Type,
+    ) -> Result<Val> {
+        use Builtin::*;
+        let all_int = a.tys.iter().all(|t| t.is_int_based());
         match func {
-            Abs | Sign | Min | Max | Clamp | Pow if all_int => self.builtin_int_math(func, &a),
-            Abs | Sign | Min | Max | Clamp | Pow => self.builtin_float_math(func, &a, ty),
+            Abs | Sign | Min | Max | Clamp | Pow if all_int => self.builtin_int_math(func, a),
+            Abs | Sign | Min | Max | Clamp | Pow => self.builtin_float_math(func, a, ty),
             Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt
             | Atan2 | Sqrt | Ceil | Floor | Frac | Round | Saturate | Degrees | Radians | Step
-            | Fmod | Lerp | Smoothstep => self.builtin_elementwise(func, &a),
-            Isnan | Isfinite | All | Any => self.builtin_lane_tests(func, &a),
-            Modf | Sincos => self.builtin_with_outputs(func, &a),
+            | Fmod | Lerp | Smoothstep => self.builtin_elementwise(func, a),
+            Isnan | Isfinite | All | Any => self.builtin_lane_tests(func, a),
+            Modf | Sincos => self.builtin_with_outputs(func, a),
             Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
             | Refract | TransformToLocal | TransformFromLocal | RotateBasis => {
-                self.builtin_geometry(func, &a)
+                self.builtin_geometry(func, a)
             }
             Luminance | EvalAtWavelength | MaxValue | MinValue | MaxValueWavelength
-            | MinValueWavelength => self.builtin_color(func, &a),
+            | MinValueWavelength => self.builtin_color(func, a),
             BsdfInvalidSample | BsdfCheckType | BsdfComponentSum | BsdfChooseComponent => {
-                self.builtin_bsdf(func, &a)
+                self.builtin_bsdf(func, a)
             }
-            Tex1D | Tex2D | Tex3D | TexCube => self.builtin_texture(func, &a),
+            Tex1D | Tex2D | Tex3D | TexCube => self.builtin_texture(func, a),
             Ddx | Ddy => Err(unsupported("ddx/ddy outside Expr::Derivative")),
         }
     }

@@ -1,0 +1,121 @@
+//! Builtins in quad kernels. Those whose lowering is written for any width run at four lanes; the
+//! others (runtime services, integer math, the BSDF helpers, results through `out` places) run their
+//! single-point lowering once per lane, so their results are the single-point ones bit for bit.
+//! Texture lookups get the derivatives of their coordinates across the quad, so the runtime picks the
+//! level of detail a GPU would.
+
+use crate::error::Result;
+use cranelift_module::Module;
+use metasl_ir::{Axis, Builtin, Type};
+use smallvec::{SmallVec, smallvec};
+
+use super::BuiltinArgs;
+use crate::layout::lane_count;
+use crate::lower::Lower;
+use crate::lower::place::{Loc, LocBase};
+use crate::lower::values::{LaneValues, Val};
+
+impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    /// Builtin `func` in a quad kernel, on arguments evaluated at four lanes.
+    pub(super) fn quad_builtin(
+        &mut self,
+        func: Builtin,
+        vals: Vec<Val>,
+        tys: Vec<Type>,
+        locs: Vec<Option<Loc>>,
+        ty: &Type,
+    ) -> Result<Val> {
+        use Builtin::*;
+        let n = ty.component_count().unwrap_or(1) as usize;
+        if let Tex1D | Tex2D | Tex3D | TexCube = func {
+            return self.quad_texture(func, &vals);
+        }
+        let m = self.ir();
+        // Per lane: the arguments' lanes, `out` places as single-point temporaries.
+        let mut results = Vec::with_capacity(4);
+        let mut outs: Vec<Vec<Val>> = vec![Vec::new(); 4];
+        for j in 0..4u8 {
+            let mut lane_vals = Vec::with_capacity(vals.len());
+            for (v, t) in vals.iter().zip(&tys) {
+                lane_vals.push(self.value_lane(v, t, j)?);
+            }
+            let lane_tys = tys.clone();
+            let r = self.at_one_point(|lw| {
+                let mut lane_locs = Vec::with_capacity(locs.len());
+                let mut temps = Vec::new();
+                for (i, l) in locs.iter().enumerate() {
+                    match l {
+                        Some(loc) => {
+                            let slot = lw.new_slot(&loc.ty)?;
+                            lw.write_slot(&slot, &loc.ty, &lane_vals[i])?;
+                            let crate::lower::values::Slot::Vars(vars) = &slot else {
+                                return Err(crate::lower::unsupported(
+                                    "an array `out` argument of a builtin in a quad kernel",
+                                ));
+                            };
+                            temps.push((slot.clone(), loc.ty.clone()));
+                            lane_locs.push(Some(Loc {
+                                base: LocBase::Vars(vars.clone()),
+                                alts: smallvec![(None, (0..lane_count(m, &loc.ty)).collect())],
+                                ty: loc.ty.clone(),
+                            }));
+                        }
+                        None => lane_locs.push(None),
+                    }
+                }
+                let a = BuiltinArgs {
+                    vals: lane_vals,
+                    tys: lane_tys,
+                    locs: lane_locs,
+                    n,
+                };
+                let r = lw.builtin_dispatch(func, &a, ty)?;
+                let mut written = Vec::new();
+                for (slot, t) in &temps {
+                    written.push(lw.read_slot(slot, t)?);
+                }
+                Ok((r, written))
+            })?;
+            results.push(r.0);
+            outs[j as usize] = r.1;
+        }
+        let mut k = 0;
+        for loc in locs.iter().flatten() {
+            let per: Vec<Val> = outs.iter().map(|o| o[k].clone()).collect();
+            let v = self.value_from_lanes(&per, &loc.ty)?;
+            self.write_loc(loc, &v)?;
+            k += 1;
+        }
+        if *ty == Type::Void || results[0].lanes().is_empty() && matches!(results[0], Val::Lanes(_))
+        {
+            return Ok(Val::Lanes(LaneValues::new()));
+        }
+        self.value_from_lanes(&results, ty)
+    }
+
+    /// A texture lookup in a quad kernel: per lane, with the coordinates' derivatives across the quad.
+    fn quad_texture(&mut self, func: Builtin, vals: &[Val]) -> Result<Val> {
+        let handle = vals[0].lanes()[0];
+        let coords = vals[1].lanes().to_vec();
+        let dx: Vec<_> = coords
+            .iter()
+            .map(|&c| self.quad_difference(Axis::X, c))
+            .collect();
+        let dy: Vec<_> = coords
+            .iter()
+            .map(|&c| self.quad_difference(Axis::Y, c))
+            .collect();
+        let mut results = Vec::with_capacity(4);
+        for j in 0..4u8 {
+            let h = self.lane_of(crate::layout::LaneKind::I32, handle, j);
+            let pick = |lw: &mut Self, v: &[_]| -> SmallVec<[_; 3]> {
+                v.iter().map(|&x| lw.b.ins().extractlane(x, j)).collect()
+            };
+            use cranelift_codegen::ir::InstBuilder;
+            let (c, x, y) = (pick(self, &coords), pick(self, &dx), pick(self, &dy));
+            let r = self.at_one_point(|lw| lw.texture_lookup(func, h, &c, Some((&x, &y))))?;
+            results.push(r);
+        }
+        self.value_from_lanes(&results, &Type::Color)
+    }
+}

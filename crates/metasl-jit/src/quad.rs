@@ -1,0 +1,556 @@
+//! Quad kernels from the host's side: four shading points in lock step (a 2x2 pixel quad: lanes 0 1 /
+//! 2 3), and batched shading built on them.
+//!
+//! A quad kernel (`metasl_codegen::lower::lower_quad_entry`) reads and writes its blocks in the quad
+//! layout: the single-point layout with every 4-byte word widened to four, lane `j` of the word at
+//! offset `o` at `4 * o + 4 * j` ([`widen`], [`narrow`]). Pointers in a block (unsized arrays' data)
+//! are read from lane 0, so the elements of unsized arrays are shared by the four lanes.
+//!
+//! - [`QuadState`]: the state of four points (and their d/dx, d/dy, which quad kernels do not need:
+//!   their derivatives are differences across the quad).
+//! - [`Unit::call_quad`]: a global function on four argument lists at once.
+//! - [`Instance::shade_quad`]: `main()` on four points; outputs per lane with
+//!   [`Instance::read_quad_output`] and [`Instance::get_lane`].
+//! - [`StateBatch`] and [`Instance::shade_batch`]: `main()` on N points, four at a time, the last quad's
+//!   unused lanes computed and dropped.
+//! - [`Instance::shade_image`]: an image shaded across all cores (rayon), in rows of quads, each worker
+//!   with its own clone of the instance.
+//!
+//! Per-point input defaults (`docs/language.md`, "Instances") are evaluated per lane by the
+//! single-point code before each quad call, so a quad sees what four single-point calls see.
+
+use crate::error::CallError;
+use crate::instance::{FloatOutput, Instance};
+use crate::marshal::Buffer;
+use crate::state_block::{StateBlock, state_layout};
+use crate::unit::{Scratch, StateBlocks, Unit, read_results};
+use metasl_ir::{FunctionKind, StateVar, Type};
+use metasl_value::Value;
+use rayon::prelude::*;
+
+/// Number of lanes of a quad kernel.
+pub const QUAD: usize = metasl_codegen::abi::QUAD_LANES;
+
+/// Writes the four single-point blocks `lanes` into `out` (at least four times the longest block) in the
+/// quad layout.
+pub(crate) fn widen(lanes: [&[u8]; QUAD], out: &mut [u8]) {
+    for (j, block) in lanes.iter().enumerate() {
+        for (w, word) in block.chunks_exact(4).enumerate() {
+            let at = QUAD * 4 * w + 4 * j;
+            out[at..at + 4].copy_from_slice(word);
+        }
+    }
+}
+
+/// Lane `j` of the quad-layout block `quad` as a single-point block in `out`.
+pub(crate) fn narrow(quad: &[u8], j: usize, out: &mut [u8]) {
+    for (w, word) in out.chunks_exact_mut(4).enumerate() {
+        let at = QUAD * 4 * w + 4 * j;
+        if let Some(src) = quad.get(at..at + 4) {
+            word.copy_from_slice(src);
+        }
+    }
+}
+
+/// A buffer for a quad-layout block of a single-point block of `size` bytes.
+fn quad_buffer(size: usize) -> Buffer {
+    Buffer::new((QUAD * size.next_multiple_of(8)) as u32)
+}
+
+fn bad_lane(lane: usize) -> CallError {
+    CallError::BadArguments {
+        name: "quad".into(),
+        why: format!("lane {lane} of a quad (lanes are 0 to 3)"),
+    }
+}
+
+/// The state of the four points of a quad, in the quad layout.
+#[derive(Clone)]
+pub struct QuadState {
+    values: Buffer,
+    dx: Buffer,
+    dy: Buffer,
+}
+
+impl Default for QuadState {
+    fn default() -> Self {
+        QuadState::new()
+    }
+}
+
+impl QuadState {
+    /// Four points with the interpreter's default state ([`StateBlock::new`]).
+    pub fn new() -> QuadState {
+        let d = StateBlock::new();
+        QuadState::from_points([&d, &d, &d, &d])
+    }
+
+    /// The state of four points, lane `j` from `points[j]`.
+    pub fn from_points(points: [&StateBlock; QUAD]) -> QuadState {
+        let size = points[0].values.bytes().len();
+        let mut q = QuadState {
+            values: quad_buffer(size),
+            dx: quad_buffer(size),
+            dy: quad_buffer(size),
+        };
+        widen(points.map(|p| p.values.bytes()), q.values.bytes_mut());
+        widen(points.map(|p| p.dx.bytes()), q.dx.bytes_mut());
+        widen(points.map(|p| p.dy.bytes()), q.dy.bytes_mut());
+        q
+    }
+
+    /// Sets lane `lane` to the state of `point`.
+    pub fn set_point(&mut self, lane: usize, point: &StateBlock) -> Result<(), CallError> {
+        if lane >= QUAD {
+            return Err(bad_lane(lane));
+        }
+        for (quad, single) in [
+            (&mut self.values, &point.values),
+            (&mut self.dx, &point.dx),
+            (&mut self.dy, &point.dy),
+        ] {
+            let q = quad.bytes_mut();
+            for (w, word) in single.bytes().chunks_exact(4).enumerate() {
+                let at = QUAD * 4 * w + 4 * lane;
+                q[at..at + 4].copy_from_slice(word);
+            }
+        }
+        Ok(())
+    }
+
+    /// Lane `lane` as a single-point state.
+    pub fn point(&self, lane: usize) -> Result<StateBlock, CallError> {
+        if lane >= QUAD {
+            return Err(bad_lane(lane));
+        }
+        let mut s = StateBlock::new();
+        narrow(self.values.bytes(), lane, s.values.bytes_mut());
+        narrow(self.dx.bytes(), lane, s.dx.bytes_mut());
+        narrow(self.dy.bytes(), lane, s.dy.bytes_mut());
+        Ok(s)
+    }
+
+    /// Sets the float lanes of state variable `v` in lane `lane` (a `float`, `float2`, `float3` or
+    /// `Color` variable; extra values are ignored, missing ones left as they are).
+    #[inline]
+    pub fn set_floats(&mut self, lane: usize, v: StateVar, x: &[f32]) -> Result<(), CallError> {
+        if lane >= QUAD {
+            return Err(bad_lane(lane));
+        }
+        let layout = state_layout_cached();
+        let base = layout.offsets[v.index()] as usize;
+        let n = v.ty().component_count().unwrap_or(1) as usize;
+        if v.ty().scalar() != Some(metasl_ir::Scalar::Float) {
+            return Err(CallError::BadArguments {
+                name: v.name().into(),
+                why: "not a float state variable".into(),
+            });
+        }
+        let q = self.values.bytes_mut();
+        for (k, value) in x.iter().take(n).enumerate() {
+            let at = QUAD * (base + 4 * k) + 4 * lane;
+            q[at..at + 4].copy_from_slice(&value.to_le_bytes());
+        }
+        Ok(())
+    }
+
+    /// Sets texture coordinate `space` of lane `lane` (a `float4`; `space` below the number of texture
+    /// spaces, [`metasl_ir::MAX_TEXTURE_SPACES`]).
+    pub fn set_texture_coordinate(
+        &mut self,
+        lane: usize,
+        space: usize,
+        uv: [f32; 4],
+    ) -> Result<(), CallError> {
+        if lane >= QUAD || space >= metasl_ir::MAX_TEXTURE_SPACES as usize {
+            return Err(bad_lane(lane));
+        }
+        let layout = state_layout_cached();
+        let base = layout.offsets[StateVar::TextureCoordinate.index()] as usize + 16 * space;
+        let q = self.values.bytes_mut();
+        for (k, value) in uv.iter().enumerate() {
+            let at = QUAD * (base + 4 * k) + 4 * lane;
+            q[at..at + 4].copy_from_slice(&value.to_le_bytes());
+        }
+        Ok(())
+    }
+
+    pub(crate) fn blocks(&self) -> StateBlocks {
+        StateBlocks {
+            values: self.values.0.as_ptr().cast(),
+            dx: self.dx.0.as_ptr().cast(),
+            dy: self.dy.0.as_ptr().cast(),
+        }
+    }
+}
+
+fn state_layout_cached() -> &'static metasl_codegen::layout::BlockLayout {
+    static LAYOUT: std::sync::OnceLock<metasl_codegen::layout::BlockLayout> =
+        std::sync::OnceLock::new();
+    LAYOUT.get_or_init(state_layout)
+}
+
+impl Unit {
+    /// Calls the global function `name` on four argument lists at once through its quad kernel (the
+    /// overload is chosen by `lanes[0]`; every lane must fit it), with the state of `state`; returns
+    /// each lane's result and final `out`/`inout` values, as [`Unit::call`] does for one.
+    pub fn call_quad(
+        &self,
+        name: &str,
+        lanes: [&[Value]; QUAD],
+        state: &QuadState,
+    ) -> Result<[(Value, Vec<Value>); QUAD], CallError> {
+        let func = self.find_global(name, lanes[0])?;
+        self.call_quad_id(func, lanes, state)
+    }
+
+    /// [`Unit::call_quad`] of the global function with id `func`.
+    pub fn call_quad_id(
+        &self,
+        func: metasl_ir::FunctionId,
+        lanes: [&[Value]; QUAD],
+        state: &QuadState,
+    ) -> Result<[(Value, Vec<Value>); QUAD], CallError> {
+        let m = &self.inner.module;
+        let Some(f) = m.functions.get(func.index()) else {
+            return Err(CallError::NotFound {
+                what: "function id",
+                name: func.0.to_string(),
+            });
+        };
+        if f.kind != FunctionKind::Global {
+            return Err(CallError::BadArguments {
+                name: f.name.clone(),
+                why: "a method needs an instance".into(),
+            });
+        }
+        let mut blocks = Vec::with_capacity(QUAD);
+        let mut arrays = Vec::with_capacity(QUAD);
+        for args in lanes {
+            let (b, a) = self.arg_block(func, args)?;
+            blocks.push(b);
+            arrays.push(a);
+        }
+        // Unsized arrays are read through lane 0's pointer: every lane must pass the same elements.
+        for (i, p) in f.params.iter().enumerate() {
+            if matches!(p.ty, Type::Array(_, None)) && lanes.iter().any(|l| l[i] != lanes[0][i]) {
+                return Err(CallError::BadArguments {
+                    name: f.name.clone(),
+                    why: format!(
+                        "argument {} (`{}`), an unsized array, differs between lanes of a quad call",
+                        i + 1,
+                        p.name
+                    ),
+                });
+            }
+        }
+        let size = self.inner.arg_layouts[func.index()].size as usize;
+        let mut quad = quad_buffer(size);
+        widen(
+            [
+                blocks[0].bytes(),
+                blocks[1].bytes(),
+                blocks[2].bytes(),
+                blocks[3].bytes(),
+            ],
+            quad.bytes_mut(),
+        );
+        let entry = self.quad_entry(func)?;
+        let store = metasl_runtime::TextureStore::new();
+        let table = metasl_runtime::MslRuntimeTable::builtin(&store);
+        let mut scratch = Scratch::default();
+        let need = self.quad_scratch_need(func);
+        self.run_entry_at(
+            entry,
+            &mut quad,
+            None,
+            state.blocks(),
+            &table,
+            &mut scratch,
+            need,
+        )?;
+        drop(arrays);
+        let layout = &self.inner.arg_layouts[func.index()];
+        let mut out = Vec::with_capacity(QUAD);
+        for (j, mut block) in blocks.into_iter().enumerate() {
+            narrow(quad.bytes(), j, block.bytes_mut());
+            out.push(read_results(m, f, layout, &block));
+        }
+        let mut it = out.into_iter();
+        Ok(std::array::from_fn(|_| it.next().expect("four lanes")))
+    }
+
+    /// The listing (optimised CLIF and machine code) of the quad kernel of function or method `name`
+    /// (as [`Unit::disassemble`] gives the single-point one).
+    pub fn disassemble_quad(&self, name: &str) -> Result<String, CallError> {
+        let m = &self.inner.module;
+        let func = m
+            .functions
+            .iter()
+            .position(|f| f.name == name && f.kind != FunctionKind::Init)
+            .ok_or_else(|| CallError::NotFound {
+                what: "function",
+                name: name.into(),
+            })?;
+        let mut text = String::new();
+        let (code, _) = crate::engine::build_quad_entries(
+            &self.inner.engine.target,
+            &self.inner.engine.config,
+            m,
+            &[metasl_ir::FunctionId(func as u32)],
+            None,
+            Some(&mut text),
+        )?;
+        // SAFETY: nothing from this module was called or handed out; its code is freed unused.
+        unsafe { code.free_memory() };
+        Ok(text)
+    }
+}
+
+/// The state of N shading points for [`Instance::shade_batch`], kept as quads (structure of arrays):
+/// point `p` is lane `p % 4` of quad `p / 4`.
+#[derive(Clone, Default)]
+pub struct StateBatch {
+    quads: Vec<QuadState>,
+    len: usize,
+}
+
+impl StateBatch {
+    /// `len` points with the default state.
+    pub fn new(len: usize) -> StateBatch {
+        StateBatch {
+            quads: vec![QuadState::new(); len.div_ceil(QUAD)],
+            len,
+        }
+    }
+
+    /// The number of points.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the batch has no points.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn check(&self, point: usize) -> Result<(), CallError> {
+        if point >= self.len {
+            return Err(CallError::BadArguments {
+                name: "batch".into(),
+                why: format!("point {point} of a batch of {}", self.len),
+            });
+        }
+        Ok(())
+    }
+
+    /// Sets point `point` to the state of `state`.
+    pub fn set_point(&mut self, point: usize, state: &StateBlock) -> Result<(), CallError> {
+        self.check(point)?;
+        self.quads[point / QUAD].set_point(point % QUAD, state)
+    }
+
+    /// Sets the float lanes of state variable `v` of point `point` ([`QuadState::set_floats`]).
+    pub fn set_floats(&mut self, point: usize, v: StateVar, x: &[f32]) -> Result<(), CallError> {
+        self.check(point)?;
+        self.quads[point / QUAD].set_floats(point % QUAD, v, x)
+    }
+
+    /// Sets texture coordinate `space` of point `point`.
+    pub fn set_texture_coordinate(
+        &mut self,
+        point: usize,
+        space: usize,
+        uv: [f32; 4],
+    ) -> Result<(), CallError> {
+        self.check(point)?;
+        self.quads[point / QUAD].set_texture_coordinate(point % QUAD, space, uv)
+    }
+
+    /// The quads (the last one's lanes past [`StateBatch::len`] are unused).
+    pub fn quads(&self) -> &[QuadState] {
+        &self.quads
+    }
+}
+
+impl Instance {
+    /// Calls `main()` on the four points of `state` through its quad kernel. The instance's variables
+    /// are then four sets (one per lane, read with [`Instance::read_quad_output`] and
+    /// [`Instance::get_lane`]), kept from one quad call to the next as a single-point instance keeps
+    /// its variables between calls; they start as the instance's at the first quad call.
+    pub fn shade_quad(&mut self, state: &QuadState) -> Result<(), CallError> {
+        let main = self.main_function()?;
+        if !self.has_refresh() {
+            return self.run_quad(main, state);
+        }
+        // Per-point defaults: each lane's as the single-point code computes them, then the quad.
+        let size = self.block_bytes().len();
+        let mut lanes: Vec<Buffer> = Vec::with_capacity(QUAD);
+        for j in 0..QUAD {
+            let point = state.point(j)?;
+            self.refresh_for(&point)?;
+            let mut b = Buffer::new(size as u32);
+            b.bytes_mut().copy_from_slice(self.block_bytes());
+            lanes.push(b);
+        }
+        let quad = self.quad_block_mut();
+        let mut current = vec![0u8; size];
+        for (j, lane) in lanes.iter().enumerate() {
+            narrow(quad.bytes(), j, &mut current);
+            // Only the refreshed inputs change: the lane keeps its other variables.
+            let refreshed = lane.bytes();
+            for (w, word) in refreshed.chunks_exact(4).enumerate() {
+                let at = QUAD * 4 * w + 4 * j;
+                if current[4 * w..4 * w + 4] != *word {
+                    quad.bytes_mut()[at..at + 4].copy_from_slice(word);
+                }
+            }
+        }
+        self.run_quad(main, state)
+    }
+
+    /// The lanes of `output` in lane `lane` of the last quad call, into the start of `out`; returns how
+    /// many were copied (0 for a handle of another shader or a lane past 3).
+    #[inline]
+    pub fn read_quad_output(&self, output: FloatOutput, lane: usize, out: &mut [f32]) -> usize {
+        let Some((offset, lanes)) = self.output_place(output) else {
+            return 0;
+        };
+        if lane >= QUAD {
+            return 0;
+        }
+        let n = lanes.min(out.len());
+        let Some(quad) = self.quad_block() else {
+            return 0;
+        };
+        let bytes = quad.bytes();
+        for (k, o) in out.iter_mut().take(n).enumerate() {
+            let at = QUAD * (offset + 4 * k) + 4 * lane;
+            match bytes.get(at..at + 4) {
+                Some(b) => *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                None => return k,
+            }
+        }
+        n
+    }
+
+    /// The value of shader variable `name` in lane `lane` after the last quad call.
+    pub fn get_lane(&self, name: &str, lane: usize) -> Option<Value> {
+        if lane >= QUAD {
+            return None;
+        }
+        let quad = self.quad_block()?;
+        let mut single = self.clone_for_lane();
+        narrow(quad.bytes(), lane, single.block_bytes_mut());
+        single.get(name)
+    }
+
+    /// Shades the points of `batch` (four at a time) and writes, per point, the float lanes of each of
+    /// `outputs` in order into `out` (`batch.len()` times the outputs' lanes, or a
+    /// [`CallError::BadArguments`]).
+    pub fn shade_batch(
+        &mut self,
+        batch: &StateBatch,
+        outputs: &[FloatOutput],
+        out: &mut [f32],
+    ) -> Result<(), CallError> {
+        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
+        if out.len() != stride * batch.len() {
+            return Err(CallError::BadArguments {
+                name: "shade_batch".into(),
+                why: format!(
+                    "{} output values given for {} points of {} values each",
+                    out.len(),
+                    batch.len(),
+                    stride
+                ),
+            });
+        }
+        for o in outputs {
+            if self.output_place(*o).is_none() {
+                return Err(CallError::ForeignHandle { what: "output" });
+            }
+        }
+        for (q, quad) in batch.quads().iter().enumerate() {
+            self.shade_quad(quad)?;
+            for j in 0..QUAD {
+                let point = q * QUAD + j;
+                if point >= batch.len() {
+                    break;
+                }
+                let mut at = point * stride;
+                for o in outputs {
+                    at += self.read_quad_output(*o, j, &mut out[at..at + o.lanes()]);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Shades a `width` x `height` image across all cores (rayon): each 2x2 block of pixels is one quad
+    /// (lanes 0 1 / 2 3 = (x, y), (x+1, y), (x, y+1), (x+1, y+1)), rows of quads are spread over the
+    /// threads, and each thread shades with its own clone of this instance. `setup(x, y, lane, quad)`
+    /// sets the state of pixel (x, y) in lane `lane` of `quad` (pixels past the right or bottom edge
+    /// are called too, so derivatives at the edge see a full quad; their results are dropped). `out`
+    /// gets, per pixel in row-major order, the float lanes of each of `outputs` (a wrong length is a
+    /// [`CallError::BadArguments`]). The first error of any thread is returned.
+    pub fn shade_image<F>(
+        &self,
+        width: usize,
+        height: usize,
+        outputs: &[FloatOutput],
+        setup: F,
+        out: &mut [f32],
+    ) -> Result<(), CallError>
+    where
+        F: Fn(usize, usize, usize, &mut QuadState) -> Result<(), CallError> + Sync,
+    {
+        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
+        let pixels = width
+            .checked_mul(height)
+            .and_then(|p| p.checked_mul(stride));
+        if pixels != Some(out.len()) {
+            return Err(CallError::BadArguments {
+                name: "shade_image".into(),
+                why: format!(
+                    "{} output values given for {width} x {height} pixels of {stride} values each",
+                    out.len()
+                ),
+            });
+        }
+        for o in outputs {
+            if self.output_place(*o).is_none() {
+                return Err(CallError::ForeignHandle { what: "output" });
+            }
+        }
+        if width == 0 || height == 0 {
+            return Ok(());
+        }
+        // Rows of quads: two pixel rows of output each.
+        let band = 2 * width * stride;
+        out.par_chunks_mut(band).enumerate().try_for_each_init(
+            || (self.clone(), QuadState::new()),
+            |(instance, quad), (qy, rows)| -> Result<(), CallError> {
+                let y = 2 * qy;
+                for x in (0..width).step_by(2) {
+                    for j in 0..QUAD {
+                        setup(x + j % 2, y + j / 2, j, quad)?;
+                    }
+                    instance.shade_quad(quad)?;
+                    for j in 0..QUAD {
+                        let (px, py) = (x + j % 2, y + j / 2);
+                        if px >= width || py >= height {
+                            continue;
+                        }
+                        let mut at = ((py - y) * width + px) * stride;
+                        for o in outputs {
+                            let lanes = o.lanes();
+                            at += instance.read_quad_output(*o, j, &mut rows[at..at + lanes]);
+                        }
+                    }
+                }
+                Ok(())
+            },
+        )
+    }
+}

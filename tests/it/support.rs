@@ -334,6 +334,81 @@ pub fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
         check_program_unit(p, &module, &interp, &unit, tuples)?;
         if checked {
             check_budgets(p, &module, &mut bounded, &unit, tuples)?;
+        } else {
+            check_quads(p, &module, &interp, &unit, tuples)?;
+        }
+    }
+    Ok(())
+}
+
+/// The quad kernels of a generated program: `f` and every helper called on four argument tuples at
+/// once (lane `j` gets tuple `j`, so branches, loops and early returns diverge between the lanes) give,
+/// in each lane, the single-point JIT's result bit for bit and the interpreter's within the program's
+/// bounds.
+pub fn check_quads(
+    p: &Program,
+    module: &Module,
+    interp: &Interpreter,
+    unit: &metasl::Unit,
+    tuples: &[Args],
+) -> Result<(), String> {
+    let with_text = |e: String| format!("{e}\nprogram:\n{}", p.text);
+    for quad in tuples.chunks_exact(metasl::QUAD) {
+        let mut calls: Vec<(String, Vec<Vec<Value>>, Option<u32>, Vec<Option<u32>>)> = vec![(
+            "f".into(),
+            quad.iter().map(Args::main_values).collect(),
+            p.ret_bound,
+            vec![p.q_bound, None],
+        )];
+        for h in &p.helpers {
+            let lanes = quad
+                .iter()
+                .map(|t| {
+                    h.params
+                        .iter()
+                        .enumerate()
+                        .map(|(n, (ty, _))| t.value_of(*ty, n))
+                        .collect()
+                })
+                .collect();
+            calls.push((h.name.clone(), lanes, None, Vec::new()));
+        }
+        for (name, lanes, ret_bound, out_bounds) in calls {
+            let fid = function_id(module, &name);
+            let got = unit
+                .call_quad_id(
+                    fid,
+                    std::array::from_fn(|j| &lanes[j][..]),
+                    &metasl::QuadState::new(),
+                )
+                .map_err(|e| with_text(format!("quad kernel failed on {name}: {e}")))?;
+            for (j, args) in lanes.iter().enumerate() {
+                let single = unit
+                    .call_id(fid, args, &StateBlock::new())
+                    .map_err(|e| with_text(format!("JIT failed on {name}{args:?}: {e}")))?;
+                if format!("{:?}", got[j]) != format!("{single:?}") {
+                    return Err(with_text(format!(
+                        "quad lane {j} differs from the single-point call of {name}{args:?}:\n  \
+                         quad:   {:?}\n  single: {single:?}",
+                        got[j]
+                    )));
+                }
+                let want = interp
+                    .call_function(fid, args)
+                    .map_err(|e| format!("interpreter failed on {name}{args:?}: {e}"))?;
+                let ok = values_match(&want.0, &got[j].0, ret_bound)
+                    && want.1.len() == got[j].1.len()
+                    && want.1.iter().zip(&got[j].1).enumerate().all(|(i, (a, b))| {
+                        values_match(a, b, out_bounds.get(i).copied().flatten())
+                    });
+                if !ok {
+                    return Err(with_text(format!(
+                        "quad lane {j} differs from the interpreter on {name}{args:?}:\n  \
+                         interpreter: {want:?}\n  quad: {:?}",
+                        got[j]
+                    )));
+                }
+            }
         }
     }
     Ok(())

@@ -608,7 +608,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.lane_exits.pop();
         let broke = self.b.use_var(exits.broke);
         let fell = self.b.use_var(falling);
-        let rest = self.b.ins().bor(broke, fell);
+        let mut rest = self.b.ins().bor(broke, fell);
+        if !cases.iter().any(|c| c.default) {
+            // Without a default, lanes matching no case go on after the `switch`.
+            let unmatched = self.b.ins().band_not(old, matched_any);
+            rest = self.b.ins().bor(rest, unmatched);
+        }
         self.set_exec(rest);
         self.exec_full = full && !cases.iter().any(|c| Self::may_leave(&c.body, false, true));
         Ok(())

@@ -63,6 +63,12 @@ pub struct EngineConfig {
     /// value; two roundings without it). Ignored in precise mode, which rounds every step. Off by
     /// default: fusing did not pay on the project's benchmarks (`docs/benchmarks.md`).
     pub fuse_multiply_add: bool,
+    /// The host shades with quad kernels ([`crate::Instance::shade_quad`], batches, images), so `ddx`
+    /// and `ddy` may differentiate any expression (the differences across the quad). Single-point calls
+    /// of a function whose derivatives are not linear in the state then fail when its entry is compiled
+    /// ([`crate::CallError::Codegen`], naming the quad kernel), as they cannot compute them. Off by
+    /// default: such derivatives are then compile errors of the source (dialect section 8).
+    pub quad_derivatives: bool,
 }
 
 impl Default for EngineConfig {
@@ -79,6 +85,7 @@ impl Default for EngineConfig {
             inline_limit: metasl_codegen::lower::DEFAULT_INLINE_LIMIT,
             inline_budget: metasl_codegen::lower::DEFAULT_INLINE_BUDGET,
             fuse_multiply_add: false,
+            quad_derivatives: false,
         }
     }
 }
@@ -132,7 +139,9 @@ impl Engine {
             Source::Text(Path::new(name), source),
             include_dirs,
             loader,
-            &metasl_sema::Options::default(),
+            &metasl_sema::Options {
+                allow_nonlinear_derivatives: self.config.quad_derivatives,
+            },
         );
         if let Some(m) = module {
             // The front end returns only modules that passed `metasl_ir::validate`.
@@ -170,6 +179,8 @@ impl Engine {
                 && f.name == "main"
                 && f.params.is_empty()
                 && !self.config.specialize
+                // With quad derivatives `main` may have no single-point form: compiled when called.
+                && !self.config.quad_derivatives
             {
                 eager.push(FunctionId(i as u32));
             }

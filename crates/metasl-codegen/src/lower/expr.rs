@@ -162,9 +162,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             } => self.expr(*d),
             Expr::Derivative {
                 single_point: None, ..
-            } => Err(unsupported(
-                "derivative of a non-linear expression (needs a quad kernel)",
-            )),
+            } => Err(crate::error::CodegenError::Compile {
+                function: String::new(),
+                message: "`ddx`/`ddy` of an expression that is not linear in the state has no \
+                          single-point form (dialect section 8): call this through its quad kernel"
+                    .into(),
+            }),
             Expr::StateDifferential { var, axis } => {
                 let block = match axis {
                     Axis::X => self.state_dx,

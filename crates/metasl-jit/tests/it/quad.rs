@@ -3,7 +3,8 @@
 //! give what per-point shading gives.
 
 use metasl_interp::Value;
-use metasl_jit::{Engine, EngineConfig, QuadState};
+use metasl_ir::StateVar;
+use metasl_jit::{Engine, EngineConfig, QuadState, StateBatch, StateBlock};
 
 const FUNCTIONS: &str = r#"
 int collatz(int n) {
@@ -99,4 +100,305 @@ fn quad_calls_equal_single_point_calls() {
             assert_eq!(quad[j], single, "{name} lane {j} ({:?})", lanes[j]);
         }
     }
+}
+
+const DERIVATIVES: &str = r#"
+shader Slopes {
+  input:
+    texture2D tex;
+  output:
+    float linear_x;
+    float linear_y;
+    float square_x;
+    float square_y;
+    float wave_x;
+    float branchy;
+    float inside;
+    Color looked_up;
+  void main() {
+      float3 p = state::position;
+      linear_x = ddx(2.0 * p.x + 3.0 * p.y - p.z);
+      linear_y = ddy(2.0 * p.x + 3.0 * p.y - p.z);
+      square_x = ddx(p.x * p.x * p.y);
+      square_y = ddy(p.x * p.x * p.y);
+      wave_x = ddx(sin(p.x * 7.0) * p.y);
+      // Divergent control flow after the derivative: every lane takes its own branch.
+      float d = ddx(p.x * p.y);
+      if (p.x > 0.3) { branchy = d * 2.0; } else { branchy = -d; }
+      // A derivative inside divergent control flow: the lanes that are off still compute the
+      // expression, so the lanes that are on see the true difference.
+      if (p.x > 0.3) { inside = ddx(p.x * p.y); } else { inside = 0.0; }
+      looked_up = tex2D(tex, state::texture_coordinate[0].xy);
+  }
+};
+"#;
+
+/// The quad (lanes 0 1 / 2 3) at pixel spacing `h` from (x, y), z fixed.
+fn quad_positions(x: f32, y: f32, h: f32) -> [[f32; 3]; 4] {
+    std::array::from_fn(|j| [x + h * (j % 2) as f32, y + h * (j / 2) as f32, 0.5])
+}
+
+/// The fine differences across a quad of values (x: per row, y: per column), as GPUs compute them.
+fn fine(v: [f32; 4]) -> ([f32; 4], [f32; 4]) {
+    let dx = [v[1] - v[0], v[1] - v[0], v[3] - v[2], v[3] - v[2]];
+    let dy = [v[2] - v[0], v[3] - v[1], v[2] - v[0], v[3] - v[1]];
+    (dx, dy)
+}
+
+/// An 8x8 checker of single black and white texels: level 0 is 0 or 1 everywhere, every coarser
+/// level (box-filtered) is 0.5.
+fn checker() -> metasl_runtime::Texture {
+    use metasl_runtime::{FilterMode, Sampler, Texture, TextureKind, WrapMode};
+    let mut texels = Vec::with_capacity(8 * 8 * 4);
+    for y in 0..8 {
+        for x in 0..8 {
+            let c = ((x + y) % 2) as f32;
+            texels.extend([c, c, c, 1.0]);
+        }
+    }
+    let sampler = Sampler {
+        wrap: WrapMode::Repeat,
+        filter: FilterMode::Nearest,
+    };
+    Texture::from_rgba32f(TextureKind::Tex2D, 8, 8, 1, &texels, sampler).expect("texture")
+}
+
+fn slopes_instance() -> metasl_jit::Instance {
+    let unit = Engine::new(EngineConfig {
+        quad_derivatives: true,
+        ..Default::default()
+    })
+    .expect("engine")
+    .compile(DERIVATIVES, "slopes.msl")
+    .expect("compiles");
+    let mut store = metasl_runtime::TextureStore::new();
+    let handle = store.insert(checker());
+    unit.instantiate_with_textures("Slopes", &[("tex", Value::Texture(handle))], store)
+        .expect("instance")
+}
+
+fn lane_float(inst: &metasl_jit::Instance, name: &str, lane: usize) -> f32 {
+    match inst.get_lane(name, lane) {
+        Some(Value::Float(v)) => v,
+        other => panic!("{name} lane {lane}: {other:?}"),
+    }
+}
+
+#[test]
+fn derivatives_are_the_differences_across_the_quad() {
+    let mut inst = slopes_instance();
+    for (x, y, h) in [
+        (0.25f32, 0.5f32, 0.125f32),
+        (-1.5, 2.0, 0.5),
+        (0.375, 0.625, 0.25),
+    ] {
+        let pos = quad_positions(x, y, h);
+        let mut state = QuadState::new();
+        for (j, p) in pos.iter().enumerate() {
+            state.set_floats(j, StateVar::Position, p).expect("lane");
+        }
+        inst.shade_quad(&state).expect("shades");
+        // Linear in the state: exact (dyadic spacing, every step exact).
+        for j in 0..4 {
+            assert_eq!(
+                lane_float(&inst, "linear_x", j),
+                2.0 * h,
+                "linear_x lane {j}"
+            );
+            assert_eq!(
+                lane_float(&inst, "linear_y", j),
+                3.0 * h,
+                "linear_y lane {j}"
+            );
+        }
+        // Non-linear: the finite differences of the same f32 arithmetic, bit for bit.
+        let square: [f32; 4] = std::array::from_fn(|j| pos[j][0] * pos[j][0] * pos[j][1]);
+        let wave: [f32; 4] = std::array::from_fn(|j| (pos[j][0] * 7.0).sin() * pos[j][1]);
+        let xy: [f32; 4] = std::array::from_fn(|j| pos[j][0] * pos[j][1]);
+        let (sx, sy) = fine(square);
+        let (wx, _) = fine(wave);
+        let (dxy, _) = fine(xy);
+        for j in 0..4 {
+            assert_eq!(lane_float(&inst, "square_x", j), sx[j], "square_x lane {j}");
+            assert_eq!(lane_float(&inst, "square_y", j), sy[j], "square_y lane {j}");
+            // sin through libm in both: the same bits.
+            assert_eq!(lane_float(&inst, "wave_x", j), wx[j], "wave_x lane {j}");
+            let branchy = if pos[j][0] > 0.3 {
+                dxy[j] * 2.0
+            } else {
+                -dxy[j]
+            };
+            assert_eq!(lane_float(&inst, "branchy", j), branchy, "branchy lane {j}");
+            let inside = if pos[j][0] > 0.3 { dxy[j] } else { 0.0 };
+            assert_eq!(lane_float(&inst, "inside", j), inside, "inside lane {j}");
+        }
+    }
+}
+
+#[test]
+fn texture_lookups_take_their_level_of_detail_from_the_quad() {
+    let mut inst = slopes_instance();
+    let tex = checker();
+    // Magnified: 1/64 of the texture per pixel (1/8 texel): level 0, a black or white texel.
+    // Minified: 1/4 per pixel (2 texels): level 1, the grey of every coarser level.
+    for (step, want_level) in [(1.0f32 / 64.0, 0usize), (0.25, 1)] {
+        let lambda = tex.lod([step, 0.0, 0.0], [0.0, step, 0.0]);
+        assert_eq!(lambda.round() as usize, want_level, "lod of step {step}");
+        let mut state = QuadState::new();
+        let (u0, v0) = (3.0f32 / 16.0, 5.0f32 / 16.0);
+        for j in 0..4 {
+            let uv = [
+                u0 + step * (j % 2) as f32,
+                v0 + step * (j / 2) as f32,
+                0.0,
+                0.0,
+            ];
+            state.set_texture_coordinate(j, 0, uv).expect("lane");
+        }
+        inst.shade_quad(&state).expect("shades");
+        for j in 0..4 {
+            let Some(Value::Floats(c)) = inst.get_lane("looked_up", j) else {
+                panic!("no colour");
+            };
+            let uv = [u0 + step * (j % 2) as f32, v0 + step * (j / 2) as f32, 0.0];
+            let want = tex.sample(uv, lambda);
+            assert_eq!(c[0], want.r, "step {step} lane {j}");
+            if want_level == 0 {
+                assert!(c[0] == 0.0 || c[0] == 1.0, "level 0 texel, got {}", c[0]);
+            } else {
+                assert_eq!(c[0], 0.5, "a coarser level");
+            }
+        }
+    }
+}
+
+const POINTS: &str = r#"
+shader Bands {
+  input:
+    float scale = 3.0;
+    float offset { default_to_state("position"); };
+  output:
+    Color result;
+    float level;
+  void main() {
+      float3 p = state::position;
+      float s = 0.0;
+      for (int i = 0; i < 6; i++) {
+          if (p.x * float(i) > 2.0) { break; }
+          s += sin(p.x * scale + float(i)) * 0.5;
+      }
+      level = s + offset;
+      result = Color(frac(p.x * scale), s, p.y > 0.5 ? 1.0 : 0.25, 1.0);
+  }
+};
+"#;
+
+fn bands() -> metasl_jit::Instance {
+    let unit = Engine::new(EngineConfig::default())
+        .expect("engine")
+        .compile(POINTS, "bands.msl")
+        .expect("compiles");
+    unit.instantiate("Bands", &[]).expect("instance")
+}
+
+fn point(i: usize) -> [f32; 3] {
+    [0.37 * i as f32 - 2.0, (i % 7) as f32 * 0.21, 1.0]
+}
+
+#[test]
+fn batches_equal_per_point_shading_and_check_their_shapes() {
+    let mut batched = bands();
+    let mut single = bands();
+    let result = batched.float_output("result").expect("output");
+    let level = batched.float_output("level").expect("output");
+    // 4k + 3 points: the last quad has an unused lane.
+    let n = 23;
+    let mut batch = StateBatch::new(n);
+    for i in 0..n {
+        batch
+            .set_floats(i, StateVar::Position, &point(i))
+            .expect("point");
+    }
+    let mut out = vec![0.0f32; n * 5];
+    batched
+        .shade_batch(&batch, &[result, level], &mut out)
+        .expect("shades");
+    let (result1, level1) = (
+        single.float_output("result").expect("output"),
+        single.float_output("level").expect("output"),
+    );
+    let mut state = StateBlock::new();
+    for i in 0..n {
+        state.set_float3(StateVar::Position, point(i));
+        single.shade(&state).expect("shades");
+        let mut want = [0.0f32; 5];
+        single.read_output(result1, &mut want[..4]);
+        single.read_output(level1, &mut want[4..]);
+        assert_eq!(&out[i * 5..i * 5 + 5], &want, "point {i}");
+    }
+    // Shapes: a wrong output length, a point past the end, a lane past 3, a foreign handle.
+    let mut short = vec![0.0f32; n * 5 - 1];
+    assert!(matches!(
+        batched.shade_batch(&batch, &[result, level], &mut short),
+        Err(metasl_jit::CallError::BadArguments { .. })
+    ));
+    assert!(batch.set_floats(n, StateVar::Position, &[0.0; 3]).is_err());
+    assert!(
+        QuadState::new()
+            .set_floats(4, StateVar::Position, &[0.0; 3])
+            .is_err()
+    );
+    let other = slopes_instance();
+    let foreign = other.float_output("linear_x").expect("output");
+    assert!(matches!(
+        batched.shade_batch(&batch, &[foreign], &mut vec![0.0; n]),
+        Err(metasl_jit::CallError::ForeignHandle { .. })
+    ));
+}
+
+#[test]
+fn images_shade_across_threads_as_points_do() {
+    let instance = bands();
+    let result = instance.float_output("result").expect("output");
+    // Odd sizes: the right column and bottom row of quads have helper lanes.
+    let (w, h) = (13usize, 7usize);
+    let pos = |x: usize, y: usize| [x as f32 * 0.31 - 1.0, y as f32 * 0.17, 0.0];
+    let mut out = vec![0.0f32; w * h * 4];
+    instance
+        .shade_image(
+            w,
+            h,
+            &[result],
+            |x, y, lane, quad| quad.set_floats(lane, StateVar::Position, &pos(x, y)),
+            &mut out,
+        )
+        .expect("shades");
+    let mut single = bands();
+    let result1 = single.float_output("result").expect("output");
+    let mut state = StateBlock::new();
+    for y in 0..h {
+        for x in 0..w {
+            state.set_float3(StateVar::Position, pos(x, y));
+            single.shade(&state).expect("shades");
+            let mut want = [0.0f32; 4];
+            single.read_output(result1, &mut want);
+            let at = (y * w + x) * 4;
+            assert_eq!(&out[at..at + 4], &want, "pixel {x},{y}");
+        }
+    }
+    assert!(
+        instance
+            .shade_image(w, h, &[result], |_, _, _, _| Ok(()), &mut out[1..])
+            .is_err()
+    );
+}
+
+/// Instances, quad states and batches go to other threads (the image helper relies on it).
+#[test]
+fn quad_types_are_send_and_sync() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<QuadState>();
+    send_sync::<StateBatch>();
+    fn send<T: Send>() {}
+    send::<metasl_jit::Instance>();
 }

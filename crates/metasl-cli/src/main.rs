@@ -35,6 +35,9 @@ enum Engine {
     Interp,
     /// The Cranelift JIT.
     Jit,
+    /// The JIT's quad kernel: four shading points (a 2x2 pixel quad) in lock step; prints the value
+    /// of each lane. `ddx`/`ddy` may differentiate any expression.
+    Quad,
 }
 
 #[derive(clap::Args)]
@@ -80,6 +83,9 @@ enum Command {
         /// shader).
         #[arg(long)]
         specialize: bool,
+        /// List the quad kernel (four points in lock step) instead of the single-point entry.
+        #[arg(long, conflicts_with = "specialize")]
+        quad: bool,
         #[command(flatten)]
         common: Common,
     },
@@ -98,6 +104,12 @@ enum Command {
         /// A MetaSL file whose functions, constants and types the expression may use.
         #[arg(long)]
         file: Option<PathBuf>,
+        /// Quad engine: a state variable's value in each of the four lanes, as
+        /// `NAME=LANE0:LANE1:LANE2:LANE3` in the value syntax of its type (e.g.
+        /// `position=0,0,0:1,0,0:0,1,0:1,1,0`); repeatable. Unset, lane `j` is the default state moved
+        /// by one pixel per lane: `raster` + (j % 2, j / 2) and `position` + (j % 2, j / 2, 0) / 64.
+        #[arg(long = "lane-state", value_name = "NAME=V0:V1:V2:V3")]
+        lane_state: Vec<String>,
         /// The expression, e.g. `normalize(float3(1, 2, 2))`.
         #[arg(allow_hyphen_values = true)]
         expression: String,
@@ -170,14 +182,78 @@ fn options(common: &Common) -> metasl::FrontendOptions {
     }
 }
 
+/// The lanes' state for `eval --engine quad`: the default state moved by one pixel per lane, then the
+/// `--lane-state` values.
+fn quad_state(
+    settings: &[String],
+    module: &metasl_ir::Module,
+) -> Result<metasl::QuadState, String> {
+    use metasl_ir::StateVar;
+    let mut points: Vec<metasl::StateBlock> = (0..metasl::QUAD)
+        .map(|j| {
+            let mut s = metasl::StateBlock::new();
+            let (dx, dy) = ((j % 2) as f32, (j / 2) as f32);
+            if let metasl::Value::Floats(r) = s.get(StateVar::Raster) {
+                s.set(
+                    StateVar::Raster,
+                    &metasl::Value::Floats(vec![r[0] + dx, r[1] + dy]),
+                );
+            }
+            if let metasl::Value::Floats(p) = s.get(StateVar::Position) {
+                s.set_float3(
+                    StateVar::Position,
+                    [p[0] + dx / 64.0, p[1] + dy / 64.0, p[2]],
+                );
+            }
+            s
+        })
+        .collect();
+    for setting in settings {
+        let (name, values) = setting
+            .split_once('=')
+            .ok_or_else(|| format!("`--lane-state {setting}`: expected NAME=V0:V1:V2:V3"))?;
+        let var = StateVar::from_name(name.trim())
+            .ok_or_else(|| format!("`--lane-state {setting}`: no state variable `{name}`"))?;
+        let lanes: Vec<&str> = values.split(':').collect();
+        if lanes.len() != metasl::QUAD {
+            return Err(format!(
+                "`--lane-state {setting}`: {} values given, one per lane (4) expected",
+                lanes.len()
+            ));
+        }
+        for (j, text) in lanes.iter().enumerate() {
+            let v = metasl_interp::parse_value(text, &var.ty(), module).map_err(|e| {
+                format!(
+                    "`--lane-state {setting}`: lane {j}: `{text}` is not a `{}`: {e}",
+                    var.ty()
+                )
+            })?;
+            points[j].set(var, &v);
+        }
+    }
+    Ok(metasl::QuadState::from_points([
+        &points[0], &points[1], &points[2], &points[3],
+    ]))
+}
+
 /// The validated IR of `file`, its diagnostics reported; `None` when it has errors.
 fn compile_file(file: &Path, common: &Common) -> Option<metasl_ir::Module> {
+    compile_file_with(file, common, false)
+}
+
+/// [`compile_file`], accepting derivatives of any expression when `quad` (quad kernels).
+fn compile_file_with(file: &Path, common: &Common, quad: bool) -> Option<metasl_ir::Module> {
     let mut sources = SourceMap::new();
     let (module, diags) = metasl::compile(
         &mut sources,
         Source::Path(file),
         &FsLoader,
-        &options(common),
+        &metasl::FrontendOptions {
+            sema: metasl::sema::Options {
+                allow_nonlinear_derivatives: quad,
+            },
+            ..options(common)
+        },
     );
     report(common, &sources, &diags);
     module
@@ -242,13 +318,15 @@ fn main() -> ExitCode {
             function,
             fast_math,
             specialize,
+            quad,
             common,
         } => {
-            let Some(module) = compile_file(&file, &common) else {
+            let Some(module) = compile_file_with(&file, &common, quad) else {
                 return ExitCode::from(1);
             };
             let config = metasl::EngineConfig {
                 math: math_mode(fast_math),
+                quad_derivatives: quad,
                 ..Default::default()
             };
             let listing = metasl::Engine::new(config)
@@ -258,6 +336,8 @@ fn main() -> ExitCode {
                     if specialize {
                         unit.instantiate(&function, &[])
                             .and_then(|inst| inst.disassemble_specialized())
+                    } else if quad {
+                        unit.disassemble_quad(&function)
                     } else {
                         unit.disassemble(&function)
                     }
@@ -279,9 +359,14 @@ fn main() -> ExitCode {
             fast_math,
             budget: Budget(budget),
             file,
+            lane_state,
             expression,
             common,
         } => {
+            if !lane_state.is_empty() && engine != Engine::Quad {
+                eprintln!("metaslc: error: `--lane-state` applies to the quad engine only");
+                return ExitCode::from(2);
+            }
             if fast_math && engine == Engine::Interp {
                 eprintln!("metaslc: error: `--fast-math` applies to the JIT engine only");
                 return ExitCode::from(2);
@@ -293,7 +378,12 @@ fn main() -> ExitCode {
                 source,
                 &expression,
                 &FsLoader,
-                &options(&common),
+                &metasl::FrontendOptions {
+                    sema: metasl::sema::Options {
+                        allow_nonlinear_derivatives: engine == Engine::Quad,
+                    },
+                    ..options(&common)
+                },
             );
             report(&common, &sources, &diags);
             let Some((module, func)) = compiled else {
@@ -326,6 +416,41 @@ fn main() -> ExitCode {
                                 .map(|(v, _)| v)
                                 .map_err(|e| e.to_string())
                         })
+                }
+                Engine::Quad => {
+                    let config = metasl::EngineConfig {
+                        math: math_mode(fast_math),
+                        budget,
+                        quad_derivatives: true,
+                        ..Default::default()
+                    };
+                    let lanes = match quad_state(&lane_state, &module) {
+                        Ok(s) => s,
+                        Err(e) => {
+                            eprintln!("metaslc: error: {e}");
+                            return ExitCode::from(2);
+                        }
+                    };
+                    let result = metasl::Engine::new(config)
+                        .and_then(|e| e.compile_module(module.clone()))
+                        .map_err(|e| e.to_string())
+                        .and_then(|unit| {
+                            unit.call_quad_id(func, [&[], &[], &[], &[]], &lanes)
+                                .map_err(|e| e.to_string())
+                        });
+                    return match result {
+                        Ok(values) => {
+                            for (j, (v, _)) in values.iter().enumerate() {
+                                let text = metasl_interp::format_value(v, &ty, &module);
+                                println!("lane {j}: {text}");
+                            }
+                            ExitCode::SUCCESS
+                        }
+                        Err(e) => {
+                            eprintln!("<expression>: error: {e}");
+                            ExitCode::from(1)
+                        }
+                    };
                 }
             };
             match result {

@@ -280,30 +280,10 @@ impl Unit {
         Ok(std::array::from_fn(|_| it.next().expect("four lanes")))
     }
 
-    /// The listing (optimised CLIF and machine code) of the quad kernel of function or method `name`
-    /// (as [`Unit::disassemble`] gives the single-point one).
+    /// The listing (optimised CLIF and machine code) of the quad kernel of a global function or a
+    /// method (`Shader::method`), as [`Unit::disassemble`] gives the single-point entry.
     pub fn disassemble_quad(&self, name: &str) -> Result<String, CallError> {
-        let m = &self.inner.module;
-        let func = m
-            .functions
-            .iter()
-            .position(|f| f.name == name && f.kind != FunctionKind::Init)
-            .ok_or_else(|| CallError::NotFound {
-                what: "function",
-                name: name.into(),
-            })?;
-        let mut text = String::new();
-        let (code, _) = crate::engine::build_quad_entries(
-            &self.inner.engine.target,
-            &self.inner.engine.config,
-            m,
-            &[metasl_ir::FunctionId(func as u32)],
-            None,
-            Some(&mut text),
-        )?;
-        // SAFETY: nothing from this module was called or handed out; its code is freed unused.
-        unsafe { code.free_memory() };
-        Ok(text)
+        self.disassemble_kernel(name, crate::engine::Kernel::Quad)
     }
 }
 

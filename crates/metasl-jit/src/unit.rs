@@ -264,6 +264,15 @@ impl Unit {
     /// named `name` (`Shader::method` for a method), as this unit's engine compiles it; for reading what
     /// the compiler made of a shader (`metaslc emit-asm`). The listing is compiled afresh and discarded.
     pub fn disassemble(&self, name: &str) -> Result<String, CallError> {
+        self.disassemble_kernel(name, crate::engine::Kernel::Point)
+    }
+
+    /// The listing of `name` (as [`Unit::disassemble`]) as a single-point entry or a quad kernel.
+    pub(crate) fn disassemble_kernel(
+        &self,
+        name: &str,
+        kernel: crate::engine::Kernel,
+    ) -> Result<String, CallError> {
         let m = &self.inner.module;
         let func = match name.split_once("::") {
             Some((shader, method)) => m.shaders.iter().find(|s| s.name == shader).and_then(|s| {
@@ -285,7 +294,11 @@ impl Unit {
             });
         };
         let mut listing = String::new();
-        let (code, _) = build_entries_with(
+        let build = match kernel {
+            crate::engine::Kernel::Point => build_entries_with,
+            crate::engine::Kernel::Quad => crate::engine::build_quad_entries,
+        };
+        let (code, _) = build(
             &self.inner.engine.target,
             &self.inner.engine.config,
             m,

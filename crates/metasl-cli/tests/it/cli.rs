@@ -1039,3 +1039,81 @@ fn programs_at_the_limits_check_and_evaluate_alike_on_both_engines() {
         stderr(&out)
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// The quad engine and quad listings
+
+#[test]
+fn quad_engine_prints_each_lane_and_differentiates_any_expression() {
+    let s = Scratch::new();
+    // Defaults: lane j is the default point moved by (j % 2, j / 2) pixels.
+    let out = metaslc(
+        &[
+            "eval",
+            "--engine",
+            "quad",
+            "ddx(state::raster.x * state::raster.x)",
+        ],
+        s.path(),
+    );
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    let lanes: Vec<String> = stdout(&out).lines().map(str::to_string).collect();
+    assert_eq!(lanes.len(), 4, "{lanes:?}");
+    assert!(lanes[0].starts_with("lane 0: ") && lanes[3].starts_with("lane 3: "));
+    // Given lanes: a divergent `?:` and a derivative of a product.
+    let out = metaslc(
+        &[
+            "eval",
+            "--engine",
+            "quad",
+            "--lane-state",
+            "position=float3(0,0,0):float3(1,0,0):float3(0,1,0):float3(1,1,0)",
+            "state::position.x > 0.5 ? ddx(state::position.y * state::position.x) : -1.0",
+        ],
+        s.path(),
+    );
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    assert_eq!(
+        stdout(&out),
+        "lane 0: -1\nlane 1: 0\nlane 2: -1\nlane 3: 1\n"
+    );
+    // The single-point engines refuse a non-linear derivative, naming the quad kernel.
+    let out = metaslc(&["eval", "ddx(sin(state::position.x))"], s.path());
+    assert_eq!(code(&out), 1);
+    assert!(stderr(&out).contains("quad kernel"), "{}", stderr(&out));
+    // Bad lane settings are usage errors.
+    for bad in [
+        "position=float3(0,0,0)",
+        "nothing=1:2:3:4",
+        "position",
+        "position=a:b:c:d",
+    ] {
+        let out = metaslc(
+            &["eval", "--engine", "quad", "--lane-state", bad, "1"],
+            s.path(),
+        );
+        assert_eq!(code(&out), 2, "{bad}: {}", stderr(&out));
+        assert!(stderr(&out).contains("--lane-state"), "{}", stderr(&out));
+    }
+    let out = metaslc(&["eval", "--lane-state", "position=1:2:3:4", "1"], s.path());
+    assert_eq!(code(&out), 2);
+}
+
+#[test]
+fn emit_asm_quad_lists_the_quad_kernel() {
+    let s = Scratch::new();
+    s.write(
+        "s.msl",
+        "shader S {\n  output: float r;\n  \
+         void main() { float x = state::position.x; r = ddx(x * x); }\n};\n",
+    );
+    let out = metaslc(&["emit-asm", "--quad", "s.msl", "S::main"], s.path());
+    assert_eq!(code(&out), 0, "stderr: {}", stderr(&out));
+    let text = stdout(&out);
+    // Four lanes in vector registers, the derivative by two shuffles and a subtraction.
+    assert!(text.contains("f32x4"), "{text}");
+    assert!(text.contains("shuffle"), "{text}");
+    // Without --quad the non-linear derivative has no single-point form.
+    let out = metaslc(&["emit-asm", "s.msl", "S::main"], s.path());
+    assert_eq!(code(&out), 1, "{}", stdout(&out));
+}

@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use cranelift_codegen::ir::condcodes::FloatCC;
-use cranelift_codegen::ir::{InstBuilder, Value, types};
+use cranelift_codegen::ir::{InstBuilder, Value};
 use cranelift_module::Module;
 use metasl_ir::{Builtin, Type};
 
@@ -45,7 +45,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Dot => {
                 let (p, q) = (vals[0].lanes().to_vec(), vals[1].lanes().to_vec());
                 if tys[0].is_int_based() {
-                    let mut s = self.b.ins().iconst(types::I32, 0);
+                    let t = self.reg(crate::layout::LaneKind::I32);
+                    let mut s = self.konst(t, 0);
                     for i in 0..p.len() {
                         let m = self.b.ins().imul(p[i], q[i]);
                         s = self.b.ins().iadd(s, m);
@@ -79,7 +80,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .iter()
                     .map(|x| {
                         let q = self.b.ins().fdiv(*x, len);
-                        self.b.ins().select(is_zero, *x, q)
+                        self.select_any(is_zero, *x, q)
                     })
                     .collect::<LaneValues>())
             }
@@ -96,7 +97,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     .iter()
                     .map(|x| {
                         let neg = self.b.ins().fneg(*x);
-                        self.b.ins().select(lt, *x, neg)
+                        self.select_any(lt, *x, neg)
                     })
                     .collect::<LaneValues>())
             }
@@ -135,7 +136,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         let a = self.b.ins().fmul(eta, i[j]);
                         let bb = self.b.ins().fmul(s, nn[j]);
                         let r = self.b.ins().fsub(a, bb);
-                        self.b.ins().select(tir, z, r)
+                        self.select_any(tir, z, r)
                     })
                     .collect::<LaneValues>())
             }

@@ -37,26 +37,26 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         Abs => self.b.ins().iabs(x(0)),
                         Sign => {
                             let (p, q) = (
-                                self.b.ins().icmp_imm_s(IntCC::SignedGreaterThan, x(0), 0),
-                                self.b.ins().icmp_imm_s(IntCC::SignedLessThan, x(0), 0),
+                                self.icmp_k(IntCC::SignedGreaterThan, x(0), 0),
+                                self.icmp_k(IntCC::SignedLessThan, x(0), 0),
                             );
-                            let p = self.b.ins().uextend(types::I32, p);
-                            let q = self.b.ins().uextend(types::I32, q);
+                            let p = self.convert_lane(p, Scalar::Bool, Scalar::Int);
+                            let q = self.convert_lane(q, Scalar::Bool, Scalar::Int);
                             self.b.ins().isub(p, q)
                         }
                         Min => {
                             let lt = self.b.ins().icmp(IntCC::SignedLessThan, x(0), x(1));
-                            self.b.ins().select(lt, x(0), x(1))
+                            self.select_any(lt, x(0), x(1))
                         }
                         Max => {
                             let gt = self.b.ins().icmp(IntCC::SignedGreaterThan, x(0), x(1));
-                            self.b.ins().select(gt, x(0), x(1))
+                            self.select_any(gt, x(0), x(1))
                         }
                         Clamp => {
                             let gt = self.b.ins().icmp(IntCC::SignedGreaterThan, x(0), x(1));
-                            let m = self.b.ins().select(gt, x(0), x(1));
+                            let m = self.select_any(gt, x(0), x(1));
                             let lt = self.b.ins().icmp(IntCC::SignedLessThan, m, x(2));
-                            self.b.ins().select(lt, m, x(2))
+                            self.select_any(lt, m, x(2))
                         }
                         _ => self.ipow(x(0), x(1)),
                     });
@@ -116,8 +116,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                             let (z, o, m) = (self.fconst(0.0), self.fconst(1.0), self.fconst(-1.0));
                             let gt = self.b.ins().fcmp(FloatCC::GreaterThan, x(0), z);
                             let lt = self.b.ins().fcmp(FloatCC::LessThan, x(0), z);
-                            let s = self.b.ins().select(lt, m, z);
-                            self.b.ins().select(gt, o, s)
+                            let s = self.select_any(lt, m, z);
+                            self.select_any(gt, o, s)
                         }
                         Min => self.fmin(x(0), x(1)),
                         Max => self.fmax(x(0), x(1)),
@@ -199,7 +199,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 one((0..n)
                     .map(|i| {
                         let lt = self.b.ins().fcmp(FloatCC::LessThan, x[i], e[i]);
-                        self.b.ins().select(lt, z, o)
+                        self.select_any(lt, z, o)
                     })
                     .collect::<LaneValues>())
             }

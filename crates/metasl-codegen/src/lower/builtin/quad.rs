@@ -30,6 +30,23 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if let Tex1D | Tex2D | Tex3D | TexCube = func {
             return self.quad_texture(func, &vals);
         }
+        // Written for any width: at four lanes as they are.
+        let all_int = tys.iter().all(|t| t.is_int_based());
+        let any_width = match func {
+            Pow => !all_int,
+            Abs | Sign | Min | Max | Clamp => true,
+            Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt
+            | Atan2 | Sqrt | Ceil | Floor | Frac | Round | Saturate | Degrees | Radians | Step
+            | Fmod | Lerp | Smoothstep => true,
+            Isnan | Isfinite | All | Any | Modf | Sincos => true,
+            Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
+            | Refract | TransformToLocal | TransformFromLocal => true,
+            _ => false,
+        };
+        if any_width {
+            let a = BuiltinArgs { vals, tys, locs, n };
+            return self.builtin_dispatch(func, &a, ty);
+        }
         let m = self.ir();
         // Per lane: the arguments' lanes, `out` places as single-point temporaries.
         let mut results = Vec::with_capacity(4);

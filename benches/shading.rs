@@ -32,7 +32,7 @@ use glam::{Vec3, Vec4};
 use metasl::interp::Value;
 use metasl::ir::FunctionKind;
 use metasl::jit::StateVar;
-use metasl::{Engine, EngineConfig, FloatOutput, Instance, MathMode, StateBlock, Unit};
+use metasl::{Engine, EngineConfig, FloatOutput, Instance, MathMode, StateBatch, StateBlock, Unit};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -95,44 +95,64 @@ fn points() -> Vec<Point> {
 // ---------------------------------------------------------------------------------------------------
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn min_h(a: f32, b: f32) -> f32 {
     if a < b { a } else { b }
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn max_h(a: f32, b: f32) -> f32 {
     if a > b { a } else { b }
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn saturate(x: f32) -> f32 {
     min_h(max_h(x, 0.0), 1.0)
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn normalize(v: Vec3) -> Vec3 {
     let l = v.dot(v).sqrt();
     if l == 0.0 { v } else { v / l }
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn reflect(i: Vec3, n: Vec3) -> Vec3 {
     i - 2.0 * n.dot(i) * n
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn lerp(a: f32, b: f32, x: f32) -> f32 {
     a * (1.0 - x) + b * x
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn lerp3(a: Vec3, b: Vec3, x: f32) -> Vec3 {
     a * (1.0 - x) + b * x
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn frac(x: f32) -> f32 {
     x - x.floor()
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     let t = saturate((x - a) / (b - a));
     t * t * (3.0 - 2.0 * t)
 }
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
@@ -160,6 +180,8 @@ const PHONG: PhongInputs = PhongInputs {
 };
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn phong_native(s: &PhongInputs, p: &Point) -> [f32; 4] {
     let schlick = |cos_theta: f32| {
         let mut r0 = (s.ior - 1.0) / (s.ior + 1.0);
@@ -188,6 +210,12 @@ fn phong_state(st: &mut StateBlock, p: &Point) {
     st.set_float3(StateVar::Direction, p.direction);
 }
 
+fn phong_batch(b: &mut StateBatch, i: usize, p: &Point) {
+    b.set_floats(i, StateVar::Normal, &p.normal).expect("point");
+    b.set_floats(i, StateVar::Direction, &p.direction)
+        .expect("point");
+}
+
 // ---------------------------------------------------------------------------------------------------
 // 2. Marble: integer-hash value noise, fbm with a sin/cos domain warp per octave, sin/pow/exp/log tone
 // ---------------------------------------------------------------------------------------------------
@@ -213,6 +241,8 @@ const MARBLE: MarbleInputs = MarbleInputs {
 };
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn hash3i(x: i32, y: i32, z: i32) -> i32 {
     let mut h = x.wrapping_mul(73856093) ^ y.wrapping_mul(19349663) ^ z.wrapping_mul(83492791);
     h = (h ^ (h >> 13)).wrapping_mul(1274126177);
@@ -220,12 +250,16 @@ fn hash3i(x: i32, y: i32, z: i32) -> i32 {
 }
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn lattice(c: Vec3) -> f32 {
     let h = hash3i(c.x as i32, c.y as i32, c.z as i32);
     (h & 0xFFFFFF) as f32 / 16777216.0
 }
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn value_noise(p: Vec3) -> f32 {
     let i = p.floor();
     let f = p - i;
@@ -246,6 +280,8 @@ fn value_noise(p: Vec3) -> f32 {
 }
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn fbm(p: Vec3, octaves: i32) -> f32 {
     let mut sum = 0.0;
     let mut amplitude = 0.5;
@@ -260,6 +296,8 @@ fn fbm(p: Vec3, octaves: i32) -> f32 {
 }
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn marble_native(s: &MarbleInputs, pt: &Point) -> [f32; 4] {
     let p = Vec3::from(pt.position) * s.scale;
     let t = fbm(p, s.octaves);
@@ -273,6 +311,11 @@ fn marble_native(s: &MarbleInputs, pt: &Point) -> [f32; 4] {
 
 fn marble_state(st: &mut StateBlock, p: &Point) {
     st.set_float3(StateVar::Position, p.position);
+}
+
+fn marble_batch(b: &mut StateBatch, i: usize, p: &Point) {
+    b.set_floats(i, StateVar::Position, &p.position)
+        .expect("point");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -302,6 +345,8 @@ const TILES: TilesInputs = TilesInputs {
 };
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn tiles_native(s: &TilesInputs, p: &Point) -> [f32; 4] {
     let (ux, uy) = (p.uv[0], p.uv[1]);
     let mut check = 0.0f32;
@@ -348,6 +393,10 @@ fn tiles_state(st: &mut StateBlock, p: &Point) {
     st.set_texture_coordinate(0, p.uv);
 }
 
+fn tiles_batch(b: &mut StateBatch, i: usize, p: &Point) {
+    b.set_texture_coordinate(i, 0, p.uv).expect("point");
+}
+
 // ---------------------------------------------------------------------------------------------------
 // 4. BSDF component selection: pmf and Bsdf_components arrays, bsdf_choose_component, bsdf_component_sum
 // ---------------------------------------------------------------------------------------------------
@@ -375,6 +424,8 @@ mod bsdf {
 /// crate (not inlinable across crates without LTO) would not be. The JIT-against-native check before
 /// timing makes the two agree.
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
     let mut sum = 0.0;
     for (p, t) in pmf.iter().zip(types) {
@@ -389,6 +440,8 @@ fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
 /// enabled component whose running sum exceeds `select * norm` (the last enabled positive one if
 /// rounding runs past the end), with `select` rescaled into [0, 1) within that component.
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn bsdf_choose_component(
     pmf: &[f32],
     types: &[u32],
@@ -446,6 +499,8 @@ const BSDF: BsdfInputs = BsdfInputs {
 };
 
 #[inline]
+// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
+#[inline(always)]
 fn bsdf_native(s: &BsdfInputs, p: &Point) -> [f32; 6] {
     let xi = Vec4::from(p.uv);
     let cos_theta = normalize(Vec3::from(p.normal)).dot(-Vec3::from(p.direction));
@@ -492,6 +547,11 @@ fn bsdf_state(st: &mut StateBlock, p: &Point) {
     st.set_float3(StateVar::Normal, p.normal);
     st.set_float3(StateVar::Direction, p.direction);
     st.set_texture_coordinate(0, p.uv);
+}
+
+fn bsdf_batch(b: &mut StateBatch, i: usize, p: &Point) {
+    phong_batch(b, i, p);
+    b.set_texture_coordinate(i, 0, p.uv).expect("point");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -569,6 +629,8 @@ struct Shader<F> {
     shader: &'static str,
     outputs: Outputs,
     set_state: fn(&mut StateBlock, &Point),
+    /// The same state as `set_state`, for point `i` of a batch (quad kernels).
+    set_batch: fn(&mut StateBatch, usize, &Point),
     native: F,
     precise_tol: Tol,
     fast_tol: Tol,
@@ -675,7 +737,25 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         );
     }
 
-    interleaved_ratios(&s, &pts, &native_dynamic, &mut jits);
+    // Quad kernels through the batched API, generic code in both math modes.
+    let mut quads = [
+        (
+            "quad_precise",
+            instance(MathMode::Precise, false),
+            s.precise_tol,
+        ),
+        ("quad_fast", instance(MathMode::Fast, false), s.fast_tol),
+    ];
+    for (label, inst, tol) in &mut quads {
+        let d = check_batch(&s, inst, &pts, *tol, label);
+        eprintln!(
+            "check {} {label}: {} points agree with native; max |quad - native| {d:.3e}",
+            s.name,
+            pts.len()
+        );
+    }
+
+    interleaved_ratios(&s, &pts, &native_dynamic, &mut jits, &mut quads);
 
     let mut g = c.benchmark_group(format!("per_point/{}", s.name));
     g.throughput(Throughput::Elements(pts.len() as u64));
@@ -692,6 +772,25 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
             })
         });
     }
+    let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    for (label, inst, _) in &mut quads {
+        let handles = output_handles(inst, s.outputs);
+        let mut batch = StateBatch::new(pts.len());
+        let mut out = vec![0.0f32; pts.len() * lanes];
+        g.bench_function(*label, |b| {
+            b.iter(|| {
+                jit_batch(
+                    inst,
+                    &mut batch,
+                    s.set_batch,
+                    &handles,
+                    black_box(&pts[..]),
+                    &mut out,
+                );
+                black_box(&out);
+            })
+        });
+    }
     g.bench_function("native", |b| {
         b.iter(|| {
             for p in black_box(&pts[..]) {
@@ -699,6 +798,11 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
             }
         })
     });
+    if native_host_loop(&native_dynamic, &pts[..1]).is_some() {
+        g.bench_function("native_runtime_inputs_host_features", |b| {
+            b.iter(|| native_host_loop(&native_dynamic, black_box(&pts[..])))
+        });
+    }
     // The inputs behind `black_box`: what a renderer's compiled-in shader sees (material parameters
     // known only at run time), and the fair reference for the generic (unspecialised) JIT code.
     g.bench_function("native_runtime_inputs", |b| {
@@ -709,6 +813,88 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         })
     });
     g.finish();
+}
+
+/// Shades all points through the quad kernel ([`Instance::shade_batch`]): the batch is filled with the
+/// points' state, as the single-point loop writes each point's state, then shaded.
+fn jit_batch(
+    inst: &mut Instance,
+    batch: &mut StateBatch,
+    set: fn(&mut StateBatch, usize, &Point),
+    outputs: &[FloatOutput],
+    pts: &[Point],
+    out: &mut [f32],
+) {
+    for (i, p) in pts.iter().enumerate() {
+        set(batch, i, p);
+    }
+    inst.shade_batch(batch, outputs, out).expect("shade_batch");
+}
+
+/// Checks the quad kernel's results against native on every point, as [`check`] does for single-point
+/// calls; returns the maximum absolute difference.
+fn check_batch<F: Fn(&Point) -> [f32; 8]>(
+    s: &Shader<F>,
+    inst: &mut Instance,
+    pts: &[Point],
+    tol: Tol,
+    mode: &str,
+) -> f32 {
+    let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    let handles = output_handles(inst, s.outputs);
+    let mut batch = StateBatch::new(pts.len());
+    let mut out = vec![0.0f32; pts.len() * lanes];
+    jit_batch(inst, &mut batch, s.set_batch, &handles, pts, &mut out);
+    let mut max_diff = 0.0f32;
+    for (i, p) in pts.iter().enumerate() {
+        let got = &out[i * lanes..(i + 1) * lanes];
+        let want = (s.native)(p);
+        for k in 0..lanes {
+            let d = (got[k] - want[k]).abs();
+            if !(d <= tol.abs + tol.rel * want[k].abs()) {
+                panic!(
+                    "{} ({mode}): quad kernel and native disagree at point {i} {p:?}, lane {k}:\n  quad   {got:?}\n  native {:?}",
+                    s.name,
+                    &want[..lanes]
+                );
+            }
+            max_diff = max_diff.max(d);
+        }
+    }
+    max_diff
+}
+
+/// The native loop built for the host's vector features (SSE4.1, AVX2, FMA), the fair opponent of code
+/// Cranelift builds for the host; the plain [`native_loop`] is built for the x86-64 baseline.
+/// `None` when the host lacks them.
+#[allow(unsafe_code)]
+fn native_host_loop<G: Fn(&Point) -> [f32; 8]>(f: &G, pts: &[Point]) -> Option<()> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "sse4.1,avx2,fma")]
+        fn with_features<G: Fn(&Point) -> [f32; 8]>(f: &G, pts: &[Point]) {
+            for p in black_box(pts) {
+                black_box(f(black_box(p)));
+            }
+        }
+        if std::is_x86_feature_detected!("sse4.1")
+            && std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features `with_features` is compiled for were detected on this CPU.
+            unsafe { with_features(f, pts) };
+            return Some(());
+        }
+    }
+    let _ = (f, pts);
+    None
+}
+
+/// The native loop at the x86-64 baseline.
+fn native_loop<G: Fn(&Point) -> [f32; 8]>(f: &G, pts: &[Point]) {
+    for p in black_box(pts) {
+        black_box(f(black_box(p)));
+    }
 }
 
 /// Rounds of the interleaved measurement.
@@ -723,6 +909,7 @@ fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
     pts: &[Point],
     native_dynamic: &D,
     jits: &mut [(&'static str, Instance, Tol)],
+    quads: &mut [(&'static str, Instance, Tol)],
 ) {
     fn time(f: impl FnOnce()) -> f64 {
         let t = Instant::now();
@@ -733,20 +920,46 @@ fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         .iter()
         .map(|(_, inst, _)| output_handles(inst, s.outputs))
         .collect();
+    let quad_handles: Vec<Vec<FloatOutput>> = quads
+        .iter()
+        .map(|(_, inst, _)| output_handles(inst, s.outputs))
+        .collect();
+    let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    let mut batch = StateBatch::new(pts.len());
+    let mut out = vec![0.0f32; pts.len() * lanes];
+    let host = native_host_loop(native_dynamic, &pts[..1]).is_some();
     let mut st = StateBlock::new();
     let mut best = vec![f64::MAX; 2 + jits.len()];
+    let mut best_host = f64::MAX;
+    let mut best_quads = vec![f64::MAX; quads.len()];
     for _ in 0..ROUNDS {
+        if host {
+            let t = time(|| {
+                native_host_loop(native_dynamic, pts);
+            });
+            best_host = best_host.min(t);
+        }
+        for (k, (_, inst, _)) in quads.iter_mut().enumerate() {
+            let t = time(|| {
+                jit_batch(
+                    inst,
+                    &mut batch,
+                    s.set_batch,
+                    &quad_handles[k],
+                    black_box(pts),
+                    &mut out,
+                );
+                black_box(&out);
+            });
+            best_quads[k] = best_quads[k].min(t);
+        }
         let t = time(|| {
             for p in black_box(pts) {
                 black_box((s.native)(black_box(p)));
             }
         });
         best[0] = best[0].min(t);
-        let t = time(|| {
-            for p in black_box(pts) {
-                black_box(native_dynamic(black_box(p)));
-            }
-        });
+        let t = time(|| native_loop(native_dynamic, pts));
         best[1] = best[1].min(t);
         for (k, (_, inst, _)) in jits.iter_mut().enumerate() {
             let t = time(|| {
@@ -788,6 +1001,34 @@ fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         );
     }
     eprintln!("{line}");
+    // Quad kernels (generic code): against the single-point generic code of the same math mode, the
+    // baseline native code and the native code built for the host's features.
+    let mut line = format!("ratio {} quad:", s.name);
+    if host {
+        line += &format!(" native_host_features {:.1} ns/pt;", ns(best_host));
+    }
+    for (k, (label, _, _)) in quads.iter().enumerate() {
+        let single = if label.ends_with("fast") {
+            "jit_fast"
+        } else {
+            "jit_precise"
+        };
+        let single_t = jits
+            .iter()
+            .position(|j| j.0 == single)
+            .map_or(f64::NAN, |i| best[2 + i]);
+        line += &format!(
+            " {label} {:.1} ns/pt ({:.2}x {single}, {:.2}x native_runtime_inputs",
+            ns(best_quads[k]),
+            best_quads[k] / single_t,
+            best_quads[k] / best[1]
+        );
+        if host {
+            line += &format!(", {:.2}x native_host_features", best_quads[k] / best_host);
+        }
+        line += ");";
+    }
+    eprintln!("{line}");
 }
 
 fn bench_per_point(c: &mut Criterion) {
@@ -805,6 +1046,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_phong",
             outputs: colour,
             set_state: phong_state,
+            set_batch: phong_batch,
             native: |p: &Point| pad(phong_native(&PHONG, p)),
             precise_tol: Tol {
                 abs: 1e-5,
@@ -825,6 +1067,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_marble",
             outputs: colour,
             set_state: marble_state,
+            set_batch: marble_batch,
             native: |p: &Point| pad(marble_native(&MARBLE, p)),
             precise_tol: Tol {
                 abs: 1e-5,
@@ -845,6 +1088,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_tiles",
             outputs: colour,
             set_state: tiles_state,
+            set_batch: tiles_batch,
             native: |p: &Point| pad(tiles_native(&TILES, p)),
             precise_tol: Tol {
                 abs: 1e-6,
@@ -865,6 +1109,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_bsdf_select",
             outputs: &[("selection", 4), ("sums", 2)],
             set_state: bsdf_state,
+            set_batch: bsdf_batch,
             native: |p: &Point| pad(bsdf_native(&BSDF, p)),
             precise_tol: Tol {
                 abs: 1e-5,

@@ -137,15 +137,12 @@ impl QuadState {
         if lane >= QUAD {
             return Err(bad_lane(lane));
         }
-        let layout = state_layout_cached();
-        let base = layout.offsets[v.index()] as usize;
-        let n = v.ty().component_count().unwrap_or(1) as usize;
-        if v.ty().scalar() != Some(metasl_ir::Scalar::Float) {
+        let Some(&(base, n)) = float_places().get(v.index()).and_then(Option::as_ref) else {
             return Err(CallError::BadArguments {
                 name: v.name().into(),
                 why: "not a float state variable".into(),
             });
-        }
+        };
         let q = self.values.bytes_mut();
         for (k, value) in x.iter().take(n).enumerate() {
             let at = QUAD * (base + 4 * k) + 4 * lane;
@@ -182,6 +179,28 @@ impl QuadState {
             dy: self.dy.0.as_ptr().cast(),
         }
     }
+}
+
+/// Per state variable: where its float lanes start in the single-point state block and how many there
+/// are (`None` for variables that are not floats), computed once: hosts set state per point.
+fn float_places() -> &'static [Option<(usize, usize)>] {
+    static PLACES: std::sync::OnceLock<Vec<Option<(usize, usize)>>> = std::sync::OnceLock::new();
+    PLACES.get_or_init(|| {
+        let layout = state_layout_cached();
+        StateVar::ALL
+            .iter()
+            .map(|v| {
+                let ty = v.ty();
+                (ty.scalar() == Some(metasl_ir::Scalar::Float) && !matches!(ty, Type::Array(..)))
+                    .then(|| {
+                        (
+                            layout.offsets[v.index()] as usize,
+                            ty.component_count().unwrap_or(1) as usize,
+                        )
+                    })
+            })
+            .collect()
+    })
 }
 
 fn state_layout_cached() -> &'static metasl_codegen::layout::BlockLayout {

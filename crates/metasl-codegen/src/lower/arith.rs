@@ -122,6 +122,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 (Add, Some(Scalar::Int)) | (Add, None) => self.b.ins().iadd(p, q),
                 (Sub, Some(Scalar::Int)) | (Sub, None) => self.b.ins().isub(p, q),
                 (Mul, Some(Scalar::Int)) | (Mul, None) => self.b.ins().imul(p, q),
+                (Shl | Shr, Some(Scalar::Int) | None)
+                    if self.x4() && self.splat_i32_constant(q).is_some() =>
+                {
+                    // The same amount in every lane: a vector shift by a scalar (both mod 32).
+                    let k = self.splat_i32_constant(q).unwrap_or(0);
+                    let amount = self.b.ins().iconst(types::I32, i64::from(k & 31));
+                    if op == Shl {
+                        self.b.ins().ishl(p, amount)
+                    } else {
+                        self.b.ins().sshr(p, amount)
+                    }
+                }
                 (Div | Rem | Shl | Shr, Some(Scalar::Int) | None) if self.x4() => {
                     // No vector division, nor shifts by a per-lane count: one lane at a time.
                     self.per_lane_ints(&[p, q], |lw, a| match op {
@@ -434,7 +446,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let yc = self.fconst(c.abs());
             let m = self.b.ins().fmul(t, yc);
             let d = self.b.ins().fsub(x, m);
-            return Ok(self.b.ins().fcopysign(d, x));
+            // `fcopysign` has no vector form.
+            return Ok(if self.x4() {
+                self.emit().copysign(d, x)
+            } else {
+                self.b.ins().fcopysign(d, x)
+            });
         }
         self.precise_call(PreciseFn::Fmod, &[x, y])
     }

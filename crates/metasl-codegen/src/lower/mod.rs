@@ -520,6 +520,8 @@ fn lower_entry_at<M: Module>(
         exec: None,
         exec_full: true,
         lane_exits: Vec::new(),
+        region_depth: 0,
+        var_depth: Vec::new(),
     };
     if width == Width::X4 {
         let var = lw.b.declare_var(types::I32X4);
@@ -688,6 +690,12 @@ struct Lower<'a, 'b, 'c, M: Module> {
     exec_full: bool,
     /// Quad kernels: the lanes that left each enclosing loop or `switch`.
     lane_exits: Vec<quad::LaneExits>,
+    /// Quad kernels: how many masked regions (sides of a divergent `if`, loop bodies, `switch` cases,
+    /// the right of `&&`/`||`, arms of `?:`) enclose the code being lowered.
+    region_depth: u32,
+    /// Quad kernels: the region depth at which each local's variables were declared (see
+    /// `Lower::def_lane_var`).
+    var_depth: Vec<u32>,
 }
 
 fn unsupported(what: &str) -> CodegenError {

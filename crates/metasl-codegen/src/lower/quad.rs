@@ -30,6 +30,7 @@
 
 use crate::error::Result;
 use crate::layout::{LaneKind, flat_lanes, is_flat, lane_offsets, size_align};
+use cranelift_codegen::entity::EntityRef;
 use cranelift_codegen::ir::condcodes::IntCC;
 use cranelift_codegen::ir::{
     ConstantData, InstBuilder, MemFlagsData, Type as ClifType, Value, types,
@@ -132,9 +133,35 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     }
 
     /// Defines variable `var` as `new` in the executing lanes.
+    ///
+    /// A local declared in the region being lowered is written in every lane: the lanes that are off
+    /// here were off at its declaration too (a region's lanes only shrink, by `break`, `continue` and
+    /// `return`), or have left its scope for good, so none of them reads it again. Only writes in a
+    /// region nested deeper than the declaration keep the other lanes' values, and so do writes of
+    /// variables with no recorded declaration (parameters, results, `out` arguments, temporaries).
+    /// Blending only where it is needed keeps the old values dead, which matters most in loops.
     pub(super) fn def_lane_var(&mut self, var: Variable, new: Value) {
+        if self.x4()
+            && let Some(&d) = self.var_depth.get(var.index())
+            && d != u32::MAX
+            && d >= self.region_depth
+        {
+            self.b.def_var(var, new);
+            return;
+        }
         let v = self.blend_exec(new, |lw| lw.b.use_var(var));
         self.b.def_var(var, v);
+    }
+
+    /// Records that the variables of a local are declared here (its `Init`).
+    pub(super) fn declare_here(&mut self, vars: &[Variable]) {
+        for v in vars {
+            let i = v.index();
+            if self.var_depth.len() <= i {
+                self.var_depth.resize(i + 1, u32::MAX);
+            }
+            self.var_depth[i] = self.region_depth;
+        }
     }
 
     /// Stores `v` at `addr + off` in the executing lanes.
@@ -457,7 +484,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.ins().brif(any, run, &[], skip, &[]);
         self.enter(run);
         self.set_exec(m);
-        body(self)?;
+        self.region_depth += 1;
+        let r = body(self);
+        self.region_depth -= 1;
+        r?;
         if !self.is_filled() {
             let reached = self.exec_mask();
             self.or_into(after, reached);
@@ -534,18 +564,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.switch_to_block(header);
         self.exec_full = false;
         self.lane_exits.push(exits);
-        self.block(body)?;
-        if !self.is_filled() {
-            // Lanes that continued go on with the `continuing` part.
-            let cont = exits.continued.expect("loop");
-            let back = self.b.use_var(cont);
-            let now = self.exec_mask();
-            let m = self.b.ins().bor(now, back);
-            self.set_exec(m);
-            let z = self.konst(types::I32X4, 0);
-            self.b.def_var(cont, z);
-            self.block(continuing)?;
-        }
+        self.region_depth += 1;
+        let r = self.quad_loop_body(body, continuing, exits);
+        self.region_depth -= 1;
+        r?;
         self.lane_exits.pop();
         if !self.is_filled() {
             self.check_point();
@@ -559,6 +581,27 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.set_exec(broke);
         // Lanes leave a loop only by `break` (into `broke`) or `return`.
         self.exec_full = full && !Self::may_leave(body, true, false);
+        Ok(())
+    }
+
+    fn quad_loop_body(
+        &mut self,
+        body: &[Stmt],
+        continuing: &[Stmt],
+        exits: LaneExits,
+    ) -> Result<()> {
+        self.block(body)?;
+        if !self.is_filled() {
+            // Lanes that continued go on with the `continuing` part.
+            let cont = exits.continued.expect("loop");
+            let back = self.b.use_var(cont);
+            let now = self.exec_mask();
+            let m = self.b.ins().bor(now, back);
+            self.set_exec(m);
+            let z = self.konst(types::I32X4, 0);
+            self.b.def_var(cont, z);
+            self.block(continuing)?;
+        }
         Ok(())
     }
 
@@ -994,5 +1037,34 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         });
         let [lo, hi] = &mut halves;
         shuffle(self, *lo, *hi, [0, 1, 4, 5])
+    }
+}
+
+impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
+    /// The value of every lane of `v` when it is an `i32x4` constant with the same value in each (the
+    /// quad form of an `int` literal), for the rewrites that want a scalar.
+    pub(super) fn splat_i32_constant(&self, v: Value) -> Option<i32> {
+        use cranelift_codegen::ir::{InstructionData, Opcode};
+        if self.b.func.dfg.value_type(v) != types::I32X4 {
+            return None;
+        }
+        // Not a mask: those are I32X4 too, but come from comparisons, never from `konst`.
+        let InstructionData::UnaryConst {
+            opcode: Opcode::Vconst,
+            constant_handle,
+        } = self.defining(v)?
+        else {
+            return None;
+        };
+        let bytes = self.b.func.dfg.constants.get(constant_handle).as_slice();
+        let lane = |j: usize| {
+            i32::from_le_bytes([
+                bytes[4 * j],
+                bytes[4 * j + 1],
+                bytes[4 * j + 2],
+                bytes[4 * j + 3],
+            ])
+        };
+        (bytes.len() == 16 && (1..4).all(|j| lane(j) == lane(0))).then(|| lane(0))
     }
 }

@@ -205,6 +205,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     Some(e) => self.expr(*e)?,
                     None => self.zero(&ty)?,
                 };
+                if let Slot::Vars(vars) = &slot
+                    && self.x4()
+                {
+                    self.declare_here(vars);
+                }
                 self.write_slot(&slot, &ty, &v)?;
             }
             Stmt::If { cond, then, else_ } if self.x4() => {

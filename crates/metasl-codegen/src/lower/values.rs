@@ -503,6 +503,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// The value of `v` when it is an `iconst.i32` (an `int` literal).
     pub(super) fn i32_constant(&self, v: Value) -> Option<i32> {
         use cranelift_codegen::ir::{InstructionData, Opcode};
+        if let Some(k) = self.splat_i32_constant(v) {
+            return Some(k);
+        }
         match self.defining(v)? {
             InstructionData::UnaryImm {
                 opcode: Opcode::Iconst,
@@ -516,6 +519,27 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// negation of one (a literal such as `-3.0`).
     pub(super) fn f32_constant(&self, v: Value) -> Option<f32> {
         use cranelift_codegen::ir::{InstructionData, Opcode};
+        if self.b.func.dfg.value_type(v) == types::F32X4 {
+            // A quad kernel's literal: the same bits in every lane (its negation is folded below).
+            return match self.defining(v)? {
+                InstructionData::UnaryConst {
+                    opcode: Opcode::Vconst,
+                    constant_handle,
+                } => {
+                    let b = self.b.func.dfg.constants.get(constant_handle).as_slice();
+                    let lane = |j: usize| {
+                        u32::from_le_bytes([b[4 * j], b[4 * j + 1], b[4 * j + 2], b[4 * j + 3]])
+                    };
+                    (b.len() == 16 && (1..4).all(|j| lane(j) == lane(0)))
+                        .then(|| f32::from_bits(lane(0)))
+                }
+                InstructionData::Unary {
+                    opcode: Opcode::Fneg,
+                    arg,
+                } => self.f32_constant(arg).map(|c| -c),
+                _ => None,
+            };
+        }
         match self.defining(v)? {
             InstructionData::UnaryIeee32 {
                 opcode: Opcode::F32const,

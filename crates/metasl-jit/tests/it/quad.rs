@@ -38,6 +38,46 @@ void outs(float x, out float a, inout float b) {
     if (x > 0.0) { a = x * 2.0; b = b + x; } else { a = -x; }
 }
 
+float tail(float x) {
+    float r = 1.0;
+    if (x < 0.0) { return -x; }
+    r = x * 2.0;
+    return r;
+}
+
+void early_out(float x, out float a) {
+    a = 1.0;
+    if (x < 0.0) { return; }
+    a = x;
+}
+
+float loop_locals(int n) {
+    float s = 0.0;
+    for (int i = 0; i < 8; i++) {
+        float t = float(i);
+        if (i == n) { continue; }
+        t = t * 2.0;
+        s += t;
+        if (s > float(n) * 3.0) { break; }
+    }
+    return s;
+}
+
+float nested(float x) {
+    float acc = 0.0;
+    int k = 0;
+    while (k < 6) {
+        k++;
+        float v = x * float(k);
+        if (v > 2.0) {
+            if (v > 4.0) { break; }
+            continue;
+        }
+        acc += v;
+    }
+    return acc + float(k);
+}
+
 float pick(int k, float x) {
     float r = 0.0;
     switch (k) {

@@ -1,0 +1,67 @@
+//! Times single-point shading against batched quad shading of one benchmark shader (for profiling
+//! the quad path with `perf`): `cargo run --release --example quad_profile -- [phong|marble|tiles]`.
+
+use metasl::jit::StateVar;
+use metasl::{Engine, EngineConfig, MathMode, StateBatch, StateBlock};
+use std::time::Instant;
+
+fn main() {
+    let which = std::env::args().nth(1).unwrap_or_else(|| "phong".into());
+    let (src, shader, var) = match which.as_str() {
+        "marble" => (
+            include_str!("../benches/shaders/marble.msl"),
+            "Bench_marble",
+            StateVar::Position,
+        ),
+        _ => (
+            include_str!("../benches/shaders/phong.msl"),
+            "Bench_phong",
+            StateVar::Normal,
+        ),
+    };
+    let engine = Engine::new(EngineConfig {
+        math: MathMode::Fast,
+        ..Default::default()
+    })
+    .expect("engine");
+    let unit = engine.compile(src, "bench.msl").expect("compiles");
+    let mut single = unit.instantiate(shader, &[]).expect("instance");
+    let mut quad = unit.instantiate(shader, &[]).expect("instance");
+    let out1 = single.float_output("result").expect("output");
+    let out4 = quad.float_output("result").expect("output");
+    let n = 512;
+    let pts: Vec<[f32; 3]> = (0..n)
+        .map(|i| {
+            let t = i as f32 * 0.37;
+            [t.sin(), t.cos().abs() + 0.1, 0.3 + (t * 0.5).sin() * 0.2]
+        })
+        .collect();
+    let mut st = StateBlock::new();
+    let mut batch = StateBatch::new(n);
+    let mut out = vec![0.0f32; 4 * n];
+    let rounds = 20_000;
+    let t = Instant::now();
+    for _ in 0..rounds {
+        for p in &pts {
+            st.set_float3(var, *p);
+            single.shade(&st).expect("shade");
+            let mut o = [0.0f32; 4];
+            single.read_output(out1, &mut o);
+            std::hint::black_box(o);
+        }
+    }
+    let single_ns = t.elapsed().as_secs_f64() * 1e9 / (rounds * n) as f64;
+    let t = Instant::now();
+    for _ in 0..rounds {
+        for (i, p) in pts.iter().enumerate() {
+            batch.set_floats(i, var, p).expect("point");
+        }
+        quad.shade_batch(&batch, &[out4], &mut out).expect("batch");
+        std::hint::black_box(&out);
+    }
+    let quad_ns = t.elapsed().as_secs_f64() * 1e9 / (rounds * n) as f64;
+    println!(
+        "{which}: single {single_ns:.1} ns/pt, quad {quad_ns:.1} ns/pt ({:.2}x)",
+        quad_ns / single_ns
+    );
+}

@@ -165,16 +165,186 @@ pub fn define_quad_entries<M: Module, D: DefineFunction<M>>(
     for f in funcs {
         let id = definer.declare(&quad_entry_symbol(*f), Linkage::Export, &sig)?;
         let name = &env.ir.function(*f).name;
-        definer
-            .define(id, |b, m| lower_quad_entry(b, m, env, *f))
-            .map_err(|e| name_function(e, name))?;
+        let lowered = definer.define(id, |b, m| lower_quad_entry(b, m, env, *f));
+        let scratch = match lowered {
+            Ok(()) => env
+                .quad_scratch_bytes(*f)
+                .map_err(|e| name_function(e, name))?,
+            // What the four-lane lowering refuses (doubles, ...) runs one lane after the other
+            // through the single-point entry (which refuses what it cannot do in turn).
+            Err(CodegenError::Compile { message, .. }) if message.starts_with(QUAD_REFUSAL) => {
+                let single = define_entries(definer, env, &[*f], |_, _| {})?[0];
+                definer
+                    .define(id, |b, m| lane_serial_quad(b, m, env, *f, single))
+                    .map_err(|e| name_function(e, name))?;
+                env.scratch_bytes(*f)
+            }
+            Err(e) => return Err(name_function(e, name)),
+        };
         defined(definer, *f);
-        let scratch = env
-            .quad_scratch_bytes(*f)
-            .map_err(|e| name_function(e, name))?;
         out.push((id, scratch));
     }
     Ok(out)
+}
+
+/// How the lowering's refusals begin (`crate::lower::unsupported`).
+const QUAD_REFUSAL: &str = "not supported by the JIT yet";
+
+/// The quad entry of `f` as four calls of its single-point entry `single`, one per lane: each lane's
+/// argument, instance and state blocks are copied out of the quad layout (word `w` of lane `j` at
+/// `16 * w + 4 * j`), the entry called with a copy of the context pointing to them, and the argument
+/// and instance blocks copied back. The lanes share the budget (spent in lane order). For what the
+/// four-lane lowering refuses; it computes exactly what four single-point calls do.
+fn lane_serial_quad<M: Module>(
+    b: &mut FunctionBuilder,
+    module: &mut M,
+    env: &LowerEnv<'_>,
+    f: FunctionId,
+    single: FuncId,
+) -> Result<()> {
+    use crate::abi::{CallContext, QUAD_LANES, STATUS_OK, arg_layout, instance_layout};
+    use cranelift_codegen::ir::condcodes::IntCC;
+    use cranelift_codegen::ir::{InstBuilder, MemFlagsData, StackSlotData, StackSlotKind, types};
+    use std::mem::{offset_of, size_of};
+    let ir = env.ir;
+    let func = ir.function(f);
+    let args_size = arg_layout(ir, func).size;
+    let instance_size = match func.kind {
+        metasl_ir::FunctionKind::Method(sid) => instance_layout(ir, &ir.shaders[sid.index()]).size,
+        _ => 0,
+    };
+    let state_size = env.state_layout.size;
+    let ptr = module.target_config().pointer_type();
+    let fl = MemFlagsData::trusted();
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    b.seal_block(entry);
+    let quad_ctx = b.block_params(entry)[0];
+    let slot = |b: &mut FunctionBuilder, bytes: u32| {
+        let ss = b.create_sized_stack_slot(StackSlotData::new(
+            StackSlotKind::ExplicitSlot,
+            bytes.max(8).next_multiple_of(8),
+            4,
+        ));
+        b.ins().stack_addr(ptr, ss, 0)
+    };
+    let ctx = slot(b, size_of::<CallContext>() as u32);
+    // The context as given; its block pointers are replaced below, the rest (runtime, scratch, budget,
+    // interrupt flag) serves every lane.
+    for off in (0..size_of::<CallContext>()).step_by(8) {
+        let v = b.ins().load(types::I64, fl, quad_ctx, off as i32);
+        b.ins().store(fl, v, ctx, off as i32);
+    }
+    let field = |b: &mut FunctionBuilder, at: usize| b.ins().load(ptr, fl, quad_ctx, at as i32);
+    let quad_blocks = [
+        (
+            field(b, offset_of!(CallContext, args)),
+            args_size,
+            offset_of!(CallContext, args),
+            true,
+        ),
+        (
+            field(b, offset_of!(CallContext, instance)),
+            instance_size,
+            offset_of!(CallContext, instance),
+            true,
+        ),
+        (
+            field(b, offset_of!(CallContext, state)),
+            state_size,
+            offset_of!(CallContext, state),
+            false,
+        ),
+        (
+            field(b, offset_of!(CallContext, state_dx)),
+            state_size,
+            offset_of!(CallContext, state_dx),
+            false,
+        ),
+        (
+            field(b, offset_of!(CallContext, state_dy)),
+            state_size,
+            offset_of!(CallContext, state_dy),
+            false,
+        ),
+    ];
+    let mut blocks = Vec::new();
+    for (quad, size, at, written) in quad_blocks {
+        if size == 0 {
+            continue;
+        }
+        let single_block = slot(b, size);
+        b.ins().store(fl, single_block, ctx, at as i32);
+        blocks.push((quad, single_block, size / 4, written));
+    }
+    // `for w in 0..words { to[w] = from[w] }` with the quad side at `16 * w + 4 * lane`.
+    let copy = |b: &mut FunctionBuilder,
+                quad: cranelift_codegen::ir::Value,
+                single,
+                words: u32,
+                lane: u32,
+                narrow: bool| {
+        let (header, body, exit) = (b.create_block(), b.create_block(), b.create_block());
+        b.append_block_param(header, ptr);
+        let zero = b.ins().iconst(ptr, 0);
+        b.ins().jump(header, &[zero.into()]);
+        b.switch_to_block(header);
+        let w = b.block_params(header)[0];
+        let done = b
+            .ins()
+            .icmp_imm_s(IntCC::UnsignedGreaterThanOrEqual, w, i64::from(words));
+        b.ins().brif(done, exit, &[], body, &[]);
+        b.switch_to_block(body);
+        b.seal_block(body);
+        let q_off = b.ins().imul_imm_s(w, (4 * QUAD_LANES) as i64);
+        let q_at = b.ins().iadd(quad, q_off);
+        let s_off = b.ins().imul_imm_s(w, 4);
+        let s_at = b.ins().iadd(single, s_off);
+        let lane_at = (4 * lane) as i32;
+        if narrow {
+            let v = b.ins().load(types::I32, fl, q_at, lane_at);
+            b.ins().store(fl, v, s_at, 0);
+        } else {
+            let v = b.ins().load(types::I32, fl, s_at, 0);
+            b.ins().store(fl, v, q_at, lane_at);
+        }
+        let next = b.ins().iadd_imm_s(w, 1);
+        b.ins().jump(header, &[next.into()]);
+        b.seal_block(header);
+        b.switch_to_block(exit);
+        b.seal_block(exit);
+    };
+    let callee = module.declare_func_in_func(single, b.func);
+    let abort = b.create_block();
+    b.append_block_param(abort, types::I32);
+    for lane in 0..QUAD_LANES as u32 {
+        for &(quad, single_block, words, _) in &blocks {
+            copy(b, quad, single_block, words, lane, true);
+        }
+        let call = b.ins().call(callee, &[ctx]);
+        let status = b.inst_results(call)[0];
+        let go = b.create_block();
+        b.ins().brif(status, abort, &[status.into()], go, &[]);
+        b.switch_to_block(go);
+        b.seal_block(go);
+        for &(quad, single_block, words, written) in &blocks {
+            if written {
+                copy(b, quad, single_block, words, lane, false);
+            }
+        }
+    }
+    // The budget the lanes left goes back to the caller.
+    let at = offset_of!(CallContext, budget) as i32;
+    let left = b.ins().load(types::I64, fl, ctx, at);
+    b.ins().store(fl, left, quad_ctx, at);
+    let ok = b.ins().iconst(types::I32, i64::from(STATUS_OK));
+    b.ins().return_(&[ok]);
+    b.switch_to_block(abort);
+    b.seal_block(abort);
+    let status = b.block_params(abort)[0];
+    b.ins().return_(&[status]);
+    Ok(())
 }
 
 /// `e`, naming `name` as the function when it is a compile error that names none.

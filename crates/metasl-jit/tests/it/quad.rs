@@ -78,6 +78,12 @@ float nested(float x) {
     return acc + float(k);
 }
 
+double precise_sum(double x, int n) {
+    double s = 0.0;
+    for (int i = 0; i < n; i++) { s += x / double(i + 1); }
+    return s;
+}
+
 float pick(int k, float x) {
     float r = 0.0;
     switch (k) {
@@ -441,4 +447,96 @@ fn quad_types_are_send_and_sync() {
     send_sync::<StateBatch>();
     fn send<T: Send>() {}
     send::<metasl_jit::Instance>();
+}
+
+const DOUBLES: &str = r#"
+shader Wide {
+  input:
+    double gain = 0.1;
+  output:
+    float result;
+    int calls;
+  void main() {
+      double x = double(state::position.x) * gain;
+      for (int i = 0; i < 3; i++) { x = x * x + 0.25; }
+      result = float(x);
+      calls += 1;
+  }
+};
+"#;
+
+#[test]
+fn a_shader_the_four_lane_lowering_refuses_runs_lane_after_lane() {
+    let unit = Engine::new(EngineConfig::default())
+        .expect("engine")
+        .compile(DOUBLES, "wide.msl")
+        .expect("compiles");
+    let mut quad = unit.instantiate("Wide", &[]).expect("instance");
+    let mut single = unit.instantiate("Wide", &[]).expect("instance");
+    let xs = [0.5f32, -1.25, 3.0, 7.5];
+    let mut state = QuadState::new();
+    for (j, x) in xs.iter().enumerate() {
+        state
+            .set_floats(j, StateVar::Position, &[*x, 0.0, 0.0])
+            .expect("lane");
+    }
+    for round in 1..=2 {
+        quad.shade_quad(&state).expect("shades");
+        for (j, x) in xs.iter().enumerate() {
+            let mut st = StateBlock::new();
+            st.set_float3(StateVar::Position, [*x, 0.0, 0.0]);
+            // Each lane keeps its own variables (`calls` counts that lane's calls).
+            let mut lane_single = single.clone();
+            for _ in 0..round {
+                lane_single.shade(&st).expect("shades");
+            }
+            assert_eq!(
+                quad.get_lane("result", j),
+                lane_single.get("result"),
+                "lane {j}"
+            );
+            assert_eq!(
+                quad.get_lane("calls", j),
+                Some(Value::Int(round)),
+                "lane {j}"
+            );
+        }
+    }
+}
+
+#[test]
+fn quad_kernels_are_bounded_by_the_budget() {
+    let src = "int spin(int n) { int i = 0; while (i != n) { i = i + 2; } return i; }\n\
+               double dspin(double x) { while (x > 0.0) { x = x + 1.0; } return x; }";
+    let unit = Engine::new(EngineConfig {
+        budget: Some(10_000),
+        ..Default::default()
+    })
+    .expect("engine")
+    .compile(src, "spin.msl")
+    .expect("compiles");
+    let state = QuadState::new();
+    // Lanes 0-2 finish, lane 3 (odd) never does: the quad runs out of budget, as a single call would.
+    let lanes = four(|j| vec![Value::Int([0, 4, 100, 7][j])]);
+    let r = unit.call_quad("spin", four(|j| &lanes[j][..]), &state);
+    assert!(
+        matches!(r, Err(metasl_jit::CallError::BudgetExhausted(_))),
+        "{r:?}"
+    );
+    assert!(matches!(
+        unit.call("spin", &[Value::Int(7)]),
+        Err(metasl_jit::CallError::BudgetExhausted(_))
+    ));
+    let ok = four(|j| vec![Value::Int([0, 4, 100, 8][j])]);
+    let r = unit
+        .call_quad("spin", four(|j| &ok[j][..]), &state)
+        .expect("within the budget");
+    assert_eq!(r[2].0, Value::Int(100));
+    // The lane-serial form (doubles) is bounded too.
+    let d = four(|j| vec![Value::Double([-1.0, -2.0, 1.0, -3.0][j])]);
+    let r = unit.call_quad("dspin", four(|j| &d[j][..]), &state);
+    assert!(
+        matches!(r, Err(metasl_jit::CallError::BudgetExhausted(_))),
+        "{r:?}"
+    );
 }

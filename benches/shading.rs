@@ -15,6 +15,12 @@
 //!   checks, and with budget and interrupt checks (`EngineConfig::budget`, `interruptible`): their cost.
 //! * `api/*`: the embedding API's per-call cost on an (almost) empty shader and an identity global
 //!   function, so shading work can be told apart from call overhead.
+//! * `per_point/<shader>/{quad_precise,quad_fast}`: the same points through the quad kernel
+//!   (`Instance::shade_batch` over a `StateBatch` the loop fills), and
+//!   `native_runtime_inputs_host_features`: the native loop compiled for the host's SSE4.1/AVX2/FMA
+//!   (the native functions are `#[inline(always)]` so the feature-enabled loop compiles them too).
+//! * `image/*`: `Instance::shade_image` on a 256 x 128 image on one thread and on all cores (marble), and
+//!   a bump shader with `ddx`/`ddy` against the same shader with zero slopes.
 //! * `compile/<shader>/{precise,fast,fast_compile}`: `Engine::compile` from source to a callable unit.
 //!
 //! Before measuring, every shader is run on all `N` points in both math modes and compared with the
@@ -94,64 +100,44 @@ fn points() -> Vec<Point> {
 // MetaSL library semantics (dialect section 5), written out so the native code computes the same thing
 // ---------------------------------------------------------------------------------------------------
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn min_h(a: f32, b: f32) -> f32 {
     if a < b { a } else { b }
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn max_h(a: f32, b: f32) -> f32 {
     if a > b { a } else { b }
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn saturate(x: f32) -> f32 {
     min_h(max_h(x, 0.0), 1.0)
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn normalize(v: Vec3) -> Vec3 {
     let l = v.dot(v).sqrt();
     if l == 0.0 { v } else { v / l }
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn reflect(i: Vec3, n: Vec3) -> Vec3 {
     i - 2.0 * n.dot(i) * n
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn lerp(a: f32, b: f32, x: f32) -> f32 {
     a * (1.0 - x) + b * x
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn lerp3(a: Vec3, b: Vec3, x: f32) -> Vec3 {
     a * (1.0 - x) + b * x
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn frac(x: f32) -> f32 {
     x - x.floor()
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     let t = saturate((x - a) / (b - a));
     t * t * (3.0 - 2.0 * t)
 }
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
@@ -179,8 +165,6 @@ const PHONG: PhongInputs = PhongInputs {
     light_direction: Vec3::new(0.3, 0.8, 0.52),
 };
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn phong_native(s: &PhongInputs, p: &Point) -> [f32; 4] {
     let schlick = |cos_theta: f32| {
@@ -240,8 +224,6 @@ const MARBLE: MarbleInputs = MarbleInputs {
     vein_sharpness: 3.0,
 };
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn hash3i(x: i32, y: i32, z: i32) -> i32 {
     let mut h = x.wrapping_mul(73856093) ^ y.wrapping_mul(19349663) ^ z.wrapping_mul(83492791);
@@ -249,16 +231,12 @@ fn hash3i(x: i32, y: i32, z: i32) -> i32 {
     h ^ (h >> 16)
 }
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn lattice(c: Vec3) -> f32 {
     let h = hash3i(c.x as i32, c.y as i32, c.z as i32);
     (h & 0xFFFFFF) as f32 / 16777216.0
 }
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn value_noise(p: Vec3) -> f32 {
     let i = p.floor();
@@ -279,8 +257,6 @@ fn value_noise(p: Vec3) -> f32 {
     lerp(lerp(x00, x10, u.y), lerp(x01, x11, u.y), u.z)
 }
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn fbm(p: Vec3, octaves: i32) -> f32 {
     let mut sum = 0.0;
@@ -295,8 +271,6 @@ fn fbm(p: Vec3, octaves: i32) -> f32 {
     sum
 }
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn marble_native(s: &MarbleInputs, pt: &Point) -> [f32; 4] {
     let p = Vec3::from(pt.position) * s.scale;
@@ -344,8 +318,6 @@ const TILES: TilesInputs = TilesInputs {
     levels: 4,
 };
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn tiles_native(s: &TilesInputs, p: &Point) -> [f32; 4] {
     let (ux, uy) = (p.uv[0], p.uv[1]);
@@ -423,8 +395,6 @@ mod bsdf {
 /// what a hand-written Rust shader would be, inlined and folded by LLVM, which a call into the runtime
 /// crate (not inlinable across crates without LTO) would not be. The JIT-against-native check before
 /// timing makes the two agree.
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
     let mut sum = 0.0;
@@ -439,8 +409,6 @@ fn bsdf_component_sum(pmf: &[f32], types: &[u32], allowed: u32) -> f32 {
 /// Dialect section 7: norm = the component sum; -1 when it is not positive; otherwise the first
 /// enabled component whose running sum exceeds `select * norm` (the last enabled positive one if
 /// rounding runs past the end), with `select` rescaled into [0, 1) within that component.
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn bsdf_choose_component(
     pmf: &[f32],
@@ -498,8 +466,6 @@ const BSDF: BsdfInputs = BsdfInputs {
     ior: 1.45,
 };
 
-#[inline]
-// Inlined so the host-feature loop (`native_host_loop`) compiles it with the host's features.
 #[inline(always)]
 fn bsdf_native(s: &BsdfInputs, p: &Point) -> [f32; 6] {
     let xi = Vec4::from(p.uv);
@@ -865,8 +831,9 @@ fn check_batch<F: Fn(&Point) -> [f32; 8]>(
 }
 
 /// The native loop built for the host's vector features (SSE4.1, AVX2, FMA), the fair opponent of code
-/// Cranelift builds for the host; the plain [`native_loop`] is built for the x86-64 baseline.
-/// `None` when the host lacks them.
+/// Cranelift builds for the host; the plain [`native_loop`] is built for the x86-64 baseline. The native
+/// shader functions are `#[inline(always)]`, so they are compiled into it with those features. `None`
+/// when the host lacks them.
 #[allow(unsafe_code)]
 fn native_host_loop<G: Fn(&Point) -> [f32; 8]>(f: &G, pts: &[Point]) -> Option<()> {
     #[cfg(target_arch = "x86_64")]
@@ -1261,6 +1228,116 @@ fn frontend(src: &str, name: &str) -> metasl::ir::Module {
     module.unwrap_or_else(|| panic!("{name}: front end failed: {diags:?}"))
 }
 
+// ---------------------------------------------------------------------------------------------------
+// Images: quad kernels over a whole image, on one core and on all; derivatives' cost
+// ---------------------------------------------------------------------------------------------------
+
+const BUMP_SRC: &str = include_str!("shaders/bump.msl");
+
+/// Image size of the image benchmarks.
+const IMAGE: (usize, usize) = (256, 128);
+
+/// Pixel (x, y) of the image benchmarks: a plane seen from above, 1/256 unit per pixel.
+fn image_position(x: usize, y: usize) -> [f32; 3] {
+    [x as f32 / 256.0 - 0.5, y as f32 / 256.0 - 0.25, 0.0]
+}
+
+fn shade_image_once(inst: &Instance, out: &mut [f32]) {
+    let result = inst.float_output("result").expect("output");
+    inst.shade_image(
+        IMAGE.0,
+        IMAGE.1,
+        &[result],
+        |x, y, lane, quad| quad.set_floats(lane, StateVar::Position, &image_position(x, y)),
+        out,
+    )
+    .expect("shade_image");
+}
+
+/// `Instance::shade_image` (quad kernels in rows of quads, rayon) on one thread and on every core of the
+/// machine, for the marble shader; and the bump shader with its `ddx`/`ddy` against the same shader with
+/// zero slopes. Ratios measured interleaved, as in `per_point`.
+fn bench_image(c: &mut Criterion) {
+    let engine = Engine::new(EngineConfig {
+        quad_derivatives: true,
+        ..EngineConfig::default()
+    })
+    .expect("engine for the host");
+    let marble = compile(&engine, MARBLE_SRC, "marble")
+        .instantiate("Bench_marble", &[])
+        .expect("instantiate");
+    let bump_unit = compile(&engine, BUMP_SRC, "bump");
+    let bump = bump_unit
+        .instantiate("Bench_bump", &[])
+        .expect("instantiate");
+    let flat = bump_unit
+        .instantiate("Bench_bump_flat", &[])
+        .expect("instantiate");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("thread pool")
+    };
+    let (one, all) = (pool(1), pool(cores));
+    let mut out = vec![0.0f32; IMAGE.0 * IMAGE.1 * 4];
+    // The image on all cores equals the image on one, pixel for pixel.
+    let mut one_out = out.clone();
+    one.install(|| shade_image_once(&marble, &mut one_out));
+    all.install(|| shade_image_once(&marble, &mut out));
+    assert_eq!(one_out, out, "marble image: one thread and {cores} differ");
+    let time = |f: &mut dyn FnMut()| {
+        let t = Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    };
+    let mut best = [f64::MAX; 4];
+    for _ in 0..40 {
+        best[0] = best[0].min(time(&mut || {
+            one.install(|| shade_image_once(&marble, &mut out))
+        }));
+        best[1] = best[1].min(time(&mut || {
+            all.install(|| shade_image_once(&marble, &mut out))
+        }));
+        best[2] = best[2].min(time(&mut || {
+            one.install(|| shade_image_once(&bump, &mut out))
+        }));
+        best[3] = best[3].min(time(&mut || {
+            one.install(|| shade_image_once(&flat, &mut out))
+        }));
+    }
+    let px = (IMAGE.0 * IMAGE.1) as f64;
+    eprintln!(
+        "ratio image marble: 1 thread {:.2} ms ({:.1} ns/px), {cores} threads {:.2} ms: {:.2}x faster",
+        best[0] * 1e3,
+        best[0] * 1e9 / px,
+        best[1] * 1e3,
+        best[0] / best[1]
+    );
+    eprintln!(
+        "ratio image bump: with ddx/ddy {:.1} ns/px, without {:.1} ns/px: {:.2}x",
+        best[2] * 1e9 / px,
+        best[3] * 1e9 / px,
+        best[2] / best[3]
+    );
+    let mut g = c.benchmark_group("image");
+    g.throughput(Throughput::Elements(px as u64));
+    g.bench_function("marble_1_thread", |b| {
+        b.iter(|| one.install(|| shade_image_once(&marble, &mut out)))
+    });
+    g.bench_function(format!("marble_{cores}_threads"), |b| {
+        b.iter(|| all.install(|| shade_image_once(&marble, &mut out)))
+    });
+    g.bench_function("bump_ddx_ddy", |b| {
+        b.iter(|| one.install(|| shade_image_once(&bump, &mut out)))
+    });
+    g.bench_function("bump_flat", |b| {
+        b.iter(|| one.install(|| shade_image_once(&flat, &mut out)))
+    });
+    g.finish();
+}
+
 fn config() -> Criterion {
     Criterion::default()
         .sample_size(20)
@@ -1271,6 +1348,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = bench_api, bench_per_point, bench_compile
+    targets = bench_api, bench_per_point, bench_image, bench_compile
 }
 criterion_main!(benches);

@@ -64,4 +64,23 @@ fn main() {
         "{which}: single {single_ns:.1} ns/pt, quad {quad_ns:.1} ns/pt ({:.2}x)",
         quad_ns / single_ns
     );
+    // An image on all cores against one (RAYON_NUM_THREADS decides "all").
+    let (w, h) = (256, 128);
+    let mut img = vec![0.0f32; w * h * 4];
+    let t = Instant::now();
+    for _ in 0..50 {
+        quad.shade_image(
+            w,
+            h,
+            &[out4],
+            |x, y, lane, q| q.set_floats(lane, var, &[x as f32 / 256.0, y as f32 / 256.0, 0.3]),
+            &mut img,
+        )
+        .expect("image");
+    }
+    println!(
+        "{which}: image {:.1} ns/px on {} threads",
+        t.elapsed().as_secs_f64() * 1e9 / (50 * w * h) as f64,
+        rayon::current_num_threads()
+    );
 }

@@ -339,12 +339,30 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
         // A quad kernel's lanes that return stop executing in the callee; all go on after the call.
         let exec_at_call = self.exec.map(|var| (self.b.use_var(var), self.exec_full));
+        let uniform = self.x4().then(|| {
+            let params = self
+                .next_params
+                .take()
+                .unwrap_or_else(|| vec![false; f.params.len()]);
+            let inputs = match f.kind {
+                FunctionKind::Method(sid) => super::uniform::uniform_inputs(self.ir(), sid),
+                _ => Vec::new(),
+            };
+            std::rc::Rc::new(super::uniform::Uniformity::analyze(
+                self.ir(),
+                func,
+                &params,
+                inputs,
+            ))
+        });
+        let uniform_ctx = std::mem::replace(&mut self.uniform_ctx, true);
         self.frames.push(Frame {
             func,
             locals,
             ret_block: None,
             ret_vars,
             targets: Vec::new(),
+            uniform,
         });
         // A `return` that ends the body falls through into the code after the call.
         let (body, tail_return) = match f.body.split_last() {
@@ -362,6 +380,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.enter(ret_block);
         }
         let frame = self.frames.pop().expect("frame pushed above");
+        self.uniform_ctx = uniform_ctx;
         if let Some((mask, full)) = exec_at_call {
             self.set_exec(mask);
             self.exec_full = full;
@@ -554,6 +573,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     places.push(loc);
                 }
             }
+        }
+        if self.x4() {
+            // Which arguments every executing lane passes the same (the callee's analysis starts there).
+            let params = args
+                .iter()
+                .map(|a| match a {
+                    Arg::Value(e) => self.is_uniform(*e),
+                    Arg::Place(_) => false,
+                })
+                .collect();
+            self.next_params = Some(params);
         }
         let (ret, outs) = if out_of_line {
             self.out_of_line_call(func, vals)?

@@ -91,6 +91,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                         .collect();
                     return Ok(Val::Lanes(lanes));
                 }
+                if self.x4() && self.is_uniform(*cond) {
+                    let cs = self.uniform_condition(c);
+                    return self.branch_value(cs, *then, *else_, ty);
+                }
                 if self.x4() {
                     return self.quad_select(c, *then, *else_, ty);
                 }

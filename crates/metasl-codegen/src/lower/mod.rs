@@ -78,6 +78,7 @@ mod expr;
 mod place;
 mod quad;
 mod stmt;
+mod uniform;
 mod values;
 
 pub use crate::abi::{
@@ -519,7 +520,9 @@ fn lower_entry_at<M: Module>(
         width,
         exec: None,
         exec_full: true,
-        lane_exits: Vec::new(),
+        quad_targets: Vec::new(),
+        uniform_ctx: true,
+        next_params: None,
         region_depth: 0,
         var_depth: Vec::new(),
     };
@@ -688,8 +691,14 @@ struct Lower<'a, 'b, 'c, M: Module> {
     exec: Option<Variable>,
     /// Quad kernels: the executing lanes are known to be all four (writes need no mask).
     exec_full: bool,
-    /// Quad kernels: the lanes that left each enclosing loop or `switch`.
-    lane_exits: Vec<quad::LaneExits>,
+    /// Quad kernels: where `break` and `continue` of each enclosing loop or `switch` go.
+    quad_targets: Vec<quad::QuadTarget>,
+    /// Quad kernels: every executing lane runs the code being lowered (no divergent construct encloses
+    /// it in its function), so a `return` there is a jump.
+    uniform_ctx: bool,
+    /// Quad kernels: the uniformity of the parameters of the function about to be inlined (from its
+    /// call's arguments).
+    next_params: Option<Vec<bool>>,
     /// Quad kernels: how many masked regions (sides of a divergent `if`, loop bodies, `switch` cases,
     /// the right of `&&`/`||`, arms of `?:`) enclose the code being lowered.
     region_depth: u32,

@@ -53,6 +53,17 @@ pub(super) struct LaneExits {
     pub(super) continued: Option<Variable>,
 }
 
+/// Where `break` and `continue` go in a quad kernel: out of a divergent loop or `switch` by masks, or
+/// out of a uniform loop ([`super::uniform`]) by a jump, every executing lane together.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum QuadTarget {
+    Masked(LaneExits),
+    Uniform {
+        exit: cranelift_codegen::ir::Block,
+        cont: Option<cranelift_codegen::ir::Block>,
+    },
+}
+
 impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// Whether this is a quad kernel (or the part of one being lowered at four lanes).
     pub(super) fn x4(&self) -> bool {
@@ -485,7 +496,9 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.enter(run);
         self.set_exec(m);
         self.region_depth += 1;
+        let uniform = std::mem::replace(&mut self.uniform_ctx, false);
         let r = body(self);
+        self.uniform_ctx = uniform;
         self.region_depth -= 1;
         r?;
         if !self.is_filled() {
@@ -563,12 +576,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.b.ins().jump(header, &[]);
         self.b.switch_to_block(header);
         self.exec_full = false;
-        self.lane_exits.push(exits);
+        self.quad_targets.push(QuadTarget::Masked(exits));
         self.region_depth += 1;
+        let uniform = std::mem::replace(&mut self.uniform_ctx, false);
         let r = self.quad_loop_body(body, continuing, exits);
+        self.uniform_ctx = uniform;
         self.region_depth -= 1;
         r?;
-        self.lane_exits.pop();
+        self.quad_targets.pop();
         if !self.is_filled() {
             self.check_point();
             let m = self.exec_mask();
@@ -632,7 +647,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             matches.push(m);
         }
         self.exec_full = false;
-        self.lane_exits.push(exits);
+        self.quad_targets.push(QuadTarget::Masked(exits));
         let falling = self.mask_var();
         for (c, m) in cases.iter().zip(matches) {
             let m = if c.default {
@@ -648,7 +663,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.b.def_var(falling, z);
             self.masked_part(here, falling, |lw| lw.block(&c.body))?;
         }
-        self.lane_exits.pop();
+        self.quad_targets.pop();
         let broke = self.b.use_var(exits.broke);
         let fell = self.b.use_var(falling);
         let mut rest = self.b.ins().bor(broke, fell);
@@ -662,27 +677,152 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         Ok(())
     }
 
-    /// `break` or `continue` in a quad kernel: the executing lanes leave.
+    /// `break` or `continue` in a quad kernel: the executing lanes leave, by masks or, out of a uniform
+    /// loop, by a jump.
     pub(super) fn quad_break(&mut self, is_continue: bool) {
         let target = if is_continue {
-            self.lane_exits.iter().rev().find_map(|e| e.continued)
+            self.quad_targets.iter().rev().find_map(|t| match t {
+                QuadTarget::Masked(e) => e.continued.map(|c| {
+                    QuadTarget::Masked(LaneExits {
+                        broke: c,
+                        continued: None,
+                    })
+                }),
+                QuadTarget::Uniform { cont, .. } => cont.map(|c| QuadTarget::Uniform {
+                    exit: c,
+                    cont: None,
+                }),
+            })
         } else {
-            self.lane_exits.last().map(|e| e.broke)
+            self.quad_targets.last().copied()
         };
-        if let Some(var) = target {
-            let m = self.exec_mask();
-            self.or_into(var, m);
-            let z = self.konst(types::I32X4, 0);
-            self.set_exec(z);
+        match target {
+            // (For `continue`, `broke` and `exit` stand for the continue mask and block.)
+            Some(QuadTarget::Masked(e)) => {
+                let m = self.exec_mask();
+                self.or_into(e.broke, m);
+                let z = self.konst(types::I32X4, 0);
+                self.set_exec(z);
+            }
+            Some(QuadTarget::Uniform { exit, .. }) => {
+                if is_continue {
+                    self.continued.push(exit);
+                }
+                self.b.ins().jump(exit, &[]);
+                self.continue_unreachable();
+            }
+            None => {}
         }
     }
 
-    /// `return` in a quad kernel: the value is written in the executing lanes, which then stop.
+    /// The value of a uniform condition (an `i32x4` mask all executing lanes agree on), as an `i8`:
+    /// whether an executing lane has it set.
+    pub(super) fn uniform_condition(&mut self, c: Value) -> Value {
+        let c = self.as_i32x4(c);
+        let m = if self.exec_full {
+            c
+        } else {
+            let e = self.exec_mask();
+            self.b.ins().band(c, e)
+        };
+        self.any_lane(m)
+    }
+
+    /// A uniform `if` in a quad kernel: a real branch; every executing lane takes the same side.
+    pub(super) fn quad_uniform_if(
+        &mut self,
+        c: Value,
+        then: &[Stmt],
+        else_: &[Stmt],
+    ) -> Result<()> {
+        let full = self.exec_full;
+        let leaves = Self::may_leave(then, false, false) || Self::may_leave(else_, false, false);
+        let cs = self.uniform_condition(c);
+        let (tb, eb, merge) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        self.b.ins().brif(cs, tb, &[], eb, &[]);
+        for (block, body) in [(tb, then), (eb, else_)] {
+            self.enter(block);
+            self.block(body)?;
+            if !self.is_filled() {
+                self.b.ins().jump(merge, &[]);
+            }
+        }
+        self.enter(merge);
+        self.exec_full = full && !leaves;
+        Ok(())
+    }
+
+    /// A uniform loop in a quad kernel: a real loop, left by jumps, that also ends when no lane is left
+    /// in it (every lane returned).
+    pub(super) fn quad_uniform_loop(&mut self, body: &[Stmt], continuing: &[Stmt]) -> Result<()> {
+        let full = self.exec_full;
+        let (header, cont, exit) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        self.b.ins().jump(header, &[]);
+        self.b.switch_to_block(header);
+        self.quad_targets.push(QuadTarget::Uniform {
+            exit,
+            cont: Some(cont),
+        });
+        let r = self.block(body);
+        self.quad_targets.pop();
+        r?;
+        if self.continued.contains(&cont) {
+            if !self.is_filled() {
+                self.b.ins().jump(cont, &[]);
+            }
+            self.enter(cont);
+        }
+        self.block(continuing)?;
+        if !self.is_filled() {
+            self.check_point();
+            let m = self.exec_mask();
+            let any = self.any_lane(m);
+            self.b.ins().brif(any, header, &[], exit, &[]);
+        }
+        self.b.seal_block(header);
+        self.enter(exit);
+        self.exec_full = full && !Self::may_leave(body, true, false);
+        Ok(())
+    }
+
+    /// `return` in a quad kernel: the value is written in the executing lanes, which then stop; in
+    /// uniform control flow (every executing lane returns) by a jump to the end of the function.
     pub(super) fn quad_return(&mut self, value: Option<ExprId>) -> Result<()> {
         self.set_return_value(value)?;
+        if self.uniform_ctx {
+            let frame = self.frames.last_mut().expect("frame");
+            let rb = *frame.ret_block.get_or_insert_with(|| self.b.create_block());
+            self.b.ins().jump(rb, &[]);
+            self.continue_unreachable();
+            return Ok(());
+        }
         let z = self.konst(types::I32X4, 0);
         self.set_exec(z);
         Ok(())
+    }
+
+    /// Whether `e` is uniform in the function being lowered ([`super::uniform`]).
+    pub(super) fn is_uniform(&self, e: ExprId) -> bool {
+        self.frame()
+            .uniform
+            .as_ref()
+            .is_some_and(|u| u.expr(self.ir(), e))
+    }
+
+    /// Whether loop statement `s` of the function being lowered is uniform.
+    pub(super) fn is_uniform_loop(&self, s: &Stmt) -> bool {
+        self.frame()
+            .uniform
+            .as_ref()
+            .is_some_and(|u| u.is_uniform_loop(s))
     }
 }
 

@@ -214,7 +214,14 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             }
             Stmt::If { cond, then, else_ } if self.x4() => {
                 let c = self.scalar(*cond)?;
-                self.quad_if(c, then, else_)?;
+                if self.is_uniform(*cond) {
+                    self.quad_uniform_if(c, then, else_)?;
+                } else {
+                    self.quad_if(c, then, else_)?;
+                }
+            }
+            Stmt::Loop { body, continuing } if self.x4() && self.is_uniform_loop(s) => {
+                self.quad_uniform_loop(body, continuing)?
             }
             Stmt::Loop { body, continuing } if self.x4() => self.quad_loop(body, continuing)?,
             Stmt::Switch { selector, cases } if self.x4() => {

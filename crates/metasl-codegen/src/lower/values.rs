@@ -79,6 +79,8 @@ pub(super) struct Frame {
     pub(super) ret_vars: Option<Slot>,
     /// (break target, continue target) of the enclosing loops and switches (continue `None` for a switch).
     pub(super) targets: Vec<(Block, Option<Block>)>,
+    /// Quad kernels: which of its values and loops are uniform.
+    pub(super) uniform: Option<std::rc::Rc<super::uniform::Uniformity>>,
 }
 
 /// A constant of one block: the block, its type and its bits.

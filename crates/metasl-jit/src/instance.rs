@@ -155,6 +155,8 @@ struct QuadParts {
     entry: usize,
     scratch: usize,
     args: Buffer,
+    /// The quad kernel of `main()` specialised to the inputs, when the instance is specialised.
+    specialized: Option<Arc<SpecializedMain>>,
 }
 
 /// Code of one instance's specialised `main()`: its entry address and the module holding it.
@@ -343,7 +345,8 @@ impl Instance {
     /// (`default_to_state`), inputs whose default is evaluated per point, and texture inputs are not
     /// folded; the results are those of the generic code, bit for bit.
     pub fn specialize(&mut self) -> Result<(), CallError> {
-        let (code, entry, scratch) = self.compile_specialized(None)?;
+        let (code, entry, scratch) =
+            self.compile_specialized(None, crate::engine::Kernel::Point)?;
         self.specialized = Some(Arc::new(SpecializedMain {
             entry,
             scratch,
@@ -358,7 +361,8 @@ impl Instance {
     /// [`Instance::specialize`] compiles; `metaslc emit-asm --specialize`), compiled afresh and discarded.
     pub fn disassemble_specialized(&self) -> Result<String, CallError> {
         let mut listing = String::new();
-        let (code, _, _) = self.compile_specialized(Some(&mut listing))?;
+        let (code, _, _) =
+            self.compile_specialized(Some(&mut listing), crate::engine::Kernel::Point)?;
         // SAFETY: the entry address of `code` was dropped unused.
         unsafe { code.free_memory() };
         Ok(listing)
@@ -368,6 +372,7 @@ impl Instance {
     fn compile_specialized(
         &self,
         listing: Option<&mut String>,
+        kernel: crate::engine::Kernel,
     ) -> Result<(JITModule, usize, usize), CallError> {
         let Some(main) = self.main else {
             return Err(CallError::NotFound {
@@ -392,7 +397,11 @@ impl Instance {
             instance: self.block.bytes(),
             fold: &fold,
         };
-        let (code, compiled) = build_entries_with(
+        let build = match kernel {
+            crate::engine::Kernel::Point => build_entries_with,
+            crate::engine::Kernel::Quad => crate::engine::build_quad_entries,
+        };
+        let (code, compiled) = build(
             &inner.engine.target,
             &inner.engine.config,
             m,
@@ -498,6 +507,7 @@ impl Instance {
                 entry: 0,
                 scratch: 0,
                 args,
+                specialized: None,
             });
         }
         &mut self.quad.as_mut().expect("made above").block
@@ -529,11 +539,30 @@ impl Instance {
         state: &crate::quad::QuadState,
     ) -> Result<(), CallError> {
         self.quad_block_mut();
-        let parts = self.quad.as_mut().expect("made by quad_block_mut");
-        if parts.entry == 0 {
-            parts.entry = self.unit.quad_entry(main)?;
-            parts.scratch = self.unit.quad_scratch_need(main);
+        if self.quad.as_ref().is_some_and(|q| q.entry == 0) {
+            // A specialised instance's quad kernel is specialised too (compiled at the first quad call).
+            let (entry, scratch, code) = if self.specialized.is_some() {
+                let (code, entry, scratch) =
+                    self.compile_specialized(None, crate::engine::Kernel::Quad)?;
+                let code = Arc::new(SpecializedMain {
+                    entry,
+                    scratch,
+                    code: Mutex::new(Some(code)),
+                });
+                (entry, scratch, Some(code))
+            } else {
+                (
+                    self.unit.quad_entry(main)?,
+                    self.unit.quad_scratch_need(main),
+                    None,
+                )
+            };
+            let parts = self.quad.as_mut().expect("made by quad_block_mut");
+            parts.entry = entry;
+            parts.scratch = scratch;
+            parts.specialized = code;
         }
+        let parts = self.quad.as_mut().expect("made by quad_block_mut");
         self.unit.run_entry_at(
             parts.entry,
             &mut parts.args,

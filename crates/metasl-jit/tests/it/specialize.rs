@@ -133,6 +133,40 @@ fn specialized_code_computes_what_generic_code_computes() {
     }
 }
 
+/// Quad kernels of specialised instances are specialised too, and compute what the generic quad kernel
+/// and single-point shading compute, lane by lane.
+#[test]
+fn specialized_quad_kernels_compute_what_generic_ones_compute() {
+    let (generic, specializing) = (unit(false), unit(true));
+    let inputs = [("gain", Value::Float(-3.25)), ("octaves", Value::Int(7))];
+    let mut g = generic.instantiate("Specialized", &inputs).unwrap();
+    let mut s = specializing.instantiate("Specialized", &inputs).unwrap();
+    let mut points = specializing.instantiate("Specialized", &inputs).unwrap();
+    let all = states();
+    for quad in all.chunks_exact(4) {
+        let q = metasl_jit::QuadState::from_points([&quad[0], &quad[1], &quad[2], &quad[3]]);
+        g.shade_quad(&q).unwrap();
+        s.shade_quad(&q).unwrap();
+        for (j, st) in quad.iter().enumerate() {
+            // The per-lane variables (`calls`) advance together: one single-point instance per lane
+            // would count each lane's calls; compare the point-wise outputs only.
+            points.shade(st).unwrap();
+            for name in ["result", "pattern"] {
+                let (a, b) = (g.get_lane(name, j).unwrap(), s.get_lane(name, j).unwrap());
+                let p = points.get(name).unwrap();
+                assert!(
+                    same(&a, &b),
+                    "lane {j}, {name}: generic {a:?}, specialized {b:?}"
+                );
+                assert!(
+                    same(&a, &p),
+                    "lane {j}, {name}: quad {a:?}, single point {p:?}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn inputs_following_the_state_are_not_folded() {
     let mut inst = unit(true).instantiate("Specialized", &[]).unwrap();

@@ -276,6 +276,6 @@ float nl_rem(float k) { return ddx(state::position.z % k); }
             .expect_err(name);
         assert!(e.to_string().contains("not a linear combination"), "{e}");
         let e = unit.call_id(f, &args, &StateBlock::new()).expect_err(name);
-        assert!(e.to_string().contains("non-linear"), "{e}");
+        assert!(e.to_string().contains("quad kernel"), "{e}");
     }
 }

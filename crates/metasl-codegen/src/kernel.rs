@@ -29,6 +29,11 @@ pub enum MapOp {
     Fast(FastFn),
     /// A precise-mode libm call ([`crate::precise`]); the symbol must be registered.
     Precise(PreciseFn),
+    /// A precise-mode function as [`crate::vecmath`] emits it at [`Width::X4`]; libm per lane
+    /// where vecmath has no implementation, and libm at scalar width (so the scalar tail of an
+    /// `f32x4` kernel may differ from the vector lanes by the two implementations' errors).
+    /// The symbol must be registered.
+    VecPrecise(PreciseFn),
     /// Floor/ceil/trunc/nearest as lowering emits them (native where available).
     Round(Rounding),
     /// The inline rounding sequence, even where the native instruction exists.
@@ -40,7 +45,7 @@ impl MapOp {
     pub fn arity(self) -> usize {
         match self {
             MapOp::Fast(f) => f.arity(),
-            MapOp::Precise(f) => f.symbol().arity,
+            MapOp::Precise(f) | MapOp::VecPrecise(f) => f.symbol().arity,
             MapOp::Round(_) | MapOp::RoundFallback(_) => 1,
         }
     }
@@ -64,6 +69,25 @@ fn emit_op<M: Module>(
                 symbol: f.symbol().name.into(),
                 why: "precise import was not declared",
             })?,
+        MapOp::VecPrecise(f) => {
+            let c = calls
+                .as_mut()
+                .ok_or_else(|| CodegenError::UnresolvedSymbol {
+                    function: "<map kernel>".into(),
+                    symbol: f.symbol().name.into(),
+                    why: "precise import was not declared",
+                })?;
+            match crate::vecmath::emit(e, module, c, f, args) {
+                Some(v) => v,
+                None => c.emit(module, e, f, args).ok_or_else(|| {
+                    CodegenError::UnresolvedSymbol {
+                        function: "<map kernel>".into(),
+                        symbol: f.symbol().name.into(),
+                        why: "precise import was not declared",
+                    }
+                })?,
+            }
+        }
         MapOp::Round(r) => match r {
             Rounding::Floor => e.floor(args[0]),
             Rounding::Ceil => e.ceil(args[0]),
@@ -86,7 +110,7 @@ pub fn map_kernel_signature<M: Module>(module: &M) -> Signature {
 pub fn define_map_kernel(jit: &mut Jit, name: &str, op: MapOp, width: Width) -> Result<FuncId> {
     let features = jit.features();
     let imports = match op {
-        MapOp::Precise(f) => Some(jit.declare_precise_imports(&[f])?),
+        MapOp::Precise(f) | MapOp::VecPrecise(f) => Some(jit.declare_precise_imports(&[f])?),
         _ => None,
     };
     let sig = map_kernel_signature(jit.module());
@@ -108,7 +132,7 @@ pub fn build_map_kernel<M: Module>(
     op: MapOp,
     width: Width,
 ) -> Result<()> {
-    if matches!(op, MapOp::Precise(_)) && imports.is_none() {
+    if matches!(op, MapOp::Precise(_) | MapOp::VecPrecise(_)) && imports.is_none() {
         return Err(CodegenError::UnresolvedSymbol {
             function: "<map kernel>".into(),
             symbol: format!("{op:?}"),

@@ -7,6 +7,8 @@
 //! - [`fastmath`]: inline polynomial transcendentals for fast mode, with stated and tested
 //!   error bounds.
 //! - [`precise`]: the libm import table and per-lane calls for precise mode.
+//! - [`vecmath`]: precise mode at `f32x4` without libm calls: inline vector transcendentals
+//!   within the same 2-ulp contract.
 //! - [`jit`]: the only code that drives `cranelift-jit`; panicking paths are ruled out and
 //!   reported as [`CodegenError`].
 //! - [`kernel`]: array-map kernels over one operation, the harness of tests and benchmarks.
@@ -30,6 +32,7 @@ pub mod kernel;
 pub mod lower;
 pub mod precise;
 pub mod regions;
+pub mod vecmath;
 pub mod width;
 
 pub use abi::layout;

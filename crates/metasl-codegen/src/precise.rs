@@ -211,7 +211,9 @@ impl<'i> PreciseCalls<'i> {
         }
     }
 
-    fn func_ref<M: Module>(
+    /// The `FuncRef` of `f` in the function being built, declaring it on first use; `None` if
+    /// `f` is not available in [`PreciseImports`].
+    pub(crate) fn func_ref<M: Module>(
         &mut self,
         module: &mut M,
         e: &mut Emit,

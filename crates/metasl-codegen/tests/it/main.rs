@@ -18,3 +18,4 @@ mod out_of_line_calls;
 mod precise;
 mod rounding;
 mod support;
+mod vecmath;

@@ -2,92 +2,10 @@
 //! widths. Results must equal direct libm calls bit for bit, and stay within the dialect's
 //! 2 ulp of the correctly rounded value.
 
-#![allow(unsafe_code)]
-
-use crate::support::{Kernels, Rng, targets, ulp_diff};
+use crate::support::{Kernels, Rng, direct, reference, symbols, targets, ulp_diff};
 use metasl_codegen::Width;
 use metasl_codegen::kernel::MapOp;
-use metasl_codegen::precise::{LIBM_SYMBOLS, PreciseFn};
-
-#[link(name = "m")]
-unsafe extern "C" {
-    fn sinf(x: f32) -> f32;
-    fn cosf(x: f32) -> f32;
-    fn tanf(x: f32) -> f32;
-    fn asinf(x: f32) -> f32;
-    fn acosf(x: f32) -> f32;
-    fn atanf(x: f32) -> f32;
-    fn atan2f(y: f32, x: f32) -> f32;
-    fn expf(x: f32) -> f32;
-    fn exp2f(x: f32) -> f32;
-    fn logf(x: f32) -> f32;
-    fn log2f(x: f32) -> f32;
-    fn log10f(x: f32) -> f32;
-    fn powf(x: f32, y: f32) -> f32;
-    fn fmodf(x: f32, y: f32) -> f32;
-}
-
-/// The addresses, as the runtime's `math_symbols()` would hand them over.
-fn symbols() -> Vec<(&'static str, *const u8)> {
-    let addrs: [*const u8; 14] = [
-        sinf as *const u8,
-        cosf as *const u8,
-        tanf as *const u8,
-        asinf as *const u8,
-        acosf as *const u8,
-        atanf as *const u8,
-        atan2f as *const u8,
-        expf as *const u8,
-        exp2f as *const u8,
-        logf as *const u8,
-        log2f as *const u8,
-        log10f as *const u8,
-        powf as *const u8,
-        fmodf as *const u8,
-    ];
-    LIBM_SYMBOLS.iter().map(|s| s.name).zip(addrs).collect()
-}
-
-fn direct(f: PreciseFn, x: f32, y: f32) -> f32 {
-    // SAFETY: plain libm functions on f32 values; no pointers, no preconditions.
-    unsafe {
-        match f {
-            PreciseFn::Sin => sinf(x),
-            PreciseFn::Cos => cosf(x),
-            PreciseFn::Tan => tanf(x),
-            PreciseFn::Asin => asinf(x),
-            PreciseFn::Acos => acosf(x),
-            PreciseFn::Atan => atanf(x),
-            PreciseFn::Atan2 => atan2f(x, y),
-            PreciseFn::Exp => expf(x),
-            PreciseFn::Exp2 => exp2f(x),
-            PreciseFn::Log => logf(x),
-            PreciseFn::Log2 => log2f(x),
-            PreciseFn::Log10 => log10f(x),
-            PreciseFn::Pow => powf(x, y),
-            PreciseFn::Fmod => fmodf(x, y),
-        }
-    }
-}
-
-fn reference(f: PreciseFn, x: f64, y: f64) -> f64 {
-    match f {
-        PreciseFn::Sin => x.sin(),
-        PreciseFn::Cos => x.cos(),
-        PreciseFn::Tan => x.tan(),
-        PreciseFn::Asin => x.asin(),
-        PreciseFn::Acos => x.acos(),
-        PreciseFn::Atan => x.atan(),
-        PreciseFn::Atan2 => x.atan2(y),
-        PreciseFn::Exp => x.exp(),
-        PreciseFn::Exp2 => x.exp2(),
-        PreciseFn::Log => x.ln(),
-        PreciseFn::Log2 => x.log2(),
-        PreciseFn::Log10 => x.log10(),
-        PreciseFn::Pow => x.powf(y),
-        PreciseFn::Fmod => x % y,
-    }
-}
+use metasl_codegen::precise::PreciseFn;
 
 /// Inputs on each function's usual domain (plus a few specials).
 fn inputs(f: PreciseFn, rng: &mut Rng) -> (Vec<f32>, Vec<f32>) {

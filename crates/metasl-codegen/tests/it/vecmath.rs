@@ -1,0 +1,360 @@
+//! Inline `f32x4` precise math (`vecmath`): every function against the `f64` reference over a
+//! sweep of the whole `f32` range plus edge values, on the host ISA (FMA, SSE4.1) and on the SSE2
+//! baseline (no FMA: the unfused code path), within the dialect's 2 ulp; and on special values,
+//! the same NaN-ness, sign and (for 0, inf, 1) bits as scalar libm.
+//!
+//! Only whole vectors are compared (inputs are padded to a multiple of 4): the kernel's scalar
+//! tail calls libm.
+
+use crate::support::{Kernels, Rng, direct, reference, symbols, targets, ulp_diff};
+use metasl_codegen::Width;
+use metasl_codegen::kernel::MapOp;
+use metasl_codegen::precise::PreciseFn;
+use metasl_codegen::vecmath;
+
+/// The dialect's bound.
+const MAX_ULP: u64 = 2;
+
+/// Every 997th bit pattern of all 2^32 (both signs, subnormals, inf, NaN): 4.3 million points.
+fn full_sweep() -> Vec<f32> {
+    (0..=u32::MAX).step_by(997).map(f32::from_bits).collect()
+}
+
+/// `n` bit patterns either side of `c` (and `c`).
+fn around(c: f32, n: u32, out: &mut Vec<f32>) {
+    let b = c.to_bits();
+    for d in 0..=n {
+        out.push(f32::from_bits(b.wrapping_add(d)));
+        out.push(f32::from_bits(b.wrapping_sub(d)));
+    }
+}
+
+/// Values where implementations go wrong, for the one-argument functions; both signs.
+fn edges() -> Vec<f32> {
+    let mut v = vec![
+        0.0,
+        f32::NAN,
+        f32::INFINITY,
+        f32::MIN_POSITIVE,
+        f32::from_bits(1),
+        f32::from_bits(0x007f_ffff),
+        f32::MAX,
+        1e30,
+        1e38,
+        1e7,
+        3e7,
+        123_456.79,
+        0.5,
+        2.0,
+        10.0,
+        1000.0,
+        1e-10,
+        1e-30,
+    ];
+    // exp/exp2 overflow and underflow thresholds, ln of the smallest normal and subnormal.
+    for c in [
+        88.722_84,
+        -87.336_55,
+        -103.278_93,
+        -103.972_08,
+        -104.0,
+        128.0,
+        -126.0,
+        -149.0,
+        -150.0,
+    ] {
+        around(c, 40, &mut v);
+    }
+    // The Cody–Waite threshold of sin/cos/tan.
+    around(16_777_216.0, 8, &mut v);
+    // Near 1 (log, asin, acos, pow's base).
+    around(1.0, 200, &mut v);
+    // Multiples of π/2 (and π/4) and their neighbours, up to 2000·π/2 and a few far out.
+    for k in (-2000..=2000).chain([
+        1_000_000, 3_000_000, 10_000_000, 10_680_000, 1_000_000_000,
+    ]) {
+        around((f64::from(k) * std::f64::consts::FRAC_PI_4) as f32, 2, &mut v);
+    }
+    let neg: Vec<f32> = v.iter().map(|x| -x).collect();
+    v.extend(neg);
+    v
+}
+
+fn pad4(v: &mut Vec<f32>, fill: f32) {
+    while !v.len().is_multiple_of(4) {
+        v.push(fill);
+    }
+}
+
+/// Worst ulp error (and where) of `out` against the reference; panics past `MAX_ULP`, and on
+/// a NaN-ness or zero-sign mismatch.
+fn check(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f32]) -> (u64, f32, f32) {
+    let mut worst = (0, 0.0, 0.0);
+    for i in 0..x.len() {
+        let yi = y.map_or(0.0, |y| y[i]);
+        let exact = reference(f, f64::from(x[i]), f64::from(yi)) as f32;
+        let d = ulp_diff(out[i], exact);
+        let sign_ok = out[i].is_nan() || out[i] != 0.0 || out[i].to_bits() == exact.to_bits();
+        assert!(
+            d <= MAX_ULP && sign_ok,
+            "{isa} {}({:e} [{:#x}], {yi:e}) = {:e} [{:#x}] vs {exact:e} ({d} ulp)",
+            f.symbol().name,
+            x[i],
+            x[i].to_bits(),
+            out[i],
+            out[i].to_bits()
+        );
+        if d > worst.0 {
+            worst = (d, x[i], yi);
+        }
+    }
+    worst
+}
+
+/// Special values: the vector result has libm's NaN-ness and sign, and libm's exact bits when
+/// libm returns ±1, or 0 or ±inf for an argument that is 0, inf or NaN.
+fn check_vs_libm(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f32]) {
+    for i in 0..x.len() {
+        let yi = y.map_or(0.0, |y| y[i]);
+        let l = direct(f, x[i], yi);
+        let o = out[i];
+        // An argument that is 0, inf or NaN: the result is an entry of C99's tables.
+        let table_case = [x[i], yi]
+            .iter()
+            .take(if y.is_some() { 2 } else { 1 })
+            .any(|a| *a == 0.0 || !a.is_finite());
+        let same = if l.is_nan() {
+            o.is_nan()
+        } else if l.abs() == 1.0 || ((l == 0.0 || l.is_infinite()) && table_case) {
+            o.to_bits() == l.to_bits()
+        } else {
+            // A finite computation that overflows or underflows may round to the other
+            // neighbour of libm's 0 or inf, within the bound.
+            !o.is_nan()
+                && o.is_sign_negative() == l.is_sign_negative()
+                && ulp_diff(o, l) <= MAX_ULP
+        };
+        assert!(
+            same,
+            "{isa} {}({:e}, {yi:e}) = {o:e} but libm gives {l:e}",
+            f.symbol().name,
+            x[i]
+        );
+    }
+}
+
+fn unary(f: PreciseFn) {
+    assert!(vecmath::supports(f));
+    let syms = symbols();
+    let op = MapOp::VecPrecise(f);
+    let mut x = full_sweep();
+    x.extend(edges());
+    pad4(&mut x, 0.0);
+    let mut special = edges();
+    pad4(&mut special, 0.0);
+    for (isa, t) in targets() {
+        let k = Kernels::compile(&t, &syms, &[op]);
+        let start = std::time::Instant::now();
+        let out = k.run(op, Width::X4, &x, None);
+        let jit = start.elapsed();
+        let (ulp, at, _) = check(isa, f, &x, None, &out);
+        let out = k.run(op, Width::X4, &special, None);
+        check_vs_libm(isa, f, &special, None, &out);
+        eprintln!(
+            "vecmath {isa} {}: max {ulp} ulp (at {at:e}) over {} inputs, {:.1} ns per 4 lanes",
+            f.symbol().name,
+            x.len(),
+            jit.as_nanos() as f64 / (x.len() / 4) as f64
+        );
+    }
+}
+
+/// The special inputs of the two-argument functions, combined with each other.
+fn binary_specials() -> Vec<f32> {
+    let mut v = vec![
+        0.0,
+        f32::NAN,
+        f32::INFINITY,
+        1.0,
+        0.5,
+        2.0,
+        3.0,
+        4.0,
+        2.5,
+        0.3,
+        f32::MIN_POSITIVE,
+        f32::from_bits(1),
+        f32::MAX,
+        16_777_216.0,
+        16_777_217.0,
+        16_777_215.0,
+        8_388_609.0,
+        1e10,
+        1e-10,
+        1.000_000_1,
+        0.999_999_94,
+        127.0,
+        128.0,
+        149.0,
+        150.0,
+    ];
+    let neg: Vec<f32> = v.iter().map(|x| -x).collect();
+    v.extend(neg);
+    v
+}
+
+fn binary(f: PreciseFn, structured: impl Fn(&mut Rng) -> (f32, f32)) {
+    let syms = symbols();
+    let op = MapOp::VecPrecise(f);
+    let mut rng = Rng(0x7ec_4a7);
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    // Uniform random bit patterns of both arguments.
+    for _ in 0..1_000_000 {
+        let b = rng.next_u64();
+        x.push(f32::from_bits(b as u32));
+        y.push(f32::from_bits((b >> 32) as u32));
+    }
+    for _ in 0..2_000_000 {
+        let (a, b) = structured(&mut rng);
+        x.push(a);
+        y.push(b);
+    }
+    let specials = binary_specials();
+    let (mut sx, mut sy) = (Vec::new(), Vec::new());
+    for &a in &specials {
+        for &b in &specials {
+            sx.push(a);
+            sy.push(b);
+        }
+    }
+    x.extend(&sx);
+    y.extend(&sy);
+    pad4(&mut x, 1.0);
+    pad4(&mut y, 1.0);
+    pad4(&mut sx, 1.0);
+    pad4(&mut sy, 1.0);
+    for (isa, t) in targets() {
+        let k = Kernels::compile(&t, &syms, &[op]);
+        let start = std::time::Instant::now();
+        let out = k.run(op, Width::X4, &x, Some(&y));
+        let jit = start.elapsed();
+        let (ulp, at_x, at_y) = check(isa, f, &x, Some(&y), &out);
+        let out = k.run(op, Width::X4, &sx, Some(&sy));
+        check_vs_libm(isa, f, &sx, Some(&sy), &out);
+        eprintln!(
+            "vecmath {isa} {}: max {ulp} ulp (at {at_x:e}, {at_y:e}) over {} inputs, {:.1} ns per 4 lanes",
+            f.symbol().name,
+            x.len(),
+            jit.as_nanos() as f64 / (x.len() / 4) as f64
+        );
+    }
+}
+
+#[test]
+fn sin() {
+    unary(PreciseFn::Sin);
+}
+
+#[test]
+fn cos() {
+    unary(PreciseFn::Cos);
+}
+
+#[test]
+fn tan() {
+    unary(PreciseFn::Tan);
+}
+
+#[test]
+fn asin() {
+    unary(PreciseFn::Asin);
+}
+
+#[test]
+fn acos() {
+    unary(PreciseFn::Acos);
+}
+
+#[test]
+fn atan() {
+    unary(PreciseFn::Atan);
+}
+
+#[test]
+fn exp() {
+    unary(PreciseFn::Exp);
+}
+
+#[test]
+fn exp2() {
+    unary(PreciseFn::Exp2);
+}
+
+#[test]
+fn log() {
+    unary(PreciseFn::Log);
+}
+
+#[test]
+fn log2() {
+    unary(PreciseFn::Log2);
+}
+
+#[test]
+fn log10() {
+    unary(PreciseFn::Log10);
+}
+
+#[test]
+fn atan2() {
+    binary(PreciseFn::Atan2, |rng| {
+        let s = rng.uniform(-30.0, 30.0);
+        let y = rng.uniform(-1.0, 1.0) * 2f64.powf(s);
+        let x = rng.uniform(-1.0, 1.0) * 2f64.powf(rng.uniform(-30.0, 30.0));
+        (y as f32, x as f32)
+    });
+}
+
+#[test]
+fn pow() {
+    binary(PreciseFn::Pow, |rng| match rng.next_u64() % 4 {
+        // Moderate bases and exponents, results across the whole range.
+        0 => (
+            2f64.powf(rng.uniform(-20.0, 20.0)) as f32,
+            rng.uniform(-40.0, 40.0) as f32,
+        ),
+        // Bases near 1 with large exponents: the accuracy of y·ln x matters most here.
+        1 => (
+            (1.0 + rng.uniform(-1e-3, 1e-3)) as f32,
+            rng.uniform(-1e5, 1e5) as f32,
+        ),
+        // Negative bases with integer exponents (odd and even).
+        2 => (
+            -(2f64.powf(rng.uniform(-8.0, 8.0))) as f32,
+            (rng.uniform(-30.0, 30.0)).round() as f32,
+        ),
+        // Results near overflow and underflow, subnormals included.
+        _ => {
+            let x = 2f64.powf(rng.uniform(-4.0, 4.0));
+            let target = rng.uniform(-152.0, 130.0);
+            (x as f32, (target / x.log2()) as f32)
+        }
+    });
+}
+
+#[test]
+fn fmod_is_not_inline() {
+    assert!(!vecmath::supports(PreciseFn::Fmod));
+    // The kernel still works: libm per lane.
+    let syms = symbols();
+    let op = MapOp::VecPrecise(PreciseFn::Fmod);
+    let (x, y) = ([5.5f32, -7.0, 1.0, 3.0], [2.0f32, 3.0, 0.0, 1.5]);
+    for (isa, t) in targets() {
+        let k = Kernels::compile(&t, &syms, &[op]);
+        let out = k.run(op, Width::X4, &x, Some(&y));
+        for i in 0..4 {
+            let l = direct(PreciseFn::Fmod, x[i], y[i]);
+            assert!(l.to_bits() == out[i].to_bits() || (l.is_nan() && out[i].is_nan()), "{isa}");
+        }
+    }
+}

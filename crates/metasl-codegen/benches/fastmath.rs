@@ -1,5 +1,7 @@
 //! ns per element of the fast-math kernels (f32x4 and scalar JIT code) against Rust's `f32`
-//! std functions (libm), over the same L1-resident arrays, in one run.
+//! std functions (libm), over the same L1-resident arrays, in one run; and of precise mode at
+//! `f32x4`, inline (`vecmath`, group `precise_<fn>/vecmath_f32x4`) against four libm calls per
+//! vector (`libm_f32x4`).
 //!
 //! `CARGO_TARGET_DIR=/work/target-codegen cargo bench -p metasl-codegen --bench fastmath`
 //! Criterion reports time per iteration of `N` elements and the throughput in elements/s.
@@ -14,11 +16,13 @@ mod common;
 use std::hint::black_box;
 use std::time::Duration;
 
-use common::{Kernels, Rng};
+use common::{Kernels, Rng, symbols};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use metasl_codegen::fastmath::FastFn;
 use metasl_codegen::jit::Jit;
 use metasl_codegen::kernel::{MapOp, define_map_kernel};
+use metasl_codegen::precise::PreciseFn;
+use metasl_codegen::vecmath;
 use metasl_codegen::{CodegenOptions, Target, Width};
 
 /// Elements per iteration: 3 arrays of 16 KiB, resident in L1/L2.
@@ -78,6 +82,56 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+fn precise_inputs(f: PreciseFn) -> (Vec<f32>, Option<Vec<f32>>) {
+    let mut rng = Rng(0xbe_c5);
+    let mut uni = |lo: f64, hi: f64| {
+        (0..N)
+            .map(|_| rng.uniform(lo, hi) as f32)
+            .collect::<Vec<_>>()
+    };
+    match f {
+        PreciseFn::Sin | PreciseFn::Cos | PreciseFn::Tan => (uni(-100.0, 100.0), None),
+        PreciseFn::Asin | PreciseFn::Acos => (uni(-1.0, 1.0), None),
+        PreciseFn::Atan => (uni(-10.0, 10.0), None),
+        PreciseFn::Atan2 => (uni(-10.0, 10.0), Some(uni(-10.0, 10.0))),
+        PreciseFn::Exp => (uni(-80.0, 80.0), None),
+        PreciseFn::Exp2 => (uni(-120.0, 120.0), None),
+        PreciseFn::Log | PreciseFn::Log2 | PreciseFn::Log10 => (uni(1e-3, 1e3), None),
+        PreciseFn::Pow => (uni(0.01, 100.0), Some(uni(-4.0, 4.0))),
+        PreciseFn::Fmod => (uni(-1e3, 1e3), Some(uni(0.1, 10.0))),
+    }
+}
+
+/// Precise mode at f32x4: the inline vector functions against the per-lane libm calls.
+fn precise(c: &mut Criterion) {
+    let target = Target::host_jit(&CodegenOptions::default()).expect("host target");
+    let fns: Vec<PreciseFn> = PreciseFn::ALL
+        .into_iter()
+        .filter(|&f| vecmath::supports(f))
+        .collect();
+    let ops: Vec<MapOp> = fns
+        .iter()
+        .flat_map(|&f| [MapOp::Precise(f), MapOp::VecPrecise(f)])
+        .collect();
+    let k = Kernels::compile(&target, &symbols(), &ops);
+    for f in fns {
+        let (x, y) = precise_inputs(f);
+        let mut g = c.benchmark_group(format!("precise_{}", f.symbol().name));
+        g.throughput(Throughput::Elements(N as u64));
+        for (label, op) in [
+            ("libm_f32x4", MapOp::Precise(f)),
+            ("vecmath_f32x4", MapOp::VecPrecise(f)),
+        ] {
+            let run = k.runner(op, Width::X4);
+            let mut out = vec![0.0f32; N];
+            g.bench_function(label, |b| {
+                b.iter(|| run(black_box(&x), y.as_deref(), &mut out));
+            });
+        }
+        g.finish();
+    }
+}
+
 /// Code generation cost of one kernel (f32x4 loop plus scalar tail): new JIT module, CLIF
 /// construction, compilation, finalization, at the default and the fast-compile tier.
 fn compile_time(c: &mut Criterion) {
@@ -108,6 +162,6 @@ criterion_group! {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
         .sample_size(30);
-    targets = bench, compile_time
+    targets = bench, precise, compile_time
 }
 criterion_main!(benches);

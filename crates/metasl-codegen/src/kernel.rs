@@ -79,13 +79,14 @@ fn emit_op<M: Module>(
                 })?;
             match crate::vecmath::emit(e, module, c, f, args) {
                 Some(v) => v,
-                None => c.emit(module, e, f, args).ok_or_else(|| {
-                    CodegenError::UnresolvedSymbol {
-                        function: "<map kernel>".into(),
-                        symbol: f.symbol().name.into(),
-                        why: "precise import was not declared",
-                    }
-                })?,
+                None => {
+                    c.emit(module, e, f, args)
+                        .ok_or_else(|| CodegenError::UnresolvedSymbol {
+                            function: "<map kernel>".into(),
+                            symbol: f.symbol().name.into(),
+                            why: "precise import was not declared",
+                        })?
+                }
             }
         }
         MapOp::Round(r) => match r {

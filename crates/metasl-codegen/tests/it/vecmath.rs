@@ -70,10 +70,12 @@ fn edges() -> Vec<f32> {
     // Near 1 (log, asin, acos, pow's base).
     around(1.0, 200, &mut v);
     // Multiples of π/2 (and π/4) and their neighbours, up to 2000·π/2 and a few far out.
-    for k in (-2000..=2000).chain([
-        1_000_000, 3_000_000, 10_000_000, 10_680_000, 1_000_000_000,
-    ]) {
-        around((f64::from(k) * std::f64::consts::FRAC_PI_4) as f32, 2, &mut v);
+    for k in (-2000..=2000).chain([1_000_000, 3_000_000, 10_000_000, 10_680_000, 1_000_000_000]) {
+        around(
+            (f64::from(k) * std::f64::consts::FRAC_PI_4) as f32,
+            2,
+            &mut v,
+        );
     }
     let neg: Vec<f32> = v.iter().map(|x| -x).collect();
     v.extend(neg);
@@ -130,9 +132,7 @@ fn check_vs_libm(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f
         } else {
             // A finite computation that overflows or underflows may round to the other
             // neighbour of libm's 0 or inf, within the bound.
-            !o.is_nan()
-                && o.is_sign_negative() == l.is_sign_negative()
-                && ulp_diff(o, l) <= MAX_ULP
+            !o.is_nan() && o.is_sign_negative() == l.is_sign_negative() && ulp_diff(o, l) <= MAX_ULP
         };
         assert!(
             same,
@@ -354,7 +354,108 @@ fn fmod_is_not_inline() {
         let out = k.run(op, Width::X4, &x, Some(&y));
         for i in 0..4 {
             let l = direct(PreciseFn::Fmod, x[i], y[i]);
-            assert!(l.to_bits() == out[i].to_bits() || (l.is_nan() && out[i].is_nan()), "{isa}");
+            assert!(
+                l.to_bits() == out[i].to_bits() || (l.is_nan() && out[i].is_nan()),
+                "{isa}"
+            );
+        }
+    }
+}
+
+/// The inline code makes no call: none at all for most functions, and for sin/cos/tan only the
+/// four libm calls of the huge-argument branch, in a cold block entered by a vector test.
+#[test]
+fn the_common_path_makes_no_call() {
+    use cranelift_codegen::ir::{AbiParam, InstBuilder};
+    use cranelift_module::Linkage;
+    use metasl_codegen::Emit;
+    use metasl_codegen::jit::Jit;
+    use metasl_codegen::precise::PreciseCalls;
+
+    let syms = symbols();
+    for (isa, t) in targets() {
+        let mut jit = Jit::new(&t, &syms).expect("jit");
+        jit.keep_disassembly();
+        let imports = jit
+            .declare_precise_imports(&PreciseFn::ALL)
+            .expect("imports");
+        let features = jit.features();
+        for f in PreciseFn::ALL.into_iter().filter(|&f| vecmath::supports(f)) {
+            let arity = f.symbol().arity;
+            let mut sig = jit.make_signature();
+            sig.params
+                .extend(vec![AbiParam::new(Width::X4.float_ty()); arity]);
+            sig.returns.push(AbiParam::new(Width::X4.float_ty()));
+            let id = jit
+                .declare_function(&format!("v_{}", f.symbol().name), Linkage::Local, &sig)
+                .expect("declare");
+            jit.define_function(id, |b, module| {
+                let blk = b.create_block();
+                b.append_block_params_for_function_params(blk);
+                b.switch_to_block(blk);
+                let args = b.block_params(blk).to_vec();
+                let mut calls = PreciseCalls::new(&imports);
+                let mut e = Emit::new(b, Width::X4, features);
+                let r = vecmath::emit(&mut e, module, &mut calls, f, &args).expect("inline");
+                b.ins().return_(&[r]);
+                Ok(())
+            })
+            .expect("define");
+            let text = jit.last_disassembly().expect("kept");
+            if std::env::var_os("VECMATH_DUMP").is_some() {
+                eprintln!("{isa} {}:\n{text}", f.symbol().name);
+            }
+            let text = text.to_owned();
+            let (clif, asm) = text
+                .split_once("\n}\n")
+                .expect("CLIF, then the machine code");
+            let mut cold = false;
+            let mut clif_calls = 0;
+            for line in clif.lines() {
+                if line.starts_with("block") {
+                    cold = line.ends_with(" cold:");
+                }
+                if line.contains(" call ") {
+                    clif_calls += 1;
+                    assert!(
+                        cold,
+                        "{isa} {}: call outside a cold block:\n{clif}",
+                        f.symbol().name
+                    );
+                }
+            }
+            let asm_calls = asm
+                .lines()
+                .filter(|l| l.trim_start().starts_with("call"))
+                .count();
+            eprintln!(
+                "vecmath {isa} {}: {} lines of machine code",
+                f.symbol().name,
+                asm.lines().count()
+            );
+            let trig = matches!(f, PreciseFn::Sin | PreciseFn::Cos | PreciseFn::Tan);
+            let want = if trig { 4 } else { 0 };
+            if std::env::var_os("VECMATH_DUMP").is_some() {
+                let name = format!("k_{}", f.symbol().name);
+                metasl_codegen::kernel::define_map_kernel(
+                    &mut jit,
+                    &name,
+                    MapOp::VecPrecise(f),
+                    Width::X4,
+                )
+                .expect("kernel");
+                eprintln!(
+                    "KERNEL {isa} {}:\n{}",
+                    f.symbol().name,
+                    jit.last_disassembly().expect("kept")
+                );
+            }
+            assert_eq!(
+                (clif_calls, asm_calls),
+                (want, want),
+                "{isa} {}:\n{text}",
+                f.symbol().name
+            );
         }
     }
 }

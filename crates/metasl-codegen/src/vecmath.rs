@@ -21,11 +21,13 @@
 //! - overflow and underflow come out right without a scaling ladder: `f64` covers the whole
 //!   `f32` range, subnormals included, so `2^k` is built directly and the final conversion
 //!   rounds to `inf`, a subnormal or zero exactly once.
-//! - the polynomials are plain Taylor series, correct by construction (each one's first omitted
-//!   term bounds its error, given next to it) rather than minimax coefficients we cannot
-//!   re-derive here.
+//! - the polynomials need only about 2^-29 relative accuracy, not SLEEF's f32-tight minimax
+//!   coefficients: `tools/vecmath_fit.py` fits them (no dependencies) and states each bound.
 //!
-//! The cost is two copies of the core per vector plus four conversions; still no calls.
+//! The cost is two copies of the core per vector plus four conversions; still no calls. The
+//! `precise_*` groups of the `fastmath` bench compare it with four libm calls: the inline code
+//! wins clearly where glibc is slow (`tan`, `atan`, `atan2`, `log10`), and is on a par or
+//! slower where glibc's scalar code is table-driven and fast (`sin`, `cos`, `log`, `pow`).
 //!
 //! **Huge trigonometric arguments.** `sin`, `cos` and `tan` reduce with a three-part π/2 in `f64`
 //! for `|x| < 2^24`. A lane beyond that (or infinite) makes the vector take a cold branch that
@@ -136,71 +138,51 @@ const LN2_LO: f64 = (std::f64::consts::LN_2 - LN2_HI) + 2.319_046_813_846_299_6e
 
 const SIGN64: i64 = i64::MIN;
 
-/// `sin r = r + r·z·P(z)`, `z = r²`, Taylor to r^11; for `|r| <= π/4` the first omitted term
-/// `r^13/13!` is below 7e-12 (relative 1e-11).
-const SIN_P: [f64; 5] = [
-    -1.0 / 39_916_800.0,
-    1.0 / 362_880.0,
-    -1.0 / 5040.0,
-    1.0 / 120.0,
-    -1.0 / 6.0,
+// The polynomial kernels, fitted and checked by `tools/vecmath_fit.py` (which prints this block):
+// near-minimax for the relative error of the final function, about 2e-9 (0.03 ulp of f32) or
+// better, so that the final rounding dominates. The constant terms that make exact cases exact
+// (sin 0, cos 0, e^0 = 1, ln 1) are exact.
+/// `sin r = r + r·z·P(z)`, `|r| <= π/4`; max relative error 5.5e-12.
+const SIN_P: [f64; 4] = [
+    2.718236287813019e-06,
+    -0.00019839327016462792,
+    0.008333329361838065,
+    -0.16666666641421876,
 ];
-/// `cos r = 1 + z·Q(z)`, Taylor to r^12; the omitted `r^14/14!` is below 4e-14.
-const COS_Q: [f64; 6] = [
-    1.0 / 479_001_600.0,
-    -1.0 / 3_628_800.0,
-    1.0 / 40_320.0,
-    -1.0 / 720.0,
-    1.0 / 24.0,
-    -1.0 / 2.0,
+/// `cos r = 1 + z·Q(z)`; max relative error 7.7e-11.
+const COS_Q: [f64; 4] = [
+    2.4389643684051315e-05,
+    -0.0013886755437962578,
+    0.04166662306876749,
+    -0.49999999722950705,
 ];
-/// `e^r`, Taylor to r^8; for `|r| <= ln2/2` the omitted `r^9/9!` is below 2e-10.
-const EXP_P: [f64; 9] = [
-    1.0 / 40_320.0,
-    1.0 / 5040.0,
-    1.0 / 720.0,
-    1.0 / 120.0,
-    1.0 / 24.0,
-    1.0 / 6.0,
-    1.0 / 2.0,
-    1.0,
+/// `e^r = 1 + r·Q(r)` as one Horner chain, `|r| <= ln2/2`; max relative error 2e-09.
+const EXP_P: [f64; 7] = [
+    0.0013843560824803567,
+    0.008374237207874998,
+    0.041668007478067016,
+    0.1666643031814375,
+    0.4999999417347419,
+    1.0000000323583331,
     1.0,
 ];
-/// `ln m = s·(2 + z·L(z))`, `s = (m-1)/(m+1)`, `z = s²`: the atanh series to s^13. For
-/// `m` in `[√½, √2)`, `|s| <= 0.1716` and the omitted `2s^15/15` is relative 5e-11.
-const LOG_L: [f64; 6] = [
-    2.0 / 13.0,
-    2.0 / 11.0,
-    2.0 / 9.0,
-    2.0 / 7.0,
-    2.0 / 5.0,
-    2.0 / 3.0,
+/// `ln m = s·(2 + z·L(z))` for log; max relative error 8.1e-10.
+const LOG_L: [f64; 3] = [0.29872013783345996, 0.3997753165092994, 0.6666677645598074];
+/// `ln m = s·(2 + z·L(z))` for pow; max relative error 3.6e-14.
+const POW_L: [f64; 5] = [
+    0.19604853758046267,
+    0.22174662731026082,
+    0.2857214825874849,
+    0.39999995221759044,
+    0.666666666771028,
 ];
-/// The same series to s^17 for `pow`, where `y·log2 x` up to ±300 must be accurate to about
-/// 2^-30 absolute: the omitted `2s^19/19` is relative 3e-14.
-const POW_L: [f64; 8] = [
-    2.0 / 17.0,
-    2.0 / 15.0,
-    2.0 / 13.0,
-    2.0 / 11.0,
-    2.0 / 9.0,
-    2.0 / 7.0,
-    2.0 / 5.0,
-    2.0 / 3.0,
-];
-/// `atan t = t + t·z·A(z)`, Taylor to t^21; for `|t| <= tan(π/8)` the omitted `t^23/23` is
-/// relative 2e-10.
-const ATAN_A: [f64; 10] = [
-    1.0 / 21.0,
-    -1.0 / 19.0,
-    1.0 / 17.0,
-    -1.0 / 15.0,
-    1.0 / 13.0,
-    -1.0 / 11.0,
-    1.0 / 9.0,
-    -1.0 / 7.0,
-    1.0 / 5.0,
-    -1.0 / 3.0,
+/// `atan t = t + t·z·A(z)`, `|t| <= tan(π/8)`; max relative error 6.9e-10.
+const ATAN_A: [f64; 5] = [
+    -0.060831987335043615,
+    0.10595904644541314,
+    -0.1424383612198463,
+    0.19998488794025204,
+    -0.3333331549511473,
 ];
 const TAN_PI_8: f64 = std::f64::consts::SQRT_2 - 1.0;
 const TAN_3PI_8: f64 = std::f64::consts::SQRT_2 + 1.0;
@@ -374,7 +356,7 @@ fn trig<M: Module>(
 }
 
 /// sin/cos/tan of `|x| < 2^24` (NaN passes through): `x = k·π/2 + r`, `|r| <= π/4`, then the
-/// sine or cosine series of `r` chosen and signed by `k mod 4`.
+/// sine or cosine polynomial of `r` chosen and signed by `k mod 4`.
 fn trig_half(e: &mut Emit, f: PreciseFn, x: Value) -> Value {
     let magic = dconst(e, MAGIC);
     let t = dmla_k(e, x, std::f64::consts::FRAC_2_PI, magic);
@@ -420,7 +402,7 @@ fn trig_half(e: &mut Emit, f: PreciseFn, x: Value) -> Value {
 // ---- exp, exp2 --------------------------------------------------------------------------------------
 
 /// `e^x` (or `2^x`) for `|x| <= 300`, NaN passing through: `x = k·ln2 + r`, `|r| <= ln2/2`,
-/// `e^r` by its series, times `2^k` built in the exponent field (`|k| <= 433` is a normal
+/// `e^r` by a polynomial, times `2^k` built in the exponent field (`|k| <= 433` is a normal
 /// `f64`, so no scaling steps are needed).
 fn exp_half(e: &mut Emit, x: Value, base2: bool) -> Value {
     let magic = dconst(e, MAGIC);
@@ -471,7 +453,7 @@ fn decompose(e: &mut Emit, x: Value) -> (Value, Value) {
     (m, kf)
 }
 
-/// `ln m` for `m` in `[√½, √2)` (exactly widened from `f32`) by the atanh series.
+/// `ln m` for `m` in `[√½, √2)` (exactly widened from `f32`) by the atanh series (`ln m = 2 atanh s`, `s = (m-1)/(m+1)`).
 fn ln_mantissa(e: &mut Emit, m: Value, coeffs: &[f64]) -> Value {
     let one = dconst(e, 1.0);
     let two = dconst(e, 2.0);

@@ -90,8 +90,15 @@ fn pad4(v: &mut Vec<f32>, fill: f32) {
 
 /// Worst ulp error (and where) of `out` against the reference; panics past `MAX_ULP`, and on
 /// a NaN-ness or zero-sign mismatch.
-fn check(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f32]) -> (u64, f32, f32) {
-    let mut worst = (0, 0.0, 0.0);
+/// Also the worst error in ulps as a real number against the unrounded `f64` reference.
+fn check(
+    isa: &str,
+    f: PreciseFn,
+    x: &[f32],
+    y: Option<&[f32]>,
+    out: &[f32],
+) -> (u64, f32, f32, f64) {
+    let mut worst = (0, 0.0, 0.0, 0.0);
     for i in 0..x.len() {
         let yi = y.map_or(0.0, |y| y[i]);
         let exact = reference(f, f64::from(x[i]), f64::from(yi)) as f32;
@@ -107,14 +114,39 @@ fn check(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f32]) -> 
             out[i].to_bits()
         );
         if d > worst.0 {
-            worst = (d, x[i], yi);
+            worst = (d, x[i], yi, worst.3);
+        }
+        let r = reference(f, f64::from(x[i]), f64::from(yi));
+        // The inline code's own error: not the lanes that sin/cos/tan hand to libm.
+        let libm_lane = matches!(f, PreciseFn::Sin | PreciseFn::Cos | PreciseFn::Tan)
+            && x[i].abs() >= 16_777_216.0;
+        if r.is_finite() && r.abs() <= f64::from(f32::MAX) && out[i].is_finite() && !libm_lane {
+            let e = (f64::from(out[i]) - r).abs() / ulp_of(r);
+            if e > worst.3 {
+                worst.3 = e;
+                if std::env::var_os("VECMATH_DUMP").is_some() {
+                    eprintln!(
+                        "  {} worst so far {e:.3} at {:e} [{:#x}], {yi:e}",
+                        f.symbol().name,
+                        x[i],
+                        x[i].to_bits()
+                    );
+                }
+            }
         }
     }
     worst
 }
 
+/// The spacing of f32 values at the magnitude of `v` (subnormal spacing below 2^-126).
+fn ulp_of(v: f64) -> f64 {
+    let e = ((v.abs().to_bits() >> 52) as i32 - 1023).max(-126);
+    2f64.powi(e - 23)
+}
+
 /// Special values: the vector result has libm's NaN-ness and sign, and libm's exact bits when
-/// libm returns ±1, or 0 or ±inf for an argument that is 0, inf or NaN.
+/// libm returns 0, ±inf or ±1 for an argument that is 0, inf or NaN (C99's tables); and exact
+/// cases in the tests below.
 fn check_vs_libm(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f32]) {
     for i in 0..x.len() {
         let yi = y.map_or(0.0, |y| y[i]);
@@ -127,11 +159,11 @@ fn check_vs_libm(isa: &str, f: PreciseFn, x: &[f32], y: Option<&[f32]>, out: &[f
             .any(|a| *a == 0.0 || !a.is_finite());
         let same = if l.is_nan() {
             o.is_nan()
-        } else if l.abs() == 1.0 || ((l == 0.0 || l.is_infinite()) && table_case) {
+        } else if (l.abs() == 1.0 || l == 0.0 || l.is_infinite()) && table_case {
             o.to_bits() == l.to_bits()
         } else {
-            // A finite computation that overflows or underflows may round to the other
-            // neighbour of libm's 0 or inf, within the bound.
+            // A finite computation that rounds to 0, inf or 1 may round to the other neighbour
+            // (pow(1 + 2^-23, 0.5) is 2^-49 below a midpoint), within the bound.
             !o.is_nan() && o.is_sign_negative() == l.is_sign_negative() && ulp_diff(o, l) <= MAX_ULP
         };
         assert!(
@@ -154,17 +186,14 @@ fn unary(f: PreciseFn) {
     pad4(&mut special, 0.0);
     for (isa, t) in targets() {
         let k = Kernels::compile(&t, &syms, &[op]);
-        let start = std::time::Instant::now();
         let out = k.run(op, Width::X4, &x, None);
-        let jit = start.elapsed();
-        let (ulp, at, _) = check(isa, f, &x, None, &out);
+        let (ulp, at, _, real) = check(isa, f, &x, None, &out);
         let out = k.run(op, Width::X4, &special, None);
         check_vs_libm(isa, f, &special, None, &out);
         eprintln!(
-            "vecmath {isa} {}: max {ulp} ulp (at {at:e}) over {} inputs, {:.1} ns per 4 lanes",
+            "vecmath {isa} {}: max {ulp} ulp (at {at:e}; {real:.3} ulp from the exact value in inline lanes) over {} inputs",
             f.symbol().name,
-            x.len(),
-            jit.as_nanos() as f64 / (x.len() / 4) as f64
+            x.len()
         );
     }
 }
@@ -235,17 +264,14 @@ fn binary(f: PreciseFn, structured: impl Fn(&mut Rng) -> (f32, f32)) {
     pad4(&mut sy, 1.0);
     for (isa, t) in targets() {
         let k = Kernels::compile(&t, &syms, &[op]);
-        let start = std::time::Instant::now();
         let out = k.run(op, Width::X4, &x, Some(&y));
-        let jit = start.elapsed();
-        let (ulp, at_x, at_y) = check(isa, f, &x, Some(&y), &out);
+        let (ulp, at_x, at_y, real) = check(isa, f, &x, Some(&y), &out);
         let out = k.run(op, Width::X4, &sx, Some(&sy));
         check_vs_libm(isa, f, &sx, Some(&sy), &out);
         eprintln!(
-            "vecmath {isa} {}: max {ulp} ulp (at {at_x:e}, {at_y:e}) over {} inputs, {:.1} ns per 4 lanes",
+            "vecmath {isa} {}: max {ulp} ulp (at {at_x:e}, {at_y:e}; {real:.3} ulp from the exact value in inline lanes) over {} inputs",
             f.symbol().name,
-            x.len(),
-            jit.as_nanos() as f64 / (x.len() / 4) as f64
+            x.len()
         );
     }
 }
@@ -340,6 +366,70 @@ fn pow() {
             (x as f32, (target / x.log2()) as f32)
         }
     });
+}
+
+/// Results that are exact (or exact ties) come out exactly, as from libm: powers of two from
+/// exp2 and pow (2^-150 is a tie that rounds to 0), log2 of powers of two, log10 of powers of
+/// ten, and the trivial values.
+#[test]
+fn exact_cases() {
+    let syms = symbols();
+    let mut cases: Vec<(PreciseFn, f32, f32)> = Vec::new();
+    for k in -160..=130 {
+        let k = k as f32;
+        cases.push((PreciseFn::Exp2, k, 0.0));
+        cases.push((PreciseFn::Pow, 2.0, k));
+        cases.push((PreciseFn::Pow, 0.5, -k));
+        cases.push((PreciseFn::Pow, 4.0, k / 2.0));
+        if (-149.0..128.0).contains(&k) {
+            cases.push((PreciseFn::Log2, 2f32.powf(k), 0.0));
+        }
+    }
+    for k in 0..=10 {
+        cases.push((PreciseFn::Log10, 10f32.powi(k), 0.0));
+    }
+    for (f, x) in [
+        (PreciseFn::Exp, 0.0),
+        (PreciseFn::Log, 1.0),
+        (PreciseFn::Cos, 0.0),
+        (PreciseFn::Acos, 1.0),
+        (PreciseFn::Asin, 1.0),
+        (PreciseFn::Acos, -1.0),
+        (PreciseFn::Atan, 1.0),
+    ] {
+        cases.push((f, x, 0.0));
+    }
+    for (isa, t) in targets() {
+        let ops: Vec<MapOp> = [
+            PreciseFn::Exp2,
+            PreciseFn::Pow,
+            PreciseFn::Log2,
+            PreciseFn::Log10,
+            PreciseFn::Exp,
+            PreciseFn::Log,
+            PreciseFn::Cos,
+            PreciseFn::Acos,
+            PreciseFn::Asin,
+            PreciseFn::Atan,
+        ]
+        .into_iter()
+        .map(MapOp::VecPrecise)
+        .collect();
+        let k = Kernels::compile(&t, &syms, &ops);
+        for &(f, x, y) in &cases {
+            let op = MapOp::VecPrecise(f);
+            let y4 = (f.symbol().arity == 2).then_some([y; 4]);
+            let out = k.run(op, Width::X4, &[x; 4], y4.as_ref().map(|y| &y[..]));
+            let l = direct(f, x, y);
+            assert_eq!(
+                out[0].to_bits(),
+                l.to_bits(),
+                "{isa} {}({x:e}, {y:e}) = {:e}, libm {l:e}",
+                f.symbol().name,
+                out[0]
+            );
+        }
+    }
 }
 
 #[test]

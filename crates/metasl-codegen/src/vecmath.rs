@@ -136,12 +136,18 @@ const LN2_HI: f64 = f64::from_bits(std::f64::consts::LN_2.to_bits() & !((1u64 <<
 /// ln 2 minus its nearest `f64` is 2.319e-17.
 const LN2_LO: f64 = (std::f64::consts::LN_2 - LN2_HI) + 2.319_046_813_846_299_6e-17;
 
-const SIGN64: i64 = i64::MIN;
-
 // The polynomial kernels, fitted and checked by `tools/vecmath_fit.py` (which prints this block):
 // near-minimax for the relative error of the final function, about 2e-9 (0.03 ulp of f32) or
 // better, so that the final rounding dominates. The constant terms that make exact cases exact
 // (sin 0, cos 0, e^0 = 1, ln 1) are exact.
+/// `sin r = r + r·z·P(z)`, `|r| <= π/2`; max relative error 3e-11.
+const SIN_WIDE_P: [f64; 5] = [
+    -2.390783928466293e-08,
+    2.7526547757986147e-06,
+    -0.00019840892917540257,
+    0.008333331316238708,
+    -0.16666666631610186,
+];
 /// `sin r = r + r·z·P(z)`, `|r| <= π/4`; max relative error 5.5e-12.
 const SIN_P: [f64; 4] = [
     2.718236287813019e-06,
@@ -329,7 +335,10 @@ fn trig<M: Module>(
     let ax = e.abs(x);
     // Ordered: NaN stays on the inline path, which propagates it; ±inf goes to libm (NaN).
     let big = e.fcmp_const(FloatCmp::Ge, ax, TRIG_MAX);
-    let fast = per_half(e, &[x], |e, h| trig_half(e, f, h[0]));
+    let fast = per_half(e, &[x], |e, h| match f {
+        PreciseFn::Tan => tan_half(e, h[0]),
+        _ => sin_cos_half(e, f == PreciseFn::Cos, h[0]),
+    });
     // The series' `r + r·z·P` turns -0 into +0. Below 2^-12, sin x and tan x round to x
     // (x²/3 < 2^-25 is less than half an ulp), which also keeps the sign of zero.
     let fast = if f == PreciseFn::Cos {
@@ -355,15 +364,66 @@ fn trig<M: Module>(
     res
 }
 
-/// sin/cos/tan of `|x| < 2^24` (NaN passes through): `x = k·π/2 + r`, `|r| <= π/4`, then the
-/// sine or cosine polynomial of `r` chosen and signed by `k mod 4`.
-fn trig_half(e: &mut Emit, f: PreciseFn, x: Value) -> Value {
+/// `x - q·π/2` for an integer `q` with `|q| < 2^24` (exact but for the last part).
+fn reduce_pio2(e: &mut Emit, x: Value, q: Value) -> Value {
+    let r = dmla_k(e, q, -PIO2_1, x);
+    let r = dmla_k(e, q, -PIO2_2, r);
+    dmla_k(e, q, -PIO2_3, r)
+}
+
+/// `v` with its sign flipped where bit 0 of `bits` (an `i64x2`) is set.
+fn flip_by_bit0(e: &mut Emit, v: Value, bits: Value) -> Value {
+    let flip = dshl(e, bits, 63);
+    let vb = dbits(e, v);
+    let vb = e.b.ins().bxor(vb, flip);
+    dfrom_bits(e, vb)
+}
+
+/// sin or cos of `|x| < 2^24` (NaN passes through) with one polynomial:
+/// sin: `x = k·π + r`, `sin x = (-1)^k sin r`; cos: `x = (k + ½)·π + r`,
+/// `cos x = (-1)^(k+1) sin r`; `|r| <= π/2` in both.
+fn sin_cos_half(e: &mut Emit, cos: bool, x: Value) -> Value {
+    let magic = dconst(e, MAGIC);
+    let inv_pi = dconst(e, std::f64::consts::FRAC_1_PI);
+    let u = if cos {
+        // Rounding u costs nothing: any k near x/π - ½ keeps |r| within the fitted range.
+        let half = dconst(e, -0.5);
+        dmla(e, x, inv_pi, half)
+    } else {
+        e.b.ins().fmul(x, inv_pi)
+    };
+    let t = e.b.ins().fadd(u, magic);
+    let kf = e.b.ins().fsub(t, magic);
+    // q = 2k (sin) or 2k + 1 (cos) quarter turns: exact.
+    let q = e.b.ins().fadd(kf, kf);
+    let q = if cos {
+        let one = dconst(e, 1.0);
+        e.b.ins().fadd(q, one)
+    } else {
+        q
+    };
+    let r = reduce_pio2(e, x, q);
+    let z = e.b.ins().fmul(r, r);
+    let p = dhorner(e, z, &SIN_WIDE_P);
+    let rz = e.b.ins().fmul(r, z);
+    let v = dmla(e, rz, p, r);
+    let k = dbits(e, t);
+    let k = if cos {
+        let one = diconst(e, 1);
+        e.b.ins().iadd(k, one)
+    } else {
+        k
+    };
+    flip_by_bit0(e, v, k)
+}
+
+/// tan of `|x| < 2^24` (NaN passes through): `x = k·π/2 + r`, `|r| <= π/4`,
+/// `tan x = sin r / cos r` for even k and `-cos r / sin r` for odd k.
+fn tan_half(e: &mut Emit, x: Value) -> Value {
     let magic = dconst(e, MAGIC);
     let t = dmla_k(e, x, std::f64::consts::FRAC_2_PI, magic);
     let kf = e.b.ins().fsub(t, magic);
-    let r = dmla_k(e, kf, -PIO2_1, x);
-    let r = dmla_k(e, kf, -PIO2_2, r);
-    let r = dmla_k(e, kf, -PIO2_3, r);
+    let r = reduce_pio2(e, x, kf);
     let z = e.b.ins().fmul(r, r);
     let p = dhorner(e, z, &SIN_P);
     let rz = e.b.ins().fmul(r, z);
@@ -377,26 +437,10 @@ fn trig_half(e: &mut Emit, f: PreciseFn, x: Value) -> Value {
     let zero_i = diconst(e, 0);
     let k_odd = e.b.ins().band(k, one_i);
     let odd = e.b.ins().isub(zero_i, k_odd);
-    // The sign flip: bit 1 of k (sin), of k+1 (cos), bit 0 (tan), moved to the sign bit.
-    let (v, flip_src, shift) = match f {
-        PreciseFn::Sin => (dselect(e, odd, c, s), k, 62),
-        PreciseFn::Cos => {
-            let k1 = e.b.ins().iadd(k, one_i);
-            (dselect(e, odd, s, c), k1, 62)
-        }
-        PreciseFn::Tan => {
-            let num = dselect(e, odd, c, s);
-            let den = dselect(e, odd, s, c);
-            (e.b.ins().fdiv(num, den), k, 63)
-        }
-        _ => unreachable!("trig only"),
-    };
-    let sign = diconst(e, SIGN64);
-    let flip = dshl(e, flip_src, shift);
-    let flip = e.b.ins().band(flip, sign);
-    let vb = dbits(e, v);
-    let vb = e.b.ins().bxor(vb, flip);
-    dfrom_bits(e, vb)
+    let num = dselect(e, odd, c, s);
+    let den = dselect(e, odd, s, c);
+    let v = e.b.ins().fdiv(num, den);
+    flip_by_bit0(e, v, k)
 }
 
 // ---- exp, exp2 --------------------------------------------------------------------------------------
@@ -511,7 +555,29 @@ fn pow(e: &mut Emit, x: Value, y: Value) -> Value {
         exp_half(e, w, true)
     });
 
-    // The C99 cases, each overriding the ones before it.
+    // For x > 0 finite and y finite the core is already right (x = 1 and y = 0 give exactly
+    // 1), and such vectors skip the special cases, which are a third of the code.
+    let x_pos = e.fcmp_const(FloatCmp::Gt, x, 0.0);
+    let x_fin = e.fcmp_const(FloatCmp::Lt, x, f32::INFINITY);
+    let ay = e.abs(y);
+    let y_fin = e.fcmp_const(FloatCmp::Lt, ay, f32::INFINITY);
+    let ordinary = e.mask_and(x_pos, x_fin);
+    let ordinary = e.mask_and(ordinary, y_fin);
+    let all = e.mask_all(ordinary);
+    let special = e.b.create_block();
+    let cont = e.b.create_block();
+    let res = e.b.append_block_param(cont, types::F32X4);
+    e.b.ins().brif(all, cont, &[r.into()], special, &[]);
+    e.b.switch_to_block(special);
+    let r = pow_special_cases(e, x, y, r);
+    e.b.ins().jump(cont, &[r.into()]);
+    e.b.switch_to_block(cont);
+    res
+}
+
+/// C99's cases of `pow(x, y)` patched into the core's `|x|^y`, each overriding the ones before.
+fn pow_special_cases(e: &mut Emit, x: Value, y: Value, r: Value) -> Value {
+    let ax = e.abs(x);
     let ty = e.trunc(y);
     let y_int = e.fcmp(FloatCmp::Eq, ty, y); // true for ±inf, false for NaN
     let ay = e.abs(y);

@@ -76,7 +76,14 @@ def emit(name, c, bound, what):
     print(f"const {name}: [f64; {len(c)}] = [\n{body},\n];")
 
 
-# sin r = r + r z S(z), cos r = 1 + z C(z), z = r^2, |r| <= pi/4 (plus 0.1% margin).
+# sin and cos alone: x = k pi + r (or (k + 1/2) pi + r), |r| <= pi/2, one odd polynomial.
+ZW = (math.pi / 2 * 1.001) ** 2
+w = fit(lambda z: (math.sin(math.sqrt(z)) / math.sqrt(z) - 1) / z if z > 1e-6 else -1 / 6 + z / 120,
+        0, ZW, 4, lambda z: z)
+emit("SIN_WIDE_P", w, max_rel(lambda r: r + r * r * r * horner(w, r * r), math.sin, 1e-9, math.sqrt(ZW)),
+     "`sin r = r + r·z·P(z)`, `|r| <= π/2`")
+
+# tan: sin r = r + r z S(z), cos r = 1 + z C(z), z = r^2, |r| <= pi/4 (plus 0.1% margin).
 ZS = (math.pi / 4 * 1.001) ** 2
 s = fit(lambda z: (math.sin(math.sqrt(z)) / math.sqrt(z) - 1) / z if z > 1e-6 else -1 / 6 + z / 120,
         0, ZS, 3, lambda z: z)

@@ -549,3 +549,51 @@ fn the_common_path_makes_no_call() {
         }
     }
 }
+
+/// A denser sweep than the default tests, for a measurement: every `VECMATH_STRIDE`-th bit pattern
+/// (default 61; 1 is exhaustive) for every one-argument function on both ISAs, in chunks.
+/// `cargo test -p metasl-codegen --test it vecmath::dense_sweep -- --ignored --nocapture`
+#[test]
+#[ignore = "minutes; a measurement, run by hand"]
+fn dense_sweep() {
+    let stride: u32 = std::env::var("VECMATH_STRIDE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(61);
+    let syms = symbols();
+    let fns = [
+        PreciseFn::Sin,
+        PreciseFn::Cos,
+        PreciseFn::Tan,
+        PreciseFn::Asin,
+        PreciseFn::Acos,
+        PreciseFn::Atan,
+        PreciseFn::Exp,
+        PreciseFn::Exp2,
+        PreciseFn::Log,
+        PreciseFn::Log2,
+        PreciseFn::Log10,
+    ];
+    let ops: Vec<MapOp> = fns.iter().map(|&f| MapOp::VecPrecise(f)).collect();
+    for (isa, t) in targets() {
+        let k = Kernels::compile(&t, &syms, &ops);
+        for f in fns {
+            let op = MapOp::VecPrecise(f);
+            let (mut ulp, mut real, mut n) = (0, 0.0f64, 0u64);
+            let mut bits = (0..=u32::MAX).step_by(stride as usize).peekable();
+            while bits.peek().is_some() {
+                let mut x: Vec<f32> = bits.by_ref().take(1 << 20).map(f32::from_bits).collect();
+                pad4(&mut x, 0.0);
+                let out = k.run(op, Width::X4, &x, None);
+                let (u, _, _, r) = check(isa, f, &x, None, &out);
+                ulp = ulp.max(u);
+                real = real.max(r);
+                n += x.len() as u64;
+            }
+            eprintln!(
+                "dense {isa} {}: max {ulp} ulp, {real:.3} ulp from the exact value in inline lanes, {n} inputs (stride {stride})",
+                f.symbol().name
+            );
+        }
+    }
+}

@@ -3,21 +3,23 @@
 //! [`emit`] produces, for a [`PreciseFn`] at [`Width::X4`], straight-line vector code that meets
 //! precise mode's contract: within 2 ulp of the correctly rounded result over the whole domain,
 //! with glibc's special values (signed zeros, NaN, infinities, overflow to `inf`, gradual
-//! underflow, C99's `pow` and `atan2` tables). The measured error is below 1 ulp everywhere
-//! (the tests sweep every function against an `f64` reference); the design leaves a wide margin.
+//! underflow, C99's `pow` and `atan2` tables). The measured error is at most 0.531 ulp from the
+//! exact value (1 ulp from the `f64` reference rounded to `f32`) over sweeps of the whole `f32`
+//! range, with and without FMA (`tests/it/vecmath.rs`); the design leaves a wide margin.
 //!
 //! **How.** The structure is SLEEF's (Cody–Waite range reduction, polynomial kernel,
 //! reconstruction, special values patched in with lane masks), but the extra precision that
 //! SLEEF's 1-ulp functions get from double-float (hi+lo pairs of `f32`) arithmetic comes here
 //! from real `f64` lanes: each `f32x4` is split into two `f64x2` halves (`cvtps2pd`), the core
-//! runs twice at `f64x2`, and the halves are rounded back once (`cvtpd2ps`). Because the core's
-//! relative error is around 2^-40 and the only rounding to `f32` is the final one, every result
-//! is the correctly rounded value except when the exact result lies within ~2^-40 of a rounding
-//! boundary, and never more than 1 ulp away. This was chosen over a df port because:
+//! runs twice at `f64x2`, and the halves are rounded back once (`cvtpd2ps`). The core's relative
+//! error is at most about 2e-9 (the polynomials'; the `f64` arithmetic adds ~1e-16), which is
+//! 0.034 ulp of `f32`, and the only rounding to `f32` is the final one: every result is within
+//! 0.54 ulp of the exact value, correctly rounded unless the exact value lies within 0.034 ulp of
+//! a rounding boundary. This was chosen over a df port because:
 //! - it is exact without FMA as well: df arithmetic needs exact products (an FMA, or Dekker
 //!   splitting in five more operations per product), while here no step relies on an exact
 //!   product except Cody–Waite's, whose constants have trailing zero bits so the plain
-//!   product is exact. [`Emit::features`] only decides whether Horner steps are fused.
+//!   product is exact. [`Emit::features`] only decides whether multiply-adds are fused.
 //! - overflow and underflow come out right without a scaling ladder: `f64` covers the whole
 //!   `f32` range, subnormals included, so `2^k` is built directly and the final conversion
 //!   rounds to `inf`, a subnormal or zero exactly once.
@@ -25,9 +27,10 @@
 //!   coefficients: `tools/vecmath_fit.py` fits them (no dependencies) and states each bound.
 //!
 //! The cost is two copies of the core per vector plus four conversions; still no calls. The
-//! `precise_*` groups of the `fastmath` bench compare it with four libm calls: the inline code
-//! wins clearly where glibc is slow (`tan`, `atan`, `atan2`, `log10`), and is on a par or
-//! slower where glibc's scalar code is table-driven and fast (`sin`, `cos`, `log`, `pow`).
+//! `precise_*` groups of the `fastmath` bench compare it with four libm calls
+//! (`docs/benchmarks.md`): the inline code is faster for every function but `pow`, by 2-3.5x
+//! where glibc is slow (`tan`, `atan`, `atan2`, `log10`); glibc's table-driven `powf` stays
+//! ahead of it.
 //!
 //! **Huge trigonometric arguments.** `sin`, `cos` and `tan` reduce with a three-part π/2 in `f64`
 //! for `|x| < 2^24`. A lane beyond that (or infinite) makes the vector take a cold branch that
@@ -35,9 +38,10 @@
 //! contains no call, only a `ptest` and a jump. The branch needs the libm import, which is why
 //! [`emit`] takes the module and the [`PreciseCalls`] cache.
 //!
-//! Nothing here uses `fma`, `nearest` or `floor` instructions that would become libcalls on
-//! targets without FMA or SSE4.1: rounding to an integer is the `1.5·2^52` addition, which also
-//! yields the integer in the low bits of the sum.
+//! Nothing here becomes a libcall on targets without FMA or SSE4.1: `fma` is emitted only where it
+//! is an instruction, `pow`'s integer test uses [`Emit::trunc`] (inline fallback), and rounding an
+//! `f64` to an integer is the `1.5·2^52` addition, which also leaves the integer in the low bits
+//! of the sum.
 
 use cranelift_codegen::ir::immediates::Imm64;
 use cranelift_codegen::ir::{

@@ -333,17 +333,29 @@ fn log10() {
 
 #[test]
 fn atan2() {
-    binary(PreciseFn::Atan2, |rng| {
-        let s = rng.uniform(-30.0, 30.0);
-        let y = rng.uniform(-1.0, 1.0) * 2f64.powf(s);
-        let x = rng.uniform(-1.0, 1.0) * 2f64.powf(rng.uniform(-30.0, 30.0));
-        (y as f32, x as f32)
-    });
+    binary(PreciseFn::Atan2, atan2_inputs);
+}
+
+/// Both signs, magnitudes over 2^±30 independently.
+fn atan2_inputs(rng: &mut Rng) -> (f32, f32) {
+    let s = rng.uniform(-30.0, 30.0);
+    let y = rng.uniform(-1.0, 1.0) * 2f64.powf(s);
+    let x = rng.uniform(-1.0, 1.0) * 2f64.powf(rng.uniform(-30.0, 30.0));
+    (y as f32, x as f32)
 }
 
 #[test]
 fn pow() {
-    binary(PreciseFn::Pow, |rng| match rng.next_u64() % 4 {
+    binary(PreciseFn::Pow, pow_inputs);
+}
+
+/// A generator of structured argument pairs.
+type Generator = fn(&mut Rng) -> (f32, f32);
+
+/// Four families: moderate arguments, bases near 1 with large exponents, negative bases with
+/// integer exponents, and results near overflow and underflow.
+fn pow_inputs(rng: &mut Rng) -> (f32, f32) {
+    match rng.next_u64() % 4 {
         // Moderate bases and exponents, results across the whole range.
         0 => (
             2f64.powf(rng.uniform(-20.0, 20.0)) as f32,
@@ -365,7 +377,7 @@ fn pow() {
             let target = rng.uniform(-152.0, 130.0);
             (x as f32, (target / x.log2()) as f32)
         }
-    });
+    }
 }
 
 /// Results that are exact (or exact ties) come out exactly, as from libm: powers of two from
@@ -592,6 +604,49 @@ fn dense_sweep() {
             }
             eprintln!(
                 "dense {isa} {}: max {ulp} ulp, {real:.3} ulp from the exact value in inline lanes, {n} inputs (stride {stride})",
+                f.symbol().name
+            );
+        }
+    }
+}
+
+/// The two-argument functions, for a measurement: 20 million random bit-pattern pairs and 20
+/// million from the structured generators of the tests above, per ISA.
+/// `cargo test -p metasl-codegen --test it vecmath::dense_pairs -- --ignored --nocapture`
+#[test]
+#[ignore = "minutes; a measurement, run by hand"]
+fn dense_pairs() {
+    let syms = symbols();
+    let gens: [(PreciseFn, Generator); 2] = [
+        (PreciseFn::Atan2, atan2_inputs),
+        (PreciseFn::Pow, pow_inputs),
+    ];
+    for (isa, t) in targets() {
+        let ops: Vec<MapOp> = gens.iter().map(|g| MapOp::VecPrecise(g.0)).collect();
+        let k = Kernels::compile(&t, &syms, &ops);
+        for (f, generate) in gens {
+            let op = MapOp::VecPrecise(f);
+            let mut rng = Rng(0xde_75e);
+            let (mut ulp, mut real) = (0, 0.0f64);
+            for chunk in 0..40 {
+                let (mut x, mut y) = (Vec::new(), Vec::new());
+                for _ in 0..1_000_000 {
+                    let (a, b) = if chunk % 2 == 0 {
+                        let b = rng.next_u64();
+                        (f32::from_bits(b as u32), f32::from_bits((b >> 32) as u32))
+                    } else {
+                        generate(&mut rng)
+                    };
+                    x.push(a);
+                    y.push(b);
+                }
+                let out = k.run(op, Width::X4, &x, Some(&y));
+                let (u, _, _, r) = check(isa, f, &x, Some(&y), &out);
+                ulp = ulp.max(u);
+                real = real.max(r);
+            }
+            eprintln!(
+                "dense {isa} {}: max {ulp} ulp, {real:.3} ulp from the exact value, 40000000 input pairs",
                 f.symbol().name
             );
         }

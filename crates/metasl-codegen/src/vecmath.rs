@@ -94,8 +94,10 @@ pub fn emit<M: Module>(
         PreciseFn::Pow => pow(e, x, args[1]),
         PreciseFn::Atan => {
             let ax = e.abs(x);
-            let one = e.splat_const(1.0);
-            let t = per_half(e, &[ax, one], |e, h| atan_core(e, h[0], h[1]));
+            let t = per_half(e, &[ax], |e, h| {
+                let one = dconst(e, 1.0);
+                atan_core(e, h[0], one)
+            });
             e.xor_sign(t, x)
         }
         PreciseFn::Asin => {

@@ -343,8 +343,8 @@ pub fn check_program(p: &Program, tuples: &[Args]) -> Result<(), String> {
 
 /// The quad kernels of a generated program: `f` and every helper called on four argument tuples at
 /// once (lane `j` gets tuple `j`, so branches, loops and early returns diverge between the lanes) give,
-/// in each lane, the single-point JIT's result bit for bit and the interpreter's within the program's
-/// bounds.
+/// in each lane, the single-point JIT's result and the interpreter's: bit for bit, or within the
+/// program's bounds where transcendentals come in.
 pub fn check_quads(
     p: &Program,
     module: &Module,
@@ -386,7 +386,19 @@ pub fn check_quads(
                 let single = unit
                     .call_id(fid, args, &StateBlock::new())
                     .map_err(|e| with_text(format!("JIT failed on {name}{args:?}: {e}")))?;
-                if format!("{:?}", got[j]) != format!("{single:?}") {
+                // Bit for bit, except where transcendentals come in (the program's bounds): the
+                // quad kernel's are the vector polynomials of precise mode, not libm.
+                let same = values_match(&single.0, &got[j].0, ret_bound)
+                    && single.1.len() == got[j].1.len()
+                    && single
+                        .1
+                        .iter()
+                        .zip(&got[j].1)
+                        .enumerate()
+                        .all(|(i, (a, b))| {
+                            values_match(a, b, out_bounds.get(i).copied().flatten())
+                        });
+                if !same {
                     return Err(with_text(format!(
                         "quad lane {j} differs from the single-point call of {name}{args:?}:\n  \
                          quad:   {:?}\n  single: {single:?}",

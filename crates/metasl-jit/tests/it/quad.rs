@@ -267,8 +267,15 @@ fn derivatives_are_the_differences_across_the_quad() {
         for j in 0..4 {
             assert_eq!(lane_float(&inst, "square_x", j), sx[j], "square_x lane {j}");
             assert_eq!(lane_float(&inst, "square_y", j), sy[j], "square_y lane {j}");
-            // sin through libm in both: the same bits.
-            assert_eq!(lane_float(&inst, "wave_x", j), wx[j], "wave_x lane {j}");
+            // sin from the vector polynomials (within 2 ulp) against libm: the difference of two
+            // values of magnitude at most |y| agrees to a few ulp of |y|.
+            let tol = 4.0 * f32::EPSILON * pos[j][1].abs().max(1.0);
+            let got = lane_float(&inst, "wave_x", j);
+            assert!(
+                (got - wx[j]).abs() <= tol,
+                "wave_x lane {j}: {got} against {}",
+                wx[j]
+            );
             let branchy = if pos[j][0] > 0.3 {
                 dxy[j] * 2.0
             } else {
@@ -339,6 +346,15 @@ shader Bands {
 };
 "#;
 
+/// Equal up to the transcendentals: quad kernels take precise `sin` from the vector polynomials (within
+/// 2 ulp), single-point code from libm; `Bands` sums six of them.
+fn close(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| x == y || (x - y).abs() <= 1e-6 * (1.0 + y.abs()))
+}
+
 fn bands() -> metasl_jit::Instance {
     let unit = Engine::new(EngineConfig::default())
         .expect("engine")
@@ -380,7 +396,11 @@ fn batches_equal_per_point_shading_and_check_their_shapes() {
         let mut want = [0.0f32; 5];
         single.read_output(result1, &mut want[..4]);
         single.read_output(level1, &mut want[4..]);
-        assert_eq!(&out[i * 5..i * 5 + 5], &want, "point {i}");
+        assert!(
+            close(&out[i * 5..i * 5 + 5], &want),
+            "point {i}: {:?} against {want:?}",
+            &out[i * 5..i * 5 + 5]
+        );
     }
     // Shapes: a wrong output length, a point past the end, a lane past 3, a foreign handle.
     let mut short = vec![0.0f32; n * 5 - 1];
@@ -429,7 +449,11 @@ fn images_shade_across_threads_as_points_do() {
             let mut want = [0.0f32; 4];
             single.read_output(result1, &mut want);
             let at = (y * w + x) * 4;
-            assert_eq!(&out[at..at + 4], &want, "pixel {x},{y}");
+            assert!(
+                close(&out[at..at + 4], &want),
+                "pixel {x},{y}: {:?} against {want:?}",
+                &out[at..at + 4]
+            );
         }
     }
     assert!(

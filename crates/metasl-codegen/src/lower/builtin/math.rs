@@ -341,6 +341,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             return Ok(self.fconst(value));
         }
         let mut e = Emit::new(self.b, self.width, self.env.features);
+        // Four lanes: the vector polynomials (within the same 2 ulp), not four libm calls.
+        if e.width == Width::X4
+            && let Some(v) = crate::vecmath::emit(&mut e, self.module, &mut self.precise, f, args)
+        {
+            return Ok(v);
+        }
         self.precise
             .emit(self.module, &mut e, f, args)
             .ok_or_else(|| {

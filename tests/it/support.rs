@@ -354,7 +354,9 @@ pub fn check_quads(
 ) -> Result<(), String> {
     let with_text = |e: String| format!("{e}\nprogram:\n{}", p.text);
     for quad in tuples.chunks_exact(metasl::QUAD) {
-        let mut calls: Vec<(String, Vec<Vec<Value>>, Option<u32>, Vec<Option<u32>>)> = vec![(
+        // (name, each lane's arguments, the result's ulp bound, the `out` arguments' bounds)
+        type QuadCall = (String, Vec<Vec<Value>>, Option<u32>, Vec<Option<u32>>);
+        let mut calls: Vec<QuadCall> = vec![(
             "f".into(),
             quad.iter().map(Args::main_values).collect(),
             p.ret_bound,

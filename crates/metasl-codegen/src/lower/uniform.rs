@@ -191,9 +191,11 @@ impl Uniformity {
                 self.effects(ir, *then, c);
                 self.effects(ir, *else_, c);
             }
-            Expr::Binary { op, lhs, rhs }
-                if matches!(op, metasl_ir::BinaryOp::And | metasl_ir::BinaryOp::Or) =>
-            {
+            Expr::Binary {
+                op: metasl_ir::BinaryOp::And | metasl_ir::BinaryOp::Or,
+                lhs,
+                rhs,
+            } => {
                 self.effects(ir, *lhs, ctx);
                 let c = ctx && self.expr(ir, *lhs);
                 self.effects(ir, *rhs, c);

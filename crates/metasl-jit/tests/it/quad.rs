@@ -117,7 +117,7 @@ fn quad_calls_equal_single_point_calls() {
             "table",
             four(|j| {
                 vec![
-                    Value::Int([0, 2, 4, 7][j] as i32),
+                    Value::Int([0, 2, 4, 7][j]),
                     Value::Float([0.25, 0.75, 2.0, -3.0][j]),
                 ]
             }),
@@ -496,7 +496,7 @@ fn a_shader_the_four_lane_lowering_refuses_runs_lane_after_lane() {
         .compile(DOUBLES, "wide.msl")
         .expect("compiles");
     let mut quad = unit.instantiate("Wide", &[]).expect("instance");
-    let mut single = unit.instantiate("Wide", &[]).expect("instance");
+    let single = unit.instantiate("Wide", &[]).expect("instance");
     let xs = [0.5f32, -1.25, 3.0, 7.5];
     let mut state = QuadState::new();
     for (j, x) in xs.iter().enumerate() {

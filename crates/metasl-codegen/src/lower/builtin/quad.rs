@@ -96,12 +96,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             results.push(r.0);
             outs[j as usize] = r.1;
         }
-        let mut k = 0;
-        for loc in locs.iter().flatten() {
+        for (k, loc) in locs.iter().flatten().enumerate() {
             let per: Vec<Val> = outs.iter().map(|o| o[k].clone()).collect();
             let v = self.value_from_lanes(&per, &loc.ty)?;
             self.write_loc(loc, &v)?;
-            k += 1;
         }
         if *ty == Type::Void || results[0].lanes().is_empty() && matches!(results[0], Val::Lanes(_))
         {

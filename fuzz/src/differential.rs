@@ -1,7 +1,8 @@
 //! The body of the `differential` target: fuzzer bytes drive the differential tests' program
 //! generator (`tests/it/program_gen.rs`); every generated program must compile (sema, validation), and
-//! the interpreter and the JIT (inlining, and calling every function out of line) must agree on `f`
-//! and each helper, by the same comparison `tests/it/differential.rs` makes under proptest
+//! the interpreter and the JIT (inlining, and calling every function out of line, and its quad kernels
+//! on four tuples at once) must agree on `f` and each helper, by the same comparison
+//! `tests/it/differential.rs` makes under proptest
 //! (`tests/it/support.rs`). Also run on every corpus file and kept crash by `tests/it/fuzz_corpus.rs`,
 //! which includes this file; both crates have `program_gen` and `support` at their root.
 
@@ -37,7 +38,24 @@ pub fn run(data: &[u8]) {
         .map(|c| u32::from(c[0]) | c.get(1).map_or(0, |&h| u32::from(h) << 8))
         .collect();
     let program = program_gen::Gen::new(choices).program();
-    if let Err(e) = support::check_program(&program, &[args(head)]) {
+    if let Err(e) = support::check_program(&program, &quad(args(head))) {
         panic!("{e}");
     }
+}
+
+/// Four argument tuples from one, so the quad kernels' lanes diverge (`support::check_quads` calls
+/// them as one quad): the tuple, then with its floats negated and the flag flipped, its integers moved
+/// by one, and its vectors rotated.
+fn quad(t: Args) -> [Args; 4] {
+    let mut negated = t.clone();
+    negated.f = [-t.f[1], -t.f[0]];
+    negated.q = -t.q;
+    negated.p = !t.p;
+    let mut moved = t.clone();
+    moved.i = [t.i[0].wrapping_add(1), t.i[1].wrapping_sub(1)];
+    moved.k = [t.k[1], t.k[2], t.k[0].wrapping_add(1)];
+    let mut rotated = t.clone();
+    rotated.u = [t.u[1], t.u[2], t.u[0]];
+    rotated.w = [t.w[3], t.w[0], t.w[1], t.w[2]];
+    [t, negated, moved, rotated]
 }

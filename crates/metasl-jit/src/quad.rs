@@ -12,7 +12,7 @@
 //! - [`Instance::shade_quad`]: `main()` on four points; outputs per lane with
 //!   [`Instance::read_quad_output`] and [`Instance::get_lane`].
 //! - [`StateBatch`] and [`Instance::shade_batch`]: `main()` on N points, four at a time, the last quad's
-//!   unused lanes computed and dropped.
+//!   unused lanes computed and dropped; [`Instance::shade_batch_parallel`] the same across all cores.
 //! - [`Instance::shade_image`]: an image shaded across all cores (rayon), in rows of quads, each worker
 //!   with its own clone of the instance.
 //!
@@ -143,10 +143,11 @@ impl QuadState {
                 why: "not a float state variable".into(),
             });
         };
-        let q = self.values.bytes_mut();
+        // As floats: the buffer is 8-byte aligned, and lane `lane` of float `w` is float `4 * w + lane`.
+        let q: &mut [f32] = bytemuck::cast_slice_mut(&mut self.values.0);
+        let word = base / 4;
         for (k, value) in x.iter().take(n).enumerate() {
-            let at = QUAD * (base + 4 * k) + 4 * lane;
-            q[at..at + 4].copy_from_slice(&value.to_le_bytes());
+            q[QUAD * (word + k) + lane] = *value;
         }
         Ok(())
     }
@@ -333,6 +334,7 @@ impl StateBatch {
         self.len == 0
     }
 
+    #[inline]
     fn check(&self, point: usize) -> Result<(), CallError> {
         if point >= self.len {
             return Err(CallError::BadArguments {
@@ -350,6 +352,7 @@ impl StateBatch {
     }
 
     /// Sets the float lanes of state variable `v` of point `point` ([`QuadState::set_floats`]).
+    #[inline]
     pub fn set_floats(&mut self, point: usize, v: StateVar, x: &[f32]) -> Result<(), CallError> {
         self.check(point)?;
         self.quads[point / QUAD].set_floats(point % QUAD, v, x)
@@ -422,11 +425,11 @@ impl Instance {
         let Some(quad) = self.quad_block() else {
             return 0;
         };
-        let bytes = quad.bytes();
+        let floats: &[f32] = bytemuck::cast_slice(&quad.0);
+        let word = offset / 4;
         for (k, o) in out.iter_mut().take(n).enumerate() {
-            let at = QUAD * (offset + 4 * k) + 4 * lane;
-            match bytes.get(at..at + 4) {
-                Some(b) => *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            match floats.get(QUAD * (word + k) + lane) {
+                Some(v) => *o = *v,
                 None => return k,
             }
         }
@@ -484,6 +487,62 @@ impl Instance {
             }
         }
         Ok(())
+    }
+
+    /// [`Instance::shade_batch`] across all cores (rayon): runs of quads are spread over the threads, each
+    /// shading with its own clone of this instance (whose variables therefore do not carry from one run to
+    /// the next as they do in `shade_batch`). The results are written as `shade_batch` writes them.
+    pub fn shade_batch_parallel(
+        &self,
+        batch: &StateBatch,
+        outputs: &[FloatOutput],
+        out: &mut [f32],
+    ) -> Result<(), CallError> {
+        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
+        if out.len() != stride * batch.len() {
+            return Err(CallError::BadArguments {
+                name: "shade_batch_parallel".into(),
+                why: format!(
+                    "{} output values given for {} points of {} values each",
+                    out.len(),
+                    batch.len(),
+                    stride
+                ),
+            });
+        }
+        for o in outputs {
+            if self.output_place(*o).is_none() {
+                return Err(CallError::ForeignHandle { what: "output" });
+            }
+        }
+        if stride == 0 || batch.is_empty() {
+            return Ok(());
+        }
+        // Runs of 16 quads: enough work per task to pay for the split, few enough for the balance.
+        const RUN: usize = 16;
+        out.par_chunks_mut(RUN * QUAD * stride)
+            .zip(batch.quads().par_chunks(RUN))
+            .enumerate()
+            .try_for_each_init(
+                || self.clone(),
+                |instance, (r, (values, quads))| -> Result<(), CallError> {
+                    for (q, quad) in quads.iter().enumerate() {
+                        instance.shade_quad(quad)?;
+                        for j in 0..QUAD {
+                            let point = (r * RUN + q) * QUAD + j;
+                            if point >= batch.len() {
+                                break;
+                            }
+                            let mut at = (q * QUAD + j) * stride;
+                            for o in outputs {
+                                let lanes = o.lanes();
+                                at += instance.read_quad_output(*o, j, &mut values[at..at + lanes]);
+                            }
+                        }
+                    }
+                    Ok(())
+                },
+            )
     }
 
     /// Shades a `width` x `height` image across all cores (rayon): each 2x2 block of pixels is one quad

@@ -78,6 +78,18 @@ float nested(float x) {
     return acc + float(k);
 }
 
+float choose(float sel, Bsdf_components allowed, float w) {
+    float pmf[4]; Bsdf_components t[4];
+    pmf[0] = w; t[0] = bsdf::diffuse_reflection;
+    pmf[1] = 0.5 - w; t[1] = bsdf::glossy_reflection;
+    pmf[2] = 0.0; t[2] = bsdf::specular_reflection;
+    pmf[3] = 0.25 * w; t[3] = bsdf::diffuse_transmission;
+    float s = sel; float norm;
+    int i = bsdf_choose_component(pmf, t, s, allowed, norm);
+    float sum = bsdf_component_sum(pmf, t, allowed);
+    return float(i) * 100.0 + s + norm * 10.0 + sum * 1000.0;
+}
+
 double precise_sum(double x, int n) {
     double s = 0.0;
     for (int i = 0; i < n; i++) { s += x / double(i + 1); }
@@ -402,6 +414,27 @@ fn batches_equal_per_point_shading_and_check_their_shapes() {
             &out[i * 5..i * 5 + 5]
         );
     }
+    // Across all cores: the same values (the shader keeps no variables between points).
+    let mut parallel = vec![0.0f32; n * 5];
+    batched
+        .shade_batch_parallel(&batch, &[result, level], &mut parallel)
+        .expect("shades");
+    assert_eq!(parallel, out);
+    let long = StateBatch::new(1000);
+    let mut a = vec![0.0f32; 1000 * 4];
+    let mut b = a.clone();
+    batched
+        .shade_batch(&long, &[result], &mut a)
+        .expect("shades");
+    batched
+        .shade_batch_parallel(&long, &[result], &mut b)
+        .expect("shades");
+    assert_eq!(a, b);
+    assert!(
+        batched
+            .shade_batch_parallel(&long, &[result], &mut b[1..])
+            .is_err()
+    );
     // Shapes: a wrong output length, a point past the end, a lane past 3, a foreign handle.
     let mut short = vec![0.0f32; n * 5 - 1];
     assert!(matches!(

@@ -31,10 +31,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 if let Some(Some(loc)) = locs.get(1) {
                     self.write_loc(loc, &Val::Lanes(smallvec![z; metasl_ir::SPECTRUM_SAMPLES]))?;
                 }
-                one(vec![self.b.ins().iconst(
-                    types::I32,
-                    i64::from(metasl_ir::bsdf::NO_COMPONENTS),
-                )])
+                let t = self.reg(crate::layout::LaneKind::I32);
+                one(vec![
+                    self.konst(t, i64::from(metasl_ir::bsdf::NO_COMPONENTS) as u64),
+                ])
             }
             BsdfCheckType => {
                 // Inline (measured cheaper than the call through the table, README), the runtime's
@@ -51,25 +51,28 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 let pf = self.b.ins().fcmp(FloatCC::GreaterThan, df, z);
                 let ps = self.b.ins().fcmp(FloatCC::GreaterThan, ds, z);
                 let same = self.b.ins().icmp(IntCC::Equal, pf, ps);
-                let refl = self
-                    .b
-                    .ins()
-                    .band_imm_s(allowed, i64::from(metasl_ir::bsdf::REFLECTION));
-                let trans = self
-                    .b
-                    .ins()
-                    .band_imm_s(allowed, i64::from(metasl_ir::bsdf::TRANSMISSION));
-                one(vec![self.b.ins().select(same, refl, trans)])
+                let t = self.reg(crate::layout::LaneKind::I32);
+                let refl_bits = self.konst(t, u64::from(metasl_ir::bsdf::REFLECTION));
+                let trans_bits = self.konst(t, u64::from(metasl_ir::bsdf::TRANSMISSION));
+                let refl = self.b.ins().band(allowed, refl_bits);
+                let trans = self.b.ins().band(allowed, trans_bits);
+                one(vec![self.select_any(same, refl, trans)])
             }
             BsdfComponentSum if self.small_array_len(&vals[0], &vals[1]).is_some() => {
                 let (pmf, tps) = self.small_arrays(&vals[0], &vals[1]);
                 let allowed = vals[2].lanes()[0];
+                if self.x4() {
+                    return one(vec![self.component_sum_x4(&pmf, &tps, allowed)]);
+                }
                 one(vec![self.component_sum(&pmf, &tps, allowed)])
             }
             BsdfChooseComponent if self.small_array_len(&vals[0], &vals[1]).is_some() => {
                 let (pmf, tps) = self.small_arrays(&vals[0], &vals[1]);
-                let (k, select, norm) =
-                    self.choose_component(&pmf, &tps, vals[2].lanes()[0], vals[3].lanes()[0]);
+                let (k, select, norm) = if self.x4() {
+                    self.choose_component_x4(&pmf, &tps, vals[2].lanes()[0], vals[3].lanes()[0])
+                } else {
+                    self.choose_component(&pmf, &tps, vals[2].lanes()[0], vals[3].lanes()[0])
+                };
                 if let Some(Some(loc)) = locs.get(2) {
                     self.write_loc(loc, &Val::Lanes(smallvec![select]))?;
                 }
@@ -149,12 +152,17 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         };
         let (pa, ta) = (*pa, *ta);
         let fl = MemFlagsData::trusted();
+        let (ft, it) = (
+            self.reg(crate::layout::LaneKind::F32),
+            self.reg(crate::layout::LaneKind::I32),
+        );
+        let stride = 4 * self.scale() as i32;
         (0..n)
             .map(|i| {
-                let off = 4 * i as i32;
+                let off = stride * i as i32;
                 (
-                    self.b.ins().load(types::F32, fl, pa, off),
-                    self.b.ins().load(types::I32, fl, ta, off),
+                    self.b.ins().load(ft, fl, pa, off),
+                    self.b.ins().load(it, fl, ta, off),
                 )
             })
             .unzip()
@@ -266,5 +274,82 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             } => (*addr, self.b.ins().iconst(types::I32, i64::from(*n))),
             _ => return Err(unsupported("array argument")),
         })
+    }
+
+    /// [`Self::component_sum`] on four lanes: each element added in the lanes whose type is allowed (the
+    /// same additions in the same order, so the same sums), without branches.
+    pub(super) fn component_sum_x4(
+        &mut self,
+        pmf: &[Value],
+        tps: &[Value],
+        allowed: Value,
+    ) -> Value {
+        let mut sum = self.fconst(0.0);
+        let zero = self.konst(types::I32X4, 0);
+        for (p, t) in pmf.iter().zip(tps) {
+            let bits = self.b.ins().band(*t, allowed);
+            let on = self.b.ins().icmp(IntCC::NotEqual, bits, zero);
+            let added = self.b.ins().fadd(sum, *p);
+            sum = self.bitselect_lanes(on, added, sum);
+        }
+        sum
+    }
+
+    /// [`Self::choose_component`] on four lanes: the runtime's scan in every lane at once, each lane
+    /// stopping (taking no more elements) where its own scan stops.
+    pub(super) fn choose_component_x4(
+        &mut self,
+        pmf: &[Value],
+        tps: &[Value],
+        select: Value,
+        allowed: Value,
+    ) -> (Value, Value, Value) {
+        let total = self.component_sum_x4(pmf, tps, allowed);
+        let zero = self.fconst(0.0);
+        let izero = self.konst(types::I32X4, 0);
+        let target = self.b.ins().fmul(select, total);
+        let mut running = zero;
+        let mut chosen = self.konst(types::I32X4, u64::MAX);
+        let mut before_chosen = zero;
+        let mut pmf_chosen = zero;
+        let mut done = izero;
+        for (i, (p, t)) in pmf.iter().zip(tps).enumerate() {
+            let bits = self.b.ins().band(*t, allowed);
+            let on = self.b.ins().icmp(IntCC::NotEqual, bits, izero);
+            let active = self.b.ins().band_not(on, done);
+            let before = running;
+            let added = self.b.ins().fadd(before, *p);
+            running = self.bitselect_lanes(active, added, running);
+            let positive = self.b.ins().fcmp(FloatCC::GreaterThan, *p, zero);
+            let pick = self.b.ins().band(active, positive);
+            let index = self.konst(types::I32X4, i as u64);
+            chosen = self.bitselect_lanes(pick, index, chosen);
+            before_chosen = self.bitselect_lanes(pick, before, before_chosen);
+            pmf_chosen = self.bitselect_lanes(pick, *p, pmf_chosen);
+            let past = self.b.ins().fcmp(FloatCC::GreaterThan, added, target);
+            let stop = self.b.ins().band(pick, past);
+            done = self.b.ins().bor(done, stop);
+        }
+        let total_ok = self.b.ins().fcmp(FloatCC::GreaterThan, total, zero);
+        let minus_one = self.konst(types::I32X4, u64::MAX);
+        let has = self
+            .b
+            .ins()
+            .icmp(IntCC::SignedGreaterThanOrEqual, chosen, izero);
+        let ok = self.b.ins().band(total_ok, has);
+        let k = self.bitselect_lanes(ok, chosen, minus_one);
+        let offset = self.b.ins().fsub(target, before_chosen);
+        let rescaled = self.b.ins().fdiv(offset, pmf_chosen);
+        let nonneg = self
+            .b
+            .ins()
+            .fcmp(FloatCC::GreaterThanOrEqual, rescaled, zero);
+        let r = self.bitselect_lanes(nonneg, rescaled, zero);
+        let one = self.fconst(1.0);
+        let below_one = self.fconst(metasl_runtime::bsdf::BELOW_ONE);
+        let at_least_one = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, r, one);
+        let r = self.bitselect_lanes(at_least_one, below_one, r);
+        let new_select = self.bitselect_lanes(ok, r, select);
+        (k, new_select, total)
     }
 }

@@ -41,6 +41,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Isnan | Isfinite | All | Any | Modf | Sincos => true,
             Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
             | Refract | TransformToLocal | TransformFromLocal => true,
+            BsdfInvalidSample | BsdfCheckType => true,
+            // Arrays small enough to unroll: the scan at four lanes; others through the runtime.
+            BsdfComponentSum | BsdfChooseComponent => {
+                vals.len() >= 2 && self.small_array_len(&vals[0], &vals[1]).is_some()
+            }
             _ => false,
         };
         if any_width {

@@ -1,12 +1,14 @@
 //! The lowering is generic over `cranelift_module::Module`: the same driver (`driver::define_entries`)
 //! and `lower_entry` that feed the JIT build an object file with `cranelift-object`, which the system
 //! `cc` links into a shared library that is loaded and called, and agrees with the reference
-//! interpreter. Calls that are not inlined go to the callee's entry symbol in the same object.
+//! interpreter. Calls that are not inlined go to the callee's entry symbol in the same object. The quad
+//! kernels (`driver::define_quad_entries`) go into the same object and are called there too.
 #![allow(unsafe_code)]
 
 use cranelift_module::default_libcall_names;
 use cranelift_object::{ObjectBuilder, ObjectModule};
-use metasl_codegen::driver::{ModuleDefiner, define_entries};
+use metasl_codegen::abi::{QUAD_LANES, quad_entry_symbol};
+use metasl_codegen::driver::{ModuleDefiner, define_entries, define_quad_entries};
 use metasl_codegen::layout::BlockLayout;
 use metasl_codegen::lower::{
     CallContext, LowerEnv, LowerOptions, STATUS_OK, STATUS_SCRATCH_TOO_SMALL, arg_layout,
@@ -71,9 +73,12 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
     let all: Vec<FunctionId> = (0..ir.functions.len())
         .map(|i| FunctionId(i as u32))
         .collect();
-    let ids = define_entries(&mut ModuleDefiner::new(&mut module), &env, &all, |_, _| {})
-        .expect("define");
+    let mut definer = ModuleDefiner::new(&mut module);
+    let ids = define_entries(&mut definer, &env, &all, |_, _| {}).expect("define");
     assert_eq!(ids.len(), ir.functions.len());
+    // The quad kernels of the same functions, in the same object.
+    let quads = define_quad_entries(&mut definer, &env, &all, |_, _| {}).expect("define quads");
+    assert_eq!(quads.len(), ir.functions.len());
     let object = module.finish().emit().expect("emit");
     assert!(object.len() > 100);
 
@@ -147,6 +152,63 @@ fn object_file_links_loads_and_agrees_with_the_interpreter() {
             assert!(
                 (got - want).abs() <= 4.0 * f32::EPSILON * want.abs().max(1.0),
                 "{}({x}, {n}): aot {got}, interp {want}",
+                f.name
+            );
+        }
+    }
+    // The quad kernels: four arguments at once, each lane what the single-point entry gives (within the
+    // 2 ulp of precise mode: the quad kernel's sin and pow are the vector polynomials, not libm).
+    let quad_state = vec![0u64; QUAD_LANES * (BlockLayout::state(&ir).size as usize / 8 + 1)];
+    for (func, lanes) in [
+        (func, [(0.0f32, 0i32), (0.5, 3), (-1.25, 7), (2.0, 1)]),
+        (two_waves, [(0.1, -1), (-0.7, -1), (3.0, -1), (10.0, -1)]),
+    ] {
+        let f = ir.function(func);
+        let layout = arg_layout(&ir, f);
+        let words = layout.size as usize / 4 + 1;
+        let mut quad_args = vec![0u64; QUAD_LANES * words / 2 + QUAD_LANES];
+        {
+            let q = unsafe_bytes(&mut quad_args);
+            for (j, (x, n)) in lanes.iter().enumerate() {
+                let at = |off: u32| QUAD_LANES * off as usize + 4 * j;
+                q[at(layout.offsets[0])..][..4].copy_from_slice(&x.to_le_bytes());
+                if *n >= 0 {
+                    q[at(layout.offsets[1])..][..4].copy_from_slice(&n.to_le_bytes());
+                }
+            }
+        }
+        // SAFETY: as above, the quad entry has the same signature.
+        let entry: libloading::Symbol<extern "C" fn(*mut CallContext) -> u32> =
+            unsafe { lib.get(quad_entry_symbol(func).as_bytes()) }.expect("quad symbol");
+        let mut ctx = CallContext {
+            runtime: &table,
+            state: quad_state.as_ptr().cast(),
+            state_dx: quad_state.as_ptr().cast(),
+            state_dy: quad_state.as_ptr().cast(),
+            instance: std::ptr::null_mut(),
+            args: quad_args.as_mut_ptr().cast(),
+            scratch: std::ptr::null_mut(),
+            scratch_size: 0,
+            budget: u64::MAX,
+            interrupt: std::ptr::null(),
+        };
+        assert_eq!(entry(&mut ctx), STATUS_OK);
+        let q = unsafe_bytes(&mut quad_args);
+        for (j, (x, n)) in lanes.iter().enumerate() {
+            let at = QUAD_LANES * layout.offsets[f.params.len()] as usize + 4 * j;
+            let got = f32::from_le_bytes(q[at..at + 4].try_into().unwrap());
+            let values: Vec<Value> = if *n < 0 {
+                vec![Value::Float(*x)]
+            } else {
+                vec![Value::Float(*x), Value::Int(*n)]
+            };
+            let (want, _) = interp.call_function(func, &values).unwrap();
+            let Value::Float(want) = want else {
+                panic!("float result")
+            };
+            assert!(
+                (got - want).abs() <= 8.0 * f32::EPSILON * want.abs().max(1.0),
+                "quad {}({x}, {n}) lane {j}: aot {got}, interp {want}",
                 f.name
             );
         }

@@ -42,6 +42,8 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
             | Refract | TransformToLocal | TransformFromLocal => true,
             BsdfInvalidSample | BsdfCheckType => true,
+            // A colour's luminance is arithmetic; a spectrum's goes through the runtime.
+            Luminance => tys.first() != Some(&Type::Spectrum),
             // Arrays small enough to unroll: the scan at four lanes; others through the runtime.
             BsdfComponentSum | BsdfChooseComponent => {
                 vals.len() >= 2 && self.small_array_len(&vals[0], &vals[1]).is_some()

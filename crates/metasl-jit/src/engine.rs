@@ -253,7 +253,7 @@ pub(crate) fn build_entries(
     module: &Module,
     funcs: &[FunctionId],
 ) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
-    build_entries_with(target, config, module, funcs, None, None)
+    build_kernels(target, config, module, funcs, None, None, Kernel::Point)
 }
 
 /// Which entries a build defines: single-point ones, or quad kernels (four points in lock step, blocks
@@ -264,32 +264,9 @@ pub(crate) enum Kernel {
     Quad,
 }
 
-/// [`build_entries`] for quad kernels.
-pub(crate) fn build_quad_entries(
-    target: &Target,
-    config: &EngineConfig,
-    module: &Module,
-    funcs: &[FunctionId],
-    spec: Option<Specialization<'_>>,
-    listing: Option<&mut String>,
-) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
-    build_kernels(target, config, module, funcs, spec, listing, Kernel::Quad)
-}
-
-/// [`build_entries`], with input values compiled in for `spec`, and appending each function's optimised
-/// CLIF and machine code to `listing` when given.
-pub(crate) fn build_entries_with(
-    target: &Target,
-    config: &EngineConfig,
-    module: &Module,
-    funcs: &[FunctionId],
-    spec: Option<Specialization<'_>>,
-    listing: Option<&mut String>,
-) -> Result<(JITModule, Vec<Compiled>), CodegenError> {
-    build_kernels(target, config, module, funcs, spec, listing, Kernel::Point)
-}
-
-fn build_kernels(
+/// [`build_entries`] for either kind of entry (`kernel`), with input values compiled in for `spec`, and
+/// appending each function's optimised CLIF and machine code to `listing` when given.
+pub(crate) fn build_kernels(
     target: &Target,
     config: &EngineConfig,
     module: &Module,

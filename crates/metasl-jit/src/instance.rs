@@ -3,7 +3,6 @@
 //! [`FloatOutput`] handles, and specialisation of `main()` to the instance's input values.
 
 use crate::binding::{Bound, InputArray, RefreshStep};
-use crate::engine::build_entries_with;
 use crate::error::CallError;
 use crate::marshal::{Buffer, read_value};
 use crate::state_block::StateBlock;
@@ -397,17 +396,14 @@ impl Instance {
             instance: self.block.bytes(),
             fold: &fold,
         };
-        let build = match kernel {
-            crate::engine::Kernel::Point => build_entries_with,
-            crate::engine::Kernel::Quad => crate::engine::build_quad_entries,
-        };
-        let (code, compiled) = build(
+        let (code, compiled) = crate::engine::build_kernels(
             &inner.engine.target,
             &inner.engine.config,
             m,
             &[main],
             Some(spec),
             listing,
+            kernel,
         )?;
         let (entry, scratch) = compiled.first().map_or((0, 0), |c| (c.1, c.2));
         Ok((code, entry, scratch))

@@ -376,6 +376,34 @@ impl StateBatch {
 }
 
 impl Instance {
+    /// The values per point of `outputs` (handles of this shader), after checking that `out` holds
+    /// `points` times that many (`None`: more points than memory has).
+    fn check_outputs(
+        &self,
+        what: &str,
+        points: Option<usize>,
+        outputs: &[FloatOutput],
+        out: &[f32],
+    ) -> Result<usize, CallError> {
+        for o in outputs {
+            if self.output_place(*o).is_none() {
+                return Err(CallError::ForeignHandle { what: "output" });
+            }
+        }
+        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
+        if points.and_then(|p| p.checked_mul(stride)) != Some(out.len()) {
+            return Err(CallError::BadArguments {
+                name: what.into(),
+                why: format!(
+                    "{} output values given for {} points of {stride} values each",
+                    out.len(),
+                    points.map_or_else(|| "too many".to_string(), |p| p.to_string()),
+                ),
+            });
+        }
+        Ok(stride)
+    }
+
     /// Calls `main()` on the four points of `state` through its quad kernel. The instance's variables
     /// are then four sets (one per lane, read with [`Instance::read_quad_output`] and
     /// [`Instance::get_lane`]), kept from one quad call to the next as a single-point instance keeps
@@ -456,23 +484,7 @@ impl Instance {
         outputs: &[FloatOutput],
         out: &mut [f32],
     ) -> Result<(), CallError> {
-        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
-        if out.len() != stride * batch.len() {
-            return Err(CallError::BadArguments {
-                name: "shade_batch".into(),
-                why: format!(
-                    "{} output values given for {} points of {} values each",
-                    out.len(),
-                    batch.len(),
-                    stride
-                ),
-            });
-        }
-        for o in outputs {
-            if self.output_place(*o).is_none() {
-                return Err(CallError::ForeignHandle { what: "output" });
-            }
-        }
+        let stride = self.check_outputs("shade_batch", Some(batch.len()), outputs, out)?;
         for (q, quad) in batch.quads().iter().enumerate() {
             self.shade_quad(quad)?;
             for j in 0..QUAD {
@@ -498,23 +510,7 @@ impl Instance {
         outputs: &[FloatOutput],
         out: &mut [f32],
     ) -> Result<(), CallError> {
-        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
-        if out.len() != stride * batch.len() {
-            return Err(CallError::BadArguments {
-                name: "shade_batch_parallel".into(),
-                why: format!(
-                    "{} output values given for {} points of {} values each",
-                    out.len(),
-                    batch.len(),
-                    stride
-                ),
-            });
-        }
-        for o in outputs {
-            if self.output_place(*o).is_none() {
-                return Err(CallError::ForeignHandle { what: "output" });
-            }
-        }
+        let stride = self.check_outputs("shade_batch_parallel", Some(batch.len()), outputs, out)?;
         if stride == 0 || batch.is_empty() {
             return Ok(());
         }
@@ -563,24 +559,7 @@ impl Instance {
     where
         F: Fn(usize, usize, usize, &mut QuadState) -> Result<(), CallError> + Sync,
     {
-        let stride: usize = outputs.iter().map(|o| o.lanes()).sum();
-        let pixels = width
-            .checked_mul(height)
-            .and_then(|p| p.checked_mul(stride));
-        if pixels != Some(out.len()) {
-            return Err(CallError::BadArguments {
-                name: "shade_image".into(),
-                why: format!(
-                    "{} output values given for {width} x {height} pixels of {stride} values each",
-                    out.len()
-                ),
-            });
-        }
-        for o in outputs {
-            if self.output_place(*o).is_none() {
-                return Err(CallError::ForeignHandle { what: "output" });
-            }
-        }
+        let stride = self.check_outputs("shade_image", width.checked_mul(height), outputs, out)?;
         if width == 0 || height == 0 {
             return Ok(());
         }

@@ -1,7 +1,7 @@
 //! [`Unit`]: a compiled program. Entries are compiled eagerly or on first call; global functions are
 //! called by name, by id, or through a [`FunctionHandle`] looked up once, with marshalled arguments.
 
-use crate::engine::{Engine, EngineConfig, build_entries, build_entries_with};
+use crate::engine::{Engine, EngineConfig, Kernel};
 use crate::error::{CallError, status_error};
 use crate::interrupt::InterruptHandle;
 use crate::marshal::{self, Buffer, read_value, write_value};
@@ -173,7 +173,7 @@ impl Unit {
         if addr != 0 {
             return Ok(addr);
         }
-        self.compile_entry(func)
+        self.compile_entry(func, Kernel::Point)
     }
 
     /// The address of `func`'s quad kernel, compiled on first use.
@@ -182,42 +182,7 @@ impl Unit {
         if addr != 0 {
             return Ok(addr);
         }
-        self.compile_quad_entry(func)
-    }
-
-    #[cold]
-    #[inline(never)]
-    fn compile_quad_entry(&self, func: FunctionId) -> Result<usize, CallError> {
-        let inner = &self.inner;
-        let f = inner.module.function(func);
-        if f.kind == FunctionKind::Init {
-            return Err(CallError::NotFound {
-                what: "compiled entry (constant initialisers are inlined)",
-                name: f.name.clone(),
-            });
-        }
-        let mut code = inner
-            .code
-            .lock()
-            .map_err(|_| CallError::LazyCompilePanicked)?;
-        let addr = inner.quad_entries[func.index()].load(Ordering::Acquire);
-        if addr != 0 {
-            return Ok(addr);
-        }
-        let (module, compiled) = crate::engine::build_quad_entries(
-            &inner.engine.target,
-            &inner.engine.config,
-            &inner.module,
-            &[func],
-            None,
-            None,
-        )?;
-        code.push(module);
-        for (f, a, scratch) in compiled {
-            inner.quad_scratch[f.index()].store(scratch, Ordering::Relaxed);
-            inner.quad_entries[f.index()].store(a, Ordering::Release);
-        }
-        Ok(inner.quad_entries[func.index()].load(Ordering::Acquire))
+        self.compile_entry(func, Kernel::Quad)
     }
 
     /// The scratch memory a call of `func`'s quad kernel needs (0 when it is not compiled yet).
@@ -225,11 +190,15 @@ impl Unit {
         self.inner.quad_scratch[func.index()].load(Ordering::Relaxed)
     }
 
-    /// [`Unit::entry`] for a function not compiled yet.
+    /// [`Unit::entry`] (or [`Unit::quad_entry`]) for a function not compiled yet.
     #[cold]
     #[inline(never)]
-    fn compile_entry(&self, func: FunctionId) -> Result<usize, CallError> {
+    fn compile_entry(&self, func: FunctionId, kernel: Kernel) -> Result<usize, CallError> {
         let inner = &self.inner;
+        let (entries, scratch_needs) = match kernel {
+            Kernel::Point => (&inner.entries, &inner.scratch_needs),
+            Kernel::Quad => (&inner.quad_entries, &inner.quad_scratch),
+        };
         let f = inner.module.function(func);
         if f.kind == FunctionKind::Init {
             return Err(CallError::NotFound {
@@ -242,22 +211,25 @@ impl Unit {
             .lock()
             .map_err(|_| CallError::LazyCompilePanicked)?;
         // Another thread may have compiled it while this one waited for the lock.
-        let addr = inner.entries[func.index()].load(Ordering::Acquire);
+        let addr = entries[func.index()].load(Ordering::Acquire);
         if addr != 0 {
             return Ok(addr);
         }
-        let (module, compiled) = build_entries(
+        let (module, compiled) = crate::engine::build_kernels(
             &inner.engine.target,
             &inner.engine.config,
             &inner.module,
             &[func],
+            None,
+            None,
+            kernel,
         )?;
         code.push(module);
         for (f, a, scratch) in compiled {
-            inner.scratch_needs[f.index()].store(scratch, Ordering::Relaxed);
-            inner.entries[f.index()].store(a, Ordering::Release);
+            scratch_needs[f.index()].store(scratch, Ordering::Relaxed);
+            entries[f.index()].store(a, Ordering::Release);
         }
-        Ok(inner.entries[func.index()].load(Ordering::Acquire))
+        Ok(entries[func.index()].load(Ordering::Acquire))
     }
 
     /// The optimised Cranelift IR and the machine code of the entry of the global function or method
@@ -294,17 +266,14 @@ impl Unit {
             });
         };
         let mut listing = String::new();
-        let build = match kernel {
-            crate::engine::Kernel::Point => build_entries_with,
-            crate::engine::Kernel::Quad => crate::engine::build_quad_entries,
-        };
-        let (code, _) = build(
+        let (code, _) = crate::engine::build_kernels(
             &self.inner.engine.target,
             &self.inner.engine.config,
             m,
             &[func],
             None,
             Some(&mut listing),
+            kernel,
         )?;
         // SAFETY: no pointer into `code` was handed out: its entry addresses were dropped above.
         unsafe { code.free_memory() };

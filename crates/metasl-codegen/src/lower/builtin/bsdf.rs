@@ -240,14 +240,27 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.b.use_var(before_chosen),
             self.b.use_var(pmf_chosen),
         );
-        // `!(total > 0)` (also NaN) or no positive component: -1, `select` unchanged.
+        self.choice_result(total, target, chosen, before_chosen, pmf_chosen, select)
+    }
+
+    /// The end of `bsdf_choose_component` at either width, from the scan's results: the index (-1 when
+    /// `!(total > 0)`, also NaN, or no positive component), the rescaled `select` (unchanged then) and
+    /// `norm` (the total).
+    fn choice_result(
+        &mut self,
+        total: Value,
+        target: Value,
+        chosen: Value,
+        before_chosen: Value,
+        pmf_chosen: Value,
+        select: Value,
+    ) -> (Value, Value, Value) {
+        let zero = self.fconst(0.0);
         let total_ok = self.b.ins().fcmp(FloatCC::GreaterThan, total, zero);
-        let has = self
-            .b
-            .ins()
-            .icmp_imm_s(IntCC::SignedGreaterThanOrEqual, chosen, 0);
+        let has = self.icmp_k(IntCC::SignedGreaterThanOrEqual, chosen, 0);
         let ok = self.b.ins().band(total_ok, has);
-        let k = self.b.ins().select(ok, chosen, minus_one);
+        let minus_one = self.konst(self.b.func.dfg.value_type(chosen), u64::MAX);
+        let k = self.select_any(ok, chosen, minus_one);
         let offset = self.b.ins().fsub(target, before_chosen);
         let rescaled = self.b.ins().fdiv(offset, pmf_chosen);
         // NaN or negative: 0; at least 1: the largest float below 1.
@@ -255,12 +268,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             .b
             .ins()
             .fcmp(FloatCC::GreaterThanOrEqual, rescaled, zero);
-        let r = self.b.ins().select(nonneg, rescaled, zero);
+        let r = self.select_any(nonneg, rescaled, zero);
         let one = self.fconst(1.0);
         let below_one = self.fconst(metasl_runtime::bsdf::BELOW_ONE);
         let at_least_one = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, r, one);
-        let r = self.b.ins().select(at_least_one, below_one, r);
-        let new_select = self.b.ins().select(ok, r, select);
+        let r = self.select_any(at_least_one, below_one, r);
+        let new_select = self.select_any(ok, r, select);
         (k, new_select, total)
     }
 
@@ -330,26 +343,6 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let stop = self.b.ins().band(pick, past);
             done = self.b.ins().bor(done, stop);
         }
-        let total_ok = self.b.ins().fcmp(FloatCC::GreaterThan, total, zero);
-        let minus_one = self.konst(types::I32X4, u64::MAX);
-        let has = self
-            .b
-            .ins()
-            .icmp(IntCC::SignedGreaterThanOrEqual, chosen, izero);
-        let ok = self.b.ins().band(total_ok, has);
-        let k = self.bitselect_lanes(ok, chosen, minus_one);
-        let offset = self.b.ins().fsub(target, before_chosen);
-        let rescaled = self.b.ins().fdiv(offset, pmf_chosen);
-        let nonneg = self
-            .b
-            .ins()
-            .fcmp(FloatCC::GreaterThanOrEqual, rescaled, zero);
-        let r = self.bitselect_lanes(nonneg, rescaled, zero);
-        let one = self.fconst(1.0);
-        let below_one = self.fconst(metasl_runtime::bsdf::BELOW_ONE);
-        let at_least_one = self.b.ins().fcmp(FloatCC::GreaterThanOrEqual, r, one);
-        let r = self.bitselect_lanes(at_least_one, below_one, r);
-        let new_select = self.bitselect_lanes(ok, r, select);
-        (k, new_select, total)
+        self.choice_result(total, target, chosen, before_chosen, pmf_chosen, select)
     }
 }

@@ -288,15 +288,7 @@ pub fn compare_call(
     let got = unit
         .call_id(fid, args, &StateBlock::new())
         .map_err(|e| format!("JIT failed on {name}{args:?}: {e}"))?;
-    let ok_ret = values_match(&want.0, &got.0, ret_bound);
-    let ok_outs = want.1.len() == got.1.len()
-        && want
-            .1
-            .iter()
-            .zip(&got.1)
-            .enumerate()
-            .all(|(i, (a, b))| values_match(a, b, out_bounds.get(i).copied().flatten()));
-    if ok_ret && ok_outs {
+    if results_match(&want, &got, ret_bound, out_bounds) {
         Ok(())
     } else {
         Err(format!(
@@ -305,6 +297,23 @@ pub fn compare_call(
             want.0, want.1, got.0, got.1
         ))
     }
+}
+
+/// Whether two calls' results (the return value and the `out` values) agree within the bounds.
+fn results_match(
+    want: &(Value, Vec<Value>),
+    got: &(Value, Vec<Value>),
+    ret_bound: Option<u32>,
+    out_bounds: &[Option<u32>],
+) -> bool {
+    values_match(&want.0, &got.0, ret_bound)
+        && want.1.len() == got.1.len()
+        && want
+            .1
+            .iter()
+            .zip(&got.1)
+            .enumerate()
+            .all(|(i, (a, b))| values_match(a, b, out_bounds.get(i).copied().flatten()))
 }
 
 /// Compiles a generated program once per engine and compares `f` and every helper on each argument
@@ -390,17 +399,7 @@ pub fn check_quads(
                     .map_err(|e| with_text(format!("JIT failed on {name}{args:?}: {e}")))?;
                 // Bit for bit, except where transcendentals come in (the program's bounds): the
                 // quad kernel's are the vector polynomials of precise mode, not libm.
-                let same = values_match(&single.0, &got[j].0, ret_bound)
-                    && single.1.len() == got[j].1.len()
-                    && single
-                        .1
-                        .iter()
-                        .zip(&got[j].1)
-                        .enumerate()
-                        .all(|(i, (a, b))| {
-                            values_match(a, b, out_bounds.get(i).copied().flatten())
-                        });
-                if !same {
+                if !results_match(&single, &got[j], ret_bound, &out_bounds) {
                     return Err(with_text(format!(
                         "quad lane {j} differs from the single-point call of {name}{args:?}:\n  \
                          quad:   {:?}\n  single: {single:?}",
@@ -410,12 +409,7 @@ pub fn check_quads(
                 let want = interp
                     .call_function(fid, args)
                     .map_err(|e| format!("interpreter failed on {name}{args:?}: {e}"))?;
-                let ok = values_match(&want.0, &got[j].0, ret_bound)
-                    && want.1.len() == got[j].1.len()
-                    && want.1.iter().zip(&got[j].1).enumerate().all(|(i, (a, b))| {
-                        values_match(a, b, out_bounds.get(i).copied().flatten())
-                    });
-                if !ok {
+                if !results_match(&want, &got[j], ret_bound, &out_bounds) {
                     return Err(with_text(format!(
                         "quad lane {j} differs from the interpreter on {name}{args:?}:\n  \
                          interpreter: {want:?}\n  quad: {:?}",

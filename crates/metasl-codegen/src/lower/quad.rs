@@ -584,14 +584,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.region_depth -= 1;
         r?;
         self.quad_targets.pop();
-        if !self.is_filled() {
-            self.check_point();
-            let m = self.exec_mask();
-            let any = self.any_lane(m);
-            self.b.ins().brif(any, header, &[], exit, &[]);
-        }
-        self.b.seal_block(header);
-        self.enter(exit);
+        self.quad_back_edge(header, exit);
         let broke = self.b.use_var(exits.broke);
         self.set_exec(broke);
         // Lanes leave a loop only by `break` (into `broke`) or `return`.
@@ -781,6 +774,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             self.enter(cont);
         }
         self.block(continuing)?;
+        self.quad_back_edge(header, exit);
+        self.exec_full = full && !Self::may_leave(body, true, false);
+        Ok(())
+    }
+
+    /// The end of a quad kernel's loop body: a check point, then round again while any lane is in the
+    /// loop; the code after the loop continues in `exit`.
+    fn quad_back_edge(
+        &mut self,
+        header: cranelift_codegen::ir::Block,
+        exit: cranelift_codegen::ir::Block,
+    ) {
         if !self.is_filled() {
             self.check_point();
             let m = self.exec_mask();
@@ -789,8 +794,6 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
         self.b.seal_block(header);
         self.enter(exit);
-        self.exec_full = full && !Self::may_leave(body, true, false);
-        Ok(())
     }
 
     /// `return` in a quad kernel: the value is written in the executing lanes, which then stop; in

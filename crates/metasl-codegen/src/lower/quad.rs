@@ -673,35 +673,34 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// `break` or `continue` in a quad kernel: the executing lanes leave, by masks or, out of a uniform
     /// loop, by a jump.
     pub(super) fn quad_break(&mut self, is_continue: bool) {
-        let target = if is_continue {
+        enum Exit {
+            Lanes(Variable),
+            Jump(cranelift_codegen::ir::Block),
+        }
+        let exit = if is_continue {
+            // The innermost loop's (a `switch` passes `continue` on).
             self.quad_targets.iter().rev().find_map(|t| match t {
-                QuadTarget::Masked(e) => e.continued.map(|c| {
-                    QuadTarget::Masked(LaneExits {
-                        broke: c,
-                        continued: None,
-                    })
-                }),
-                QuadTarget::Uniform { cont, .. } => cont.map(|c| QuadTarget::Uniform {
-                    exit: c,
-                    cont: None,
-                }),
+                QuadTarget::Masked(e) => e.continued.map(Exit::Lanes),
+                QuadTarget::Uniform { cont, .. } => cont.map(Exit::Jump),
             })
         } else {
-            self.quad_targets.last().copied()
+            self.quad_targets.last().map(|t| match t {
+                QuadTarget::Masked(e) => Exit::Lanes(e.broke),
+                QuadTarget::Uniform { exit, .. } => Exit::Jump(*exit),
+            })
         };
-        match target {
-            // (For `continue`, `broke` and `exit` stand for the continue mask and block.)
-            Some(QuadTarget::Masked(e)) => {
+        match exit {
+            Some(Exit::Lanes(var)) => {
                 let m = self.exec_mask();
-                self.or_into(e.broke, m);
+                self.or_into(var, m);
                 let z = self.konst(types::I32X4, 0);
                 self.set_exec(z);
             }
-            Some(QuadTarget::Uniform { exit, .. }) => {
+            Some(Exit::Jump(block)) => {
                 if is_continue {
-                    self.continued.push(exit);
+                    self.continued.push(block);
                 }
-                self.b.ins().jump(exit, &[]);
+                self.b.ins().jump(block, &[]);
                 self.continue_unreachable();
             }
             None => {}

@@ -2,7 +2,8 @@
 //! 11): every `.msl` file there compiles, with the folder as import path, without a single
 //! diagnostic (warnings included), and every case of `examples/library/expected.txt` (inputs, state,
 //! outputs worked out by hand, one case a line with its calculation in comments above it) gives its
-//! expected outputs on the interpreter and on the JIT, generic and specialised, and the engines agree
+//! expected outputs on the interpreter and on the JIT, generic and specialised, and on the quad kernel
+//! (the case's point in all four lanes), and the engines agree
 //! with each other within a few ulp. Every shader of the folder has at least two cases at different
 //! inputs or state, so none is only parsed.
 
@@ -271,15 +272,31 @@ fn run_case(m: &Module, unit: &metasl::Unit, case: &Case) -> Result<(), String> 
         .call_method(&mut a, Method::Name("main"), &state)
         .map_err(|e| format!("interpreter main: {e}"))?;
     let mut problems = Vec::new();
-    for specialized in [false, true] {
+    // The single-point JIT, generic and specialised, then the quad kernel with the case's point in all
+    // four lanes (each lane read).
+    for (specialized, quad_lane) in [
+        (false, None),
+        (true, None),
+        (false, Some(0)),
+        (false, Some(3)),
+    ] {
         let mut b = unit
             .instantiate(&case.shader, &inputs)
             .map_err(|e| format!("JIT instantiation: {e}"))?;
         if specialized {
             b.specialize().map_err(|e| format!("JIT specialise: {e}"))?;
         }
-        b.shade(&StateBlock::from_state(&state))
-            .map_err(|e| format!("JIT shade (specialised {specialized}): {e}"))?;
+        let point = StateBlock::from_state(&state);
+        match quad_lane {
+            None => b
+                .shade(&point)
+                .map_err(|e| format!("JIT shade (specialised {specialized}): {e}"))?,
+            Some(_) => b
+                .shade_quad(&metasl::QuadState::from_points([
+                    &point, &point, &point, &point,
+                ]))
+                .map_err(|e| format!("quad shade: {e}"))?,
+        }
         for (name, text) in &case.outputs {
             let ty = var_type(m, &case.shader, name, false)?;
             let want = parse_value(text, &ty, m).map_err(|e| format!("output `{name}`: {e}"))?;
@@ -287,15 +304,17 @@ fn run_case(m: &Module, unit: &metasl::Unit, case: &Case) -> Result<(), String> 
                 .get(m, name)
                 .cloned()
                 .ok_or_else(|| format!("interpreter: no output `{name}`"))?;
-            let got_j = b
-                .get(name)
-                .ok_or_else(|| format!("JIT: no output `{name}`"))?;
-            let engine = if specialized {
-                "JIT (specialised)"
-            } else {
-                "JIT"
+            let got_j = match quad_lane {
+                None => b.get(name),
+                Some(lane) => b.get_lane(name, lane),
+            }
+            .ok_or_else(|| format!("JIT: no output `{name}`"))?;
+            let engine = match (specialized, quad_lane) {
+                (true, _) => "JIT (specialised)".to_string(),
+                (false, None) => "JIT".to_string(),
+                (false, Some(lane)) => format!("quad kernel, lane {lane}"),
             };
-            if !specialized && !near_expected(&got_i, &want) {
+            if !specialized && quad_lane.is_none() && !near_expected(&got_i, &want) {
                 problems.push(format!(
                     "{name}: interpreter {got_i:?}, expected {want:?} ({text})"
                 ));

@@ -240,6 +240,15 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if self.inlined_exprs > MAX_INLINED_EXPRS {
             return Err(self.too_large());
         }
+        // A quad kernel inlines every call, so past the inline budget it is refused, and its entry runs
+        // the lanes one after the other through the single-point entry (which calls out of line): compile
+        // time and memory stay linear in the program, as they are for single-point entries.
+        if self.x4() && self.inlined_exprs > self.env.options.inline_budget {
+            return Err(unsupported(&format!(
+                "a quad kernel of more than {} IR expressions after inlining (the inline budget)",
+                self.env.options.inline_budget
+            )));
+        }
         // Entering a function is a check point, so a call tree without loops is bounded too. Not that
         // of a global constant's initialiser, read at every use: it is one expression (no loop), and
         // what it calls checks at its own entry. An inlined function only spends its unit.

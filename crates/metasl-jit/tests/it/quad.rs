@@ -597,3 +597,33 @@ fn quad_kernels_are_bounded_by_the_budget() {
         "{r:?}"
     );
 }
+
+/// A quad kernel past the inline budget (a helper inlined at thousands of call sites) is not built as one
+/// huge function: its entry runs the lanes through the single-point entry, which calls the helper out
+/// of line; the results are the same.
+#[test]
+fn a_quad_kernel_past_the_inline_budget_runs_lane_after_lane() {
+    let mut src = String::from(
+        "float step_of(float x, int k) { float s = x; for (int i = 0; i < k; i++) { s = s * 0.5 + 1.0; } return s; }\n\
+         float many(float x) {\n  float acc = 0.0;\n",
+    );
+    for k in 0..3000 {
+        src += &format!("  acc += step_of(x, {});\n", k % 5);
+    }
+    src += "  return acc;\n}\n";
+    let unit = Engine::new(EngineConfig::default())
+        .expect("engine")
+        .compile(&src, "many.msl")
+        .expect("compiles");
+    let lanes = four(|j| vec![Value::Float([0.5, -1.0, 3.0, 10.0][j])]);
+    let quad = unit
+        .call_quad("many", four(|j| &lanes[j][..]), &QuadState::new())
+        .expect("quad call");
+    for j in 0..4 {
+        assert_eq!(
+            quad[j],
+            unit.call("many", &lanes[j]).expect("single"),
+            "lane {j}"
+        );
+    }
+}

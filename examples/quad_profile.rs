@@ -8,6 +8,11 @@ use std::time::Instant;
 fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "phong".into());
     let (src, shader, var) = match which.as_str() {
+        "tiles" => (
+            include_str!("../benches/shaders/tiles.msl"),
+            "Bench_tiles",
+            StateVar::TextureCoordinate,
+        ),
         "marble" => (
             include_str!("../benches/shaders/marble.msl"),
             "Bench_marble",
@@ -43,7 +48,11 @@ fn main() {
     let t = Instant::now();
     for _ in 0..rounds {
         for p in &pts {
-            st.set_float3(var, *p);
+            if var == StateVar::TextureCoordinate {
+                st.set_texture_coordinate(0, [p[0], p[1], 0.0, 0.0]);
+            } else {
+                st.set_float3(var, *p);
+            }
             single.shade(&st).expect("shade");
             let mut o = [0.0f32; 4];
             single.read_output(out1, &mut o);
@@ -54,7 +63,13 @@ fn main() {
     let t = Instant::now();
     for _ in 0..rounds {
         for (i, p) in pts.iter().enumerate() {
-            batch.set_floats(i, var, p).expect("point");
+            if var == StateVar::TextureCoordinate {
+                batch
+                    .set_texture_coordinate(i, 0, [p[0], p[1], 0.0, 0.0])
+                    .expect("point");
+            } else {
+                batch.set_floats(i, var, p).expect("point");
+            }
         }
         quad.shade_batch(&batch, &[out4], &mut out).expect("batch");
         std::hint::black_box(&out);
@@ -73,7 +88,14 @@ fn main() {
             w,
             h,
             &[out4],
-            |x, y, lane, q| q.set_floats(lane, var, &[x as f32 / 256.0, y as f32 / 256.0, 0.3]),
+            |x, y, lane, q| {
+                let (u, v) = (x as f32 / 256.0, y as f32 / 256.0);
+                if var == StateVar::TextureCoordinate {
+                    q.set_texture_coordinate(lane, 0, [u, v, 0.0, 0.0])
+                } else {
+                    q.set_floats(lane, var, &[u, v, 0.3])
+                }
+            },
             &mut img,
         )
         .expect("image");

@@ -154,6 +154,7 @@ impl QuadState {
 
     /// Sets texture coordinate `space` of lane `lane` (a `float4`; `space` below the number of texture
     /// spaces, [`metasl_ir::MAX_TEXTURE_SPACES`]).
+    #[inline]
     pub fn set_texture_coordinate(
         &mut self,
         lane: usize,
@@ -164,11 +165,10 @@ impl QuadState {
             return Err(bad_lane(lane));
         }
         let layout = state_layout_cached();
-        let base = layout.offsets[StateVar::TextureCoordinate.index()] as usize + 16 * space;
-        let q = self.values.bytes_mut();
+        let word = layout.offsets[StateVar::TextureCoordinate.index()] as usize / 4 + 4 * space;
+        let q: &mut [f32] = bytemuck::cast_slice_mut(&mut self.values.0);
         for (k, value) in uv.iter().enumerate() {
-            let at = QUAD * (base + 4 * k) + 4 * lane;
-            q[at..at + 4].copy_from_slice(&value.to_le_bytes());
+            q[QUAD * (word + k) + lane] = *value;
         }
         Ok(())
     }
@@ -184,6 +184,7 @@ impl QuadState {
 
 /// Per state variable: where its float lanes start in the single-point state block and how many there
 /// are (`None` for variables that are not floats), computed once: hosts set state per point.
+#[inline]
 fn float_places() -> &'static [Option<(usize, usize)>] {
     static PLACES: std::sync::OnceLock<Vec<Option<(usize, usize)>>> = std::sync::OnceLock::new();
     PLACES.get_or_init(|| {
@@ -204,6 +205,7 @@ fn float_places() -> &'static [Option<(usize, usize)>] {
     })
 }
 
+#[inline]
 fn state_layout_cached() -> &'static metasl_codegen::layout::BlockLayout {
     static LAYOUT: std::sync::OnceLock<metasl_codegen::layout::BlockLayout> =
         std::sync::OnceLock::new();
@@ -359,6 +361,7 @@ impl StateBatch {
     }
 
     /// Sets texture coordinate `space` of point `point`.
+    #[inline]
     pub fn set_texture_coordinate(
         &mut self,
         point: usize,
@@ -485,16 +488,26 @@ impl Instance {
         out: &mut [f32],
     ) -> Result<(), CallError> {
         let stride = self.check_outputs("shade_batch", Some(batch.len()), outputs, out)?;
+        // Where each output's floats start in the quad block (checked above to be this shader's).
+        let places: Vec<(usize, usize)> = outputs
+            .iter()
+            .filter_map(|o| self.output_place(*o))
+            .map(|(offset, lanes)| (offset / 4, lanes))
+            .collect();
         for (q, quad) in batch.quads().iter().enumerate() {
             self.shade_quad(quad)?;
-            for j in 0..QUAD {
-                let point = q * QUAD + j;
-                if point >= batch.len() {
-                    break;
-                }
-                let mut at = point * stride;
-                for o in outputs {
-                    at += self.read_quad_output(*o, j, &mut out[at..at + o.lanes()]);
+            let Some(block) = self.quad_block() else {
+                continue;
+            };
+            let floats: &[f32] = bytemuck::cast_slice(&block.0);
+            let lanes_here = (batch.len() - q * QUAD).min(QUAD);
+            for j in 0..lanes_here {
+                let mut at = (q * QUAD + j) * stride;
+                for &(word, lanes) in &places {
+                    for k in 0..lanes {
+                        out[at + k] = floats.get(QUAD * (word + k) + j).copied().unwrap_or(0.0);
+                    }
+                    at += lanes;
                 }
             }
         }

@@ -1,4 +1,4 @@
-//! Lowering of validated IR to Cranelift IR: single-point entry points.
+//! Lowering of validated IR to Cranelift IR: single-point entry points and quad kernels.
 //!
 //! Every IR function (global function, shader method, constant initialiser, input default) becomes one
 //! exported entry `extern "C" fn(*mut CallContext) -> u32` (status). Arguments and results travel in the
@@ -65,11 +65,15 @@
 //! - `place`: places (`read_loc`/`write_loc`), fields and indices, bounds checks;
 //! - `call`: inlined and out-of-line calls of IR functions, calls through the runtime table;
 //! - `arith`: operators, comparisons, conversions, guarded integer division, float helpers;
-//! - `builtin`: the builtin dispatch and one file per family (math, geometry, colour, BSDF, texture).
+//! - `builtin`: the builtin dispatch and one file per family (math, geometry, colour, BSDF, texture),
+//!   and which builtins run at four lanes in quad kernels;
+//! - `quad`: what differs at [`Width::X4`] (quad kernels: [`lower_quad_entry`]): registers and memory in
+//!   four lanes, masked control flow, per-lane element access, lane-difference derivatives;
+//! - `uniform`: which values of a quad kernel every executing lane agrees on.
 //!
 //! Single-point `ddx`/`ddy` need no rules here: an `Expr::Derivative` lowers its single-point form,
 //! which sema built from ordinary nodes and `Expr::StateDifferential` reads of the
-//! `state_dx`/`state_dy` blocks.
+//! `state_dx`/`state_dy` blocks; a quad kernel lowers its argument and takes the lane differences.
 
 mod arith;
 mod builtin;

@@ -17,8 +17,8 @@
 //!   lane is in it; `break`, `continue` and `return` take their lanes out of `exec` (into the loop's break
 //!   and continue masks; a returning lane simply stops), and the lanes that go on after a statement are
 //!   the union of those that reached its end. Writes keep the old value in lanes that are not executing
-//!   where a lane could still read it (`control`), so lanes that are off compute values nobody sees;
-//!   conditions every executing lane agrees on stay real branches (`super::uniform`).
+//!   where a lane could still read it (`Lower::def_lane_var`), so lanes that are off compute values
+//!   nobody sees; conditions every executing lane agrees on stay real branches (`super::uniform`).
 //! - **Lanes one at a time.** What has no vector form (integer division, shifts by a per-lane count,
 //!   indexing with a per-lane index, the runtime's texture, spectrum and BSDF services, the builtins that
 //!   are not yet lowered at four lanes) is done for each lane in turn with the single-point lowering of the

@@ -627,3 +627,52 @@ fn a_quad_kernel_past_the_inline_budget_runs_lane_after_lane() {
         );
     }
 }
+
+/// Control flow every lane agrees on stays real branches in a quad kernel (no masks, no blends), and
+/// divergent control flow is masked: the listings say so.
+#[test]
+fn uniform_control_flow_is_not_masked() {
+    let src = "float uniform_loop(float x) {\n\
+                   float s = 0.0;\n\
+                   for (int i = 0; i < 8; i++) { if (i == 3) { continue; } s += x * float(i); }\n\
+                   return s;\n\
+               }\n\
+               float divergent(float x) {\n\
+                   float s = 0.0;\n\
+                   if (x > 0.5) { s = x * 2.0; }\n\
+                   return s;\n\
+               }\n";
+    let unit = Engine::new(EngineConfig::default())
+        .expect("engine")
+        .compile(src, "shape.msl")
+        .expect("compiles");
+    let uniform = unit.disassemble_quad("uniform_loop").expect("listing");
+    assert!(uniform.contains("f32x4"), "{uniform}");
+    assert!(
+        !uniform.contains("bitselect"),
+        "no blends in uniform code:\n{uniform}"
+    );
+    let divergent = unit.disassemble_quad("divergent").expect("listing");
+    assert!(
+        divergent.contains("bitselect"),
+        "the divergent write is blended:\n{divergent}"
+    );
+    assert!(
+        divergent.contains("vany_true"),
+        "a side no lane takes is skipped:\n{divergent}"
+    );
+    // And both compute what single-point calls compute.
+    for name in ["uniform_loop", "divergent"] {
+        let lanes = four(|j| vec![Value::Float([0.25, 0.75, -1.0, 2.0][j])]);
+        let quad = unit
+            .call_quad(name, four(|j| &lanes[j][..]), &QuadState::new())
+            .expect("quad call");
+        for j in 0..4 {
+            assert_eq!(
+                quad[j],
+                unit.call(name, &lanes[j]).expect("single"),
+                "{name} lane {j}"
+            );
+        }
+    }
+}

@@ -310,7 +310,9 @@ impl Unit {
 }
 
 /// The state of N shading points for [`Instance::shade_batch`], kept as quads (structure of arrays):
-/// point `p` is lane `p % 4` of quad `p / 4`.
+/// point `p` is lane `p % 4` of quad `p / 4`. Every point holds the whole state block three times
+/// (values, d/dx, d/dy), as a [`StateBlock`] does: for very large point sets, shade batches of a few
+/// thousand points in turn rather than one batch of all of them.
 #[derive(Clone, Default)]
 pub struct StateBatch {
     quads: Vec<QuadState>,

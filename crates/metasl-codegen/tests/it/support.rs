@@ -151,66 +151,25 @@ pub fn bit_sweep(lo: f32, hi: f32, stride: u32) -> Vec<f32> {
 
 // ---- libm: the precise-mode imports and their references ----
 
-#[link(name = "m")]
-unsafe extern "C" {
-    fn sinf(x: f32) -> f32;
-    fn cosf(x: f32) -> f32;
-    fn tanf(x: f32) -> f32;
-    fn asinf(x: f32) -> f32;
-    fn acosf(x: f32) -> f32;
-    fn atanf(x: f32) -> f32;
-    fn atan2f(y: f32, x: f32) -> f32;
-    fn expf(x: f32) -> f32;
-    fn exp2f(x: f32) -> f32;
-    fn logf(x: f32) -> f32;
-    fn log2f(x: f32) -> f32;
-    fn log10f(x: f32) -> f32;
-    fn powf(x: f32, y: f32) -> f32;
-    fn fmodf(x: f32, y: f32) -> f32;
-}
-
-/// The libm addresses, as the runtime's `math_symbols()` would hand them over.
+/// The libm addresses of the precise-mode imports, from the runtime's `math_symbols()` (what a host
+/// hands the JIT).
 pub fn symbols() -> Vec<(&'static str, *const u8)> {
-    let addrs: [*const u8; 14] = [
-        sinf as *const u8,
-        cosf as *const u8,
-        tanf as *const u8,
-        asinf as *const u8,
-        acosf as *const u8,
-        atanf as *const u8,
-        atan2f as *const u8,
-        expf as *const u8,
-        exp2f as *const u8,
-        logf as *const u8,
-        log2f as *const u8,
-        log10f as *const u8,
-        powf as *const u8,
-        fmodf as *const u8,
-    ];
-    LIBM_SYMBOLS.iter().map(|s| s.name).zip(addrs).collect()
+    LIBM_SYMBOLS
+        .iter()
+        .map(|s| {
+            let address = metasl_runtime::math_symbol(s.name)
+                .unwrap_or_else(|| panic!("the runtime has no `{}`", s.name));
+            (s.name, address.cast::<u8>())
+        })
+        .collect()
 }
 
-/// `f(x[, y])` by a direct libm call (`atan2f(x, y)`: the first argument is `y` in C's order).
+/// `f(x[, y])` by a direct libm call through the runtime (`atan2f(x, y)`: the first argument is `y` in
+/// C's order).
 pub fn direct(f: PreciseFn, x: f32, y: f32) -> f32 {
-    // SAFETY: plain libm functions on f32 values; no pointers, no preconditions.
-    unsafe {
-        match f {
-            PreciseFn::Sin => sinf(x),
-            PreciseFn::Cos => cosf(x),
-            PreciseFn::Tan => tanf(x),
-            PreciseFn::Asin => asinf(x),
-            PreciseFn::Acos => acosf(x),
-            PreciseFn::Atan => atanf(x),
-            PreciseFn::Atan2 => atan2f(x, y),
-            PreciseFn::Exp => expf(x),
-            PreciseFn::Exp2 => exp2f(x),
-            PreciseFn::Log => logf(x),
-            PreciseFn::Log2 => log2f(x),
-            PreciseFn::Log10 => log10f(x),
-            PreciseFn::Pow => powf(x, y),
-            PreciseFn::Fmod => fmodf(x, y),
-        }
-    }
+    let args = [x, y];
+    metasl_runtime::call_math(f.symbol().name, &args[..f.symbol().arity])
+        .unwrap_or_else(|| panic!("the runtime has no `{}`", f.symbol().name))
 }
 
 /// The `f64` std function: the accuracy reference (correctly rounded after `as f32` except

@@ -16,7 +16,8 @@
 //! * `api/*`: the embedding API's per-call cost on an (almost) empty shader and an identity global
 //!   function, so shading work can be told apart from call overhead.
 //! * `per_point/<shader>/{quad_precise,quad_fast}`: the same points through the quad kernel
-//!   (`Instance::shade_batch` over a `StateBatch` the loop fills), and
+//!   (`Instance::shade_batch` over a `StateBatch` the loop fills from per-variable arrays with the bulk
+//!   setters `set_floats_all` / `set_texture_coordinates`), and
 //!   `native_runtime_inputs_host_features`: the native loop compiled for the host's SSE4.1/AVX2/FMA
 //!   (the native functions are `#[inline(always)]` so the feature-enabled loop compiles them too).
 //! * `image/*`: `Instance::shade_image` on a 256 x 128 image on one thread and on all cores (marble), and
@@ -120,8 +121,8 @@ struct Shader<F> {
     shader: &'static str,
     outputs: Outputs,
     set_state: fn(&mut StateBlock, &Point),
-    /// The same state as `set_state`, for point `i` of a batch (quad kernels).
-    set_batch: fn(&mut StateBatch, usize, &Point),
+    /// The same state as `set_state`, for every point of a batch at once (quad kernels).
+    fill_batch: fn(&mut StateBatch, &SoaPoints),
     native: F,
     precise_tol: Tol,
     fast_tol: Tol,
@@ -278,6 +279,7 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         });
     }
     let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
+    let soa = SoaPoints::new(&pts);
     for (label, inst, _) in &mut quads {
         let handles = output_handles(inst, s.outputs);
         let mut batch = StateBatch::new(pts.len());
@@ -287,9 +289,9 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
                 jit_batch(
                     inst,
                     &mut batch,
-                    s.set_batch,
+                    s.fill_batch,
                     &handles,
-                    black_box(&pts[..]),
+                    black_box(&soa),
                     &mut out,
                 );
                 black_box(&out);
@@ -321,18 +323,17 @@ fn per_point<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
 }
 
 /// Shades all points through the quad kernel ([`Instance::shade_batch`]): the batch is filled with the
-/// points' state, as the single-point loop writes each point's state, then shaded.
+/// points' state from its arrays (the bulk setters), as the single-point loop writes each point's
+/// state, then shaded.
 fn jit_batch(
     inst: &mut Instance,
     batch: &mut StateBatch,
-    set: fn(&mut StateBatch, usize, &Point),
+    fill: fn(&mut StateBatch, &SoaPoints),
     outputs: &[FloatOutput],
-    pts: &[Point],
+    pts: &SoaPoints,
     out: &mut [f32],
 ) {
-    for (i, p) in pts.iter().enumerate() {
-        set(batch, i, p);
-    }
+    fill(batch, pts);
     inst.shade_batch(batch, outputs, out).expect("shade_batch");
 }
 
@@ -349,7 +350,14 @@ fn check_batch<F: Fn(&Point) -> [f32; 8]>(
     let handles = output_handles(inst, s.outputs);
     let mut batch = StateBatch::new(pts.len());
     let mut out = vec![0.0f32; pts.len() * lanes];
-    jit_batch(inst, &mut batch, s.set_batch, &handles, pts, &mut out);
+    jit_batch(
+        inst,
+        &mut batch,
+        s.fill_batch,
+        &handles,
+        &SoaPoints::new(pts),
+        &mut out,
+    );
     let mut max_diff = 0.0f32;
     for (i, p) in pts.iter().enumerate() {
         let d = agree(s, &out[i * lanes..(i + 1) * lanes], i, p, tol, mode);
@@ -421,6 +429,7 @@ fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
         .collect();
     let lanes: usize = s.outputs.iter().map(|o| o.1).sum();
     let mut batch = StateBatch::new(pts.len());
+    let soa = SoaPoints::new(pts);
     let mut out = vec![0.0f32; pts.len() * lanes];
     let host = native_host_loop(native_dynamic, &pts[..1]).is_some();
     let mut st = StateBlock::new();
@@ -439,9 +448,9 @@ fn interleaved_ratios<F: Fn(&Point) -> [f32; 8], D: Fn(&Point) -> [f32; 8]>(
                 jit_batch(
                     inst,
                     &mut batch,
-                    s.set_batch,
+                    s.fill_batch,
                     &quad_handles[k],
-                    black_box(pts),
+                    black_box(&soa),
                     &mut out,
                 );
                 black_box(&out);
@@ -541,7 +550,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_phong",
             outputs: colour,
             set_state: phong_state,
-            set_batch: phong_batch,
+            fill_batch: phong_batch,
             native: |p: &Point| pad(phong_native(&PHONG, p)),
             precise_tol: Tol {
                 abs: 1e-5,
@@ -562,7 +571,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_marble",
             outputs: colour,
             set_state: marble_state,
-            set_batch: marble_batch,
+            fill_batch: marble_batch,
             native: |p: &Point| pad(marble_native(&MARBLE, p)),
             precise_tol: Tol {
                 abs: 1e-5,
@@ -583,7 +592,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_tiles",
             outputs: colour,
             set_state: tiles_state,
-            set_batch: tiles_batch,
+            fill_batch: tiles_batch,
             native: |p: &Point| pad(tiles_native(&TILES, p)),
             precise_tol: Tol {
                 abs: 1e-6,
@@ -604,7 +613,7 @@ fn bench_per_point(c: &mut Criterion) {
             shader: "Bench_bsdf_select",
             outputs: &[("selection", 4), ("sums", 2)],
             set_state: bsdf_state,
-            set_batch: bsdf_batch,
+            fill_batch: bsdf_batch,
             native: |p: &Point| pad(bsdf_native(&BSDF, p)),
             precise_tol: Tol {
                 abs: 1e-5,

@@ -1,5 +1,7 @@
-//! Times single-point shading against batched quad shading of one benchmark shader (for profiling
-//! the quad path with `perf`): `cargo run --release --example quad_profile -- [phong|marble|tiles]`.
+//! Times single-point shading against batched quad shading of one benchmark shader (minimum of
+//! interleaved rounds), for profiling the quad path with `perf`: `cargo run --release --example quad_profile -- [phong|marble|tiles]
+//! [quad] [precise]` (`quad`: only the batched loop, for a profile of it alone; `precise`: precise math,
+//! fast otherwise).
 
 use metasl::jit::StateVar;
 use metasl::{Engine, EngineConfig, MathMode, StateBatch, StateBlock};
@@ -7,6 +9,8 @@ use std::time::Instant;
 
 fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "phong".into());
+    let flag = |name: &str| std::env::args().skip(2).any(|a| a == name);
+    let quad_only = flag("quad");
     let (src, shader, var) = match which.as_str() {
         "tiles" => (
             include_str!("../benches/shaders/tiles.msl"),
@@ -25,7 +29,11 @@ fn main() {
         ),
     };
     let engine = Engine::new(EngineConfig {
-        math: MathMode::Fast,
+        math: if flag("precise") {
+            MathMode::Precise
+        } else {
+            MathMode::Fast
+        },
         ..Default::default()
     })
     .expect("engine");
@@ -44,41 +52,47 @@ fn main() {
     let mut st = StateBlock::new();
     let mut batch = StateBatch::new(n);
     let mut out = vec![0.0f32; 4 * n];
-    let rounds = 20_000;
-    let t = Instant::now();
+    // The host's points as arrays, one per state variable, for the bulk setters.
+    let uvs: Vec<[f32; 4]> = pts.iter().map(|p| [p[0], p[1], 0.0, 0.0]).collect();
+    let floats: Vec<f32> = pts.iter().flatten().copied().collect();
+    // Rounds of the two loops interleaved, the minimum of each kept (the VM's noise only adds time).
+    let rounds = if quad_only { 20_000 } else { 4_000 };
+    let (mut single_best, mut quad_best) = (f64::MAX, f64::MAX);
     for _ in 0..rounds {
-        for p in &pts {
-            if var == StateVar::TextureCoordinate {
-                st.set_texture_coordinate(0, [p[0], p[1], 0.0, 0.0]);
-            } else {
-                st.set_float3(var, *p);
+        if !quad_only {
+            let t = Instant::now();
+            for p in &pts {
+                if var == StateVar::TextureCoordinate {
+                    st.set_texture_coordinate(0, [p[0], p[1], 0.0, 0.0]);
+                } else {
+                    st.set_float3(var, *p);
+                }
+                single.shade(&st).expect("shade");
+                let mut o = [0.0f32; 4];
+                single.read_output(out1, &mut o);
+                std::hint::black_box(o);
             }
-            single.shade(&st).expect("shade");
-            let mut o = [0.0f32; 4];
-            single.read_output(out1, &mut o);
-            std::hint::black_box(o);
+            single_best = single_best.min(t.elapsed().as_secs_f64());
         }
-    }
-    let single_ns = t.elapsed().as_secs_f64() * 1e9 / (rounds * n) as f64;
-    let t = Instant::now();
-    for _ in 0..rounds {
-        for (i, p) in pts.iter().enumerate() {
-            if var == StateVar::TextureCoordinate {
-                batch
-                    .set_texture_coordinate(i, 0, [p[0], p[1], 0.0, 0.0])
-                    .expect("point");
-            } else {
-                batch.set_floats(i, var, p).expect("point");
-            }
+        let t = Instant::now();
+        if var == StateVar::TextureCoordinate {
+            batch.set_texture_coordinates(0, &uvs).expect("points");
+        } else {
+            batch.set_floats_all(var, &floats).expect("points");
         }
         quad.shade_batch(&batch, &[out4], &mut out).expect("batch");
         std::hint::black_box(&out);
+        quad_best = quad_best.min(t.elapsed().as_secs_f64());
     }
-    let quad_ns = t.elapsed().as_secs_f64() * 1e9 / (rounds * n) as f64;
+    let single_ns = single_best * 1e9 / n as f64;
+    let quad_ns = quad_best * 1e9 / n as f64;
     println!(
         "{which}: single {single_ns:.1} ns/pt, quad {quad_ns:.1} ns/pt ({:.2}x)",
         quad_ns / single_ns
     );
+    if quad_only {
+        return;
+    }
     // An image on all cores against one (RAYON_NUM_THREADS decides "all").
     let (w, h) = (256, 128);
     let mut img = vec![0.0f32; w * h * 4];

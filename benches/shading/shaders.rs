@@ -26,6 +26,26 @@ pub(crate) struct Point {
     pub(crate) uv: [f32; 4],
 }
 
+/// The points' state as a renderer's batch holds it, one array per state variable (structure of
+/// arrays), for [`StateBatch`]'s bulk setters.
+pub(crate) struct SoaPoints {
+    pub(crate) normal: Vec<f32>,
+    pub(crate) direction: Vec<f32>,
+    pub(crate) position: Vec<f32>,
+    pub(crate) uv: Vec<[f32; 4]>,
+}
+
+impl SoaPoints {
+    pub(crate) fn new(pts: &[Point]) -> SoaPoints {
+        SoaPoints {
+            normal: pts.iter().flat_map(|p| p.normal).collect(),
+            direction: pts.iter().flat_map(|p| p.direction).collect(),
+            position: pts.iter().flat_map(|p| p.position).collect(),
+            uv: pts.iter().map(|p| p.uv).collect(),
+        }
+    }
+}
+
 /// A deterministic, irregular set of points: normals over the upper hemisphere (not unit length, so
 /// `normalize` does work), view directions towards the surface, positions in a cube, coordinates in
 /// the unit square jittered off the pattern edges.
@@ -161,10 +181,11 @@ pub(crate) fn phong_state(st: &mut StateBlock, p: &Point) {
     st.set_float3(StateVar::Direction, p.direction);
 }
 
-pub(crate) fn phong_batch(b: &mut StateBatch, i: usize, p: &Point) {
-    b.set_floats(i, StateVar::Normal, &p.normal).expect("point");
-    b.set_floats(i, StateVar::Direction, &p.direction)
-        .expect("point");
+pub(crate) fn phong_batch(b: &mut StateBatch, p: &SoaPoints) {
+    b.set_floats_all(StateVar::Normal, &p.normal)
+        .expect("points");
+    b.set_floats_all(StateVar::Direction, &p.direction)
+        .expect("points");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -254,9 +275,9 @@ pub(crate) fn marble_state(st: &mut StateBlock, p: &Point) {
     st.set_float3(StateVar::Position, p.position);
 }
 
-pub(crate) fn marble_batch(b: &mut StateBatch, i: usize, p: &Point) {
-    b.set_floats(i, StateVar::Position, &p.position)
-        .expect("point");
+pub(crate) fn marble_batch(b: &mut StateBatch, p: &SoaPoints) {
+    b.set_floats_all(StateVar::Position, &p.position)
+        .expect("points");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -332,8 +353,8 @@ pub(crate) fn tiles_state(st: &mut StateBlock, p: &Point) {
     st.set_texture_coordinate(0, p.uv);
 }
 
-pub(crate) fn tiles_batch(b: &mut StateBatch, i: usize, p: &Point) {
-    b.set_texture_coordinate(i, 0, p.uv).expect("point");
+pub(crate) fn tiles_batch(b: &mut StateBatch, p: &SoaPoints) {
+    b.set_texture_coordinates(0, &p.uv).expect("points");
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -482,9 +503,9 @@ pub(crate) fn bsdf_state(st: &mut StateBlock, p: &Point) {
     st.set_texture_coordinate(0, p.uv);
 }
 
-pub(crate) fn bsdf_batch(b: &mut StateBatch, i: usize, p: &Point) {
-    phong_batch(b, i, p);
-    b.set_texture_coordinate(i, 0, p.uv).expect("point");
+pub(crate) fn bsdf_batch(b: &mut StateBatch, p: &SoaPoints) {
+    phong_batch(b, p);
+    b.set_texture_coordinates(0, &p.uv).expect("points");
 }
 
 // ---------------------------------------------------------------------------------------------------

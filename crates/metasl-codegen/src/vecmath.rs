@@ -119,6 +119,48 @@ pub fn emit<M: Module>(
     })
 }
 
+/// The largest `|n|` [`powi`] takes: at most ten `f64` roundings (five squarings, five products).
+pub const POWI_MAX: i32 = 32;
+
+/// `pow(x, n)` for an exponent `n` known at compile time to be an integer with `1 <= |n| <=`
+/// [`POWI_MAX`], as four lanes: `x^|n|` by squaring and multiplying in `f64` (and `1 / x^|n|` for
+/// `n < 0`), rounded to `f32` once. Each `f64` rounding adds at most 2^-53 relative error, so the
+/// result is within 0.5 ulp of `f32` plus 2^-49 relative of the exact value: correctly rounded unless
+/// the exact value lies that close to a rounding boundary, within 1 ulp always. C99's special values
+/// come out of the arithmetic itself: `±0`, `±inf` and negative bases signed by the parity of `n`,
+/// NaN staying NaN; overflow and underflow in `f64` happen only where the `f32` result is `inf` or 0
+/// (the powers are monotonic in the squarings). `None` when `n` is out of range or `e` is scalar.
+pub fn powi(e: &mut Emit, x: Value, n: i32) -> Option<Value> {
+    if e.width != Width::X4 || n == 0 || n.unsigned_abs() > POWI_MAX as u32 {
+        return None;
+    }
+    Some(per_half(e, &[x], |e, h| {
+        let mut base = h[0];
+        let mut acc: Option<Value> = None;
+        let mut k = n.unsigned_abs();
+        loop {
+            if k & 1 == 1 {
+                acc = Some(match acc {
+                    None => base,
+                    Some(a) => e.b.ins().fmul(a, base),
+                });
+            }
+            k >>= 1;
+            if k == 0 {
+                break;
+            }
+            base = e.b.ins().fmul(base, base);
+        }
+        let p = acc.expect("n != 0");
+        if n < 0 {
+            let one = dconst(e, 1.0);
+            e.b.ins().fdiv(one, p)
+        } else {
+            p
+        }
+    }))
+}
+
 // ---- constants ---------------------------------------------------------------------------------
 
 /// 1.5·2^52: adding it to `|v| < 2^51` rounds `v` to an integer (ties to even) and leaves that
@@ -272,7 +314,7 @@ fn dconst_bits(e: &mut Emit, ty: Type, bits: u64) -> Value {
     let bytes: Vec<u8> = std::iter::repeat_n(bits.to_le_bytes(), 2)
         .flatten()
         .collect();
-    let c = e.b.func.dfg.constants.insert(ConstantData::from(bytes));
+    let c = crate::width::unshared_constant(e.b, bytes);
     e.b.ins().vconst(ty, c)
 }
 
@@ -562,8 +604,16 @@ fn pow(e: &mut Emit, x: Value, y: Value) -> Value {
     });
 
     // For x > 0 finite and y finite the core is already right (x = 1 and y = 0 give exactly
-    // 1), and such vectors skip the special cases, which are a third of the code.
+    // 1), and such vectors skip the special cases, which are a third of the code. So do lanes
+    // with x = +0 and y > 0 (result +0), patched here: `pow(saturate(c), n)` has them wherever
+    // `c <= 0`, which in shading is most quads.
+    let xbits = e.to_bits(x);
+    let x_plus_zero = e.icmp_const(IntCC::Equal, xbits, 0);
+    let r = e.select_const(x_plus_zero, 0.0, r);
     let x_pos = e.fcmp_const(FloatCmp::Gt, x, 0.0);
+    let y_pos = e.fcmp_const(FloatCmp::Gt, y, 0.0);
+    let zero_base = e.mask_and(x_plus_zero, y_pos);
+    let x_pos = e.mask_or(x_pos, zero_base);
     let x_fin = e.fcmp_const(FloatCmp::Lt, x, f32::INFINITY);
     let ay = e.abs(y);
     let y_fin = e.fcmp_const(FloatCmp::Lt, ay, f32::INFINITY);

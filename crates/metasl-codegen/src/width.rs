@@ -119,6 +119,22 @@ const ABS_MASK: i32 = i32::MAX; // 0x7fff_ffff
 /// 2^23: from here on every f32 is an integer.
 const TWO_POW_23: f32 = 8_388_608.0;
 
+/// A constant-pool entry of its own for one `vconst`, even when the pool already holds the same bytes.
+///
+/// x64 never folds a `vconst` into its user's memory operand, and GVN merges `vconst`s of the same
+/// handle into one value, which then stays in a register across the whole kernel: in a quad kernel
+/// with three `pow`s, most of the spills were such constants (stored to the stack once, reloaded at
+/// every use). A handle per use keeps each constant a separate load right before its one use.
+pub(crate) fn unshared_constant(
+    b: &mut FunctionBuilder<'_>,
+    bytes: Vec<u8>,
+) -> cranelift_codegen::ir::Constant {
+    let pool = &mut b.func.dfg.constants;
+    let handle = cranelift_codegen::ir::Constant::from_u32(pool.len() as u32);
+    pool.set(handle, ConstantData::from(bytes));
+    handle
+}
+
 /// A [`FunctionBuilder`] positioned in a block, plus the width and target features to emit at.
 ///
 /// All value-producing helpers take operands of `width.float_ty()` (floats) or
@@ -164,12 +180,11 @@ impl<'a, 'b> Emit<'a, 'b> {
         let bytes: Vec<u8> = std::iter::repeat_n(bits.to_le_bytes(), 4)
             .flatten()
             .collect();
-        self.b.func.dfg.constants.insert(ConstantData::from(bytes))
+        unshared_constant(self.b, bytes)
     }
 
     fn vconst_bits(&mut self, bits: u32) -> Value {
-        // A constant-pool load; x64 can fold it into the consuming instruction's memory operand,
-        // which beats iconst + movd + pshufd.
+        // A constant-pool load (beats iconst + movd + pshufd), one per use: see `unshared_constant`.
         let c = self.pool_splat(bits);
         self.b.ins().vconst(types::F32X4, c)
     }

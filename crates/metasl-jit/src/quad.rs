@@ -374,6 +374,66 @@ impl StateBatch {
         self.quads[point / QUAD].set_texture_coordinate(point % QUAD, space, uv)
     }
 
+    /// Sets the float lanes of state variable `v` (a `float`, `float2`, `float3` or `Color` variable) of
+    /// every point at once, from a structure-of-arrays source: `values` holds `n` floats per point, point
+    /// `i`'s at `n * i..n * (i + 1)`, where `n` is the variable's number of floats (so `values.len()` is
+    /// `n * len()`; anything else is an error and changes nothing).
+    pub fn set_floats_all(&mut self, v: StateVar, values: &[f32]) -> Result<(), CallError> {
+        let Some(&(base, n)) = float_places().get(v.index()).and_then(Option::as_ref) else {
+            return Err(CallError::BadArguments {
+                name: v.name().into(),
+                why: "not a float state variable".into(),
+            });
+        };
+        self.fill(v.name(), base / 4, n, values)
+    }
+
+    /// Sets texture coordinate `space` of every point at once: `uv[i]` for point `i` (`uv.len()` must be
+    /// `len()`).
+    pub fn set_texture_coordinates(
+        &mut self,
+        space: usize,
+        uv: &[[f32; 4]],
+    ) -> Result<(), CallError> {
+        if space >= metasl_ir::MAX_TEXTURE_SPACES as usize {
+            return Err(CallError::BadArguments {
+                name: "texture_coordinate".into(),
+                why: format!(
+                    "texture space {space} (there are {})",
+                    metasl_ir::MAX_TEXTURE_SPACES
+                ),
+            });
+        }
+        let layout = state_layout_cached();
+        let word = layout.offsets[StateVar::TextureCoordinate.index()] as usize / 4 + 4 * space;
+        self.fill("texture_coordinate", word, 4, uv.as_flattened())
+    }
+
+    /// Writes `n` floats per point from `values` to the `n` words from `word` of every point's state.
+    fn fill(&mut self, name: &str, word: usize, n: usize, values: &[f32]) -> Result<(), CallError> {
+        if Some(values.len()) != self.len.checked_mul(n) {
+            return Err(CallError::BadArguments {
+                name: name.into(),
+                why: format!(
+                    "{} values for {} points of {n} values each",
+                    values.len(),
+                    self.len
+                ),
+            });
+        }
+        for (quad, points) in self.quads.iter_mut().zip(values.chunks(QUAD * n)) {
+            // As floats: lane `j` of float `w` is float `4 * w + j` (the buffer is 8-byte aligned).
+            let q: &mut [f32] = bytemuck::cast_slice_mut(&mut quad.values.0);
+            let words = &mut q[QUAD * word..QUAD * (word + n)];
+            for (j, point) in points.chunks_exact(n).enumerate() {
+                for (k, &x) in point.iter().enumerate() {
+                    words[QUAD * k + j] = x;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The quads (the last one's lanes past [`StateBatch::len`] are unused).
     pub fn quads(&self) -> &[QuadState] {
         &self.quads

@@ -35,7 +35,16 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// chain; both are bounded by the front end, and the stack grows on demand so a small host thread
     /// stack suffices.
     pub(super) fn expr(&mut self, id: ExprId) -> Result<Val> {
-        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.expr_inner(id))
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+            if self.x4() {
+                if let Some(v) = self.quad_uniform_expr(id) {
+                    return v;
+                }
+            } else if self.uniform_leaves && self.is_uniform_leaf(id) {
+                return self.uniform_leaf(id);
+            }
+            self.expr_inner(id)
+        })
     }
 
     pub(super) fn expr_inner(&mut self, id: ExprId) -> Result<Val> {

@@ -529,6 +529,7 @@ fn lower_entry_at<M: Module>(
         next_params: None,
         region_depth: 0,
         var_depth: Vec::new(),
+        uniform_leaves: false,
     };
     if width == Width::X4 {
         let var = lw.b.declare_var(types::I32X4);
@@ -709,6 +710,9 @@ struct Lower<'a, 'b, 'c, M: Module> {
     /// Quad kernels: the region depth at which each local's variables were declared (see
     /// `Lower::def_lane_var`).
     var_depth: Vec<u32>,
+    /// Quad kernels: a uniform expression is being lowered at one lane (`Lower::quad_uniform_expr`);
+    /// its leaves are read at four lanes and lane 0 taken.
+    uniform_leaves: bool,
 }
 
 fn unsupported(what: &str) -> CodegenError {

@@ -14,6 +14,16 @@
 //! leaves it is taken by all executing lanes together; a `return` inside does not matter (the lanes that
 //! return stop, the others still agree). Uniform here means uniform among the executing lanes: lanes that
 //! are off may hold anything, which is why a uniform condition is read from an executing lane.
+//!
+//! Uniform values are also *computed* once, at one lane, where that saves work ([`ScalarForm`]): a
+//! uniform expression whose four-lane form would run something once per lane (integer division, the
+//! runtime's spectrum services, a builtin without a four-lane lowering) or, in precise mode, a
+//! transcendental (one libm call instead of the four-lane polynomial) is lowered at one point in scalar
+//! registers and broadcast where a varying value meets it; its result is then the single-point one bit
+//! for bit. The expression's leaves (variables read from memory or registers) are read at four lanes and
+//! lane 0 taken: inputs and literals are the same in every lane, and a uniform local is the same in
+//! every lane that executed its writes, which is every lane when all four execute where it is read
+//! (executing lanes only leave a function activation's uniform control flow, never rejoin it).
 
 use metasl_ir::{
     Arg, Builtin, Expr, ExprId, FunctionId, Module, Place, PlaceRoot, Projection, Stmt, VarRole,
@@ -30,6 +40,19 @@ pub(super) struct Uniformity {
     /// Loops (by the address of their statement) whose exits every executing lane takes together.
     loops: HashSet<usize>,
     memo: RefCell<Vec<Option<bool>>>,
+    /// Per expression: its [`ScalarForm`] (once asked).
+    scalar: RefCell<Vec<Option<ScalarForm>>>,
+}
+
+/// Whether, and how, a uniform expression can be computed once at one lane ([`Uniformity::scalar_form`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct ScalarForm {
+    /// Every node is pure and of a flat type of float, int and bool lanes; leaves are reads.
+    pub(super) ok: bool,
+    /// Its four-lane form would do something once per lane, or call a precise transcendental.
+    pub(super) gain: bool,
+    /// A leaf reads a local (lane 0 is right only where all four lanes execute).
+    pub(super) reads_locals: bool,
 }
 
 /// Per shader variable of `shader`: whether it is an input that is the same for every point.
@@ -65,6 +88,17 @@ fn reads_point_values(ir: &Module, f: FunctionId) -> bool {
     false
 }
 
+/// Whether `ty` is flat and made of float, int and bool lanes only (what one lane computes in scalar
+/// registers and a broadcast widens).
+fn scalar_lanes(ir: &Module, ty: &metasl_ir::Type) -> bool {
+    use crate::layout::LaneKind;
+    *ty != metasl_ir::Type::Void
+        && crate::layout::is_flat(ir, ty)
+        && crate::layout::flat_lanes(ir, ty)
+            .iter()
+            .all(|k| matches!(k, LaneKind::F32 | LaneKind::I32 | LaneKind::Bool))
+}
+
 fn loop_key(s: &Stmt) -> usize {
     s as *const Stmt as usize
 }
@@ -89,6 +123,7 @@ impl Uniformity {
             inputs,
             loops: HashSet::new(),
             memo: RefCell::new(vec![None; f.exprs.len()]),
+            scalar: RefCell::new(vec![None; f.exprs.len()]),
         };
         loop {
             let before = u.locals.clone();
@@ -138,6 +173,107 @@ impl Uniformity {
             *m = Some(u);
         }
         u
+    }
+
+    /// How `e` (a uniform expression) can be computed at one lane; `precise`: the math mode calls libm.
+    pub(super) fn scalar_form(&self, ir: &Module, e: ExprId, precise: bool) -> ScalarForm {
+        if let Some(s) = self.scalar.borrow().get(e.index()).copied().flatten() {
+            return s;
+        }
+        let s = self.scalar_form_of(ir, e, precise);
+        if let Some(m) = self.scalar.borrow_mut().get_mut(e.index()) {
+            *m = Some(s);
+        }
+        s
+    }
+
+    fn scalar_form_of(&self, ir: &Module, e: ExprId, precise: bool) -> ScalarForm {
+        let no = ScalarForm::default();
+        let f = ir.function(self.func);
+        let node = &f.exprs[e.index()];
+        if !self.expr(ir, e) || !scalar_lanes(ir, &node.ty) {
+            return no;
+        }
+        let leaf = |reads_locals: bool| ScalarForm {
+            ok: true,
+            gain: false,
+            reads_locals,
+        };
+        let non_flat = |x: &ExprId| !crate::layout::is_flat(ir, &f.exprs[x.index()].ty);
+        let (gain, operands) = match &node.kind {
+            Expr::Literal(_) => return leaf(false),
+            Expr::Load(p) => return leaf(matches!(p.root, PlaceRoot::Local(_))),
+            // Elements and fields of memory values are reads too.
+            Expr::Index { base, .. } | Expr::Field { base, .. } if non_flat(base) => {
+                return leaf(true);
+            }
+            Expr::ArrayLength { .. } => return leaf(true),
+            Expr::State(_)
+            | Expr::StateDifferential { .. }
+            | Expr::Derivative { .. }
+            | Expr::Call { .. }
+            | Expr::Assign { .. }
+            | Expr::IncDec { .. } => return no,
+            Expr::Builtin { func, args } => {
+                let mut vals = Vec::with_capacity(args.len());
+                for a in args {
+                    match a {
+                        Arg::Value(v) => vals.push(*v),
+                        Arg::Place(_) => return no,
+                    }
+                }
+                let tys: Vec<metasl_ir::Type> =
+                    vals.iter().map(|v| f.exprs[v.index()].ty.clone()).collect();
+                let transcendental = matches!(
+                    func,
+                    Builtin::Acos
+                        | Builtin::Asin
+                        | Builtin::Atan
+                        | Builtin::Atan2
+                        | Builtin::Cos
+                        | Builtin::Sin
+                        | Builtin::Tan
+                        | Builtin::Exp
+                        | Builtin::Exp2
+                        | Builtin::Log
+                        | Builtin::Log2
+                        | Builtin::Log10
+                        | Builtin::Pow
+                );
+                let gain =
+                    !super::builtin::runs_at_four_lanes(*func, &tys) || precise && transcendental;
+                (gain, vals)
+            }
+            Expr::Binary { op, lhs, rhs } => {
+                use metasl_ir::BinaryOp::*;
+                let ints = node.ty.is_int_based();
+                (
+                    ints && matches!(op, Div | Rem | Shl | Shr),
+                    vec![*lhs, *rhs],
+                )
+            }
+            Expr::Convert { arg } => {
+                let from = &f.exprs[arg.index()].ty;
+                let spectrum =
+                    (*from == metasl_ir::Type::Spectrum) != (node.ty == metasl_ir::Type::Spectrum);
+                (spectrum, vec![*arg])
+            }
+            other => (false, other.operands().into_iter().collect()),
+        };
+        let mut form = ScalarForm {
+            ok: true,
+            gain,
+            reads_locals: false,
+        };
+        for o in operands {
+            let s = self.scalar_form(ir, o, precise);
+            if !s.ok {
+                return no;
+            }
+            form.gain |= s.gain;
+            form.reads_locals |= s.reads_locals;
+        }
+        form
     }
 
     fn place(&self, ir: &Module, p: &Place) -> bool {

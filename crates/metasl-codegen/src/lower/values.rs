@@ -539,6 +539,11 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                     opcode: Opcode::Fneg,
                     arg,
                 } => self.f32_constant(arg).map(|c| -c),
+                // A scalar constant widened (a specialised input in a quad kernel).
+                InstructionData::Unary {
+                    opcode: Opcode::Splat,
+                    arg,
+                } => self.f32_constant(arg),
                 _ => None,
             };
         }

@@ -414,6 +414,36 @@ fn batches_equal_per_point_shading_and_check_their_shapes() {
             &out[i * 5..i * 5 + 5]
         );
     }
+    // The bulk setters fill the same batch from per-variable arrays.
+    let mut bulk = StateBatch::new(n);
+    let positions: Vec<f32> = (0..n).flat_map(point).collect();
+    bulk.set_floats_all(StateVar::Position, &positions)
+        .expect("points");
+    let mut bulk_out = vec![0.0f32; n * 5];
+    batched
+        .shade_batch(&bulk, &[result, level], &mut bulk_out)
+        .expect("shades");
+    assert_eq!(bulk_out, out);
+    assert!(
+        bulk.set_floats_all(StateVar::Position, &positions[1..])
+            .is_err()
+    );
+    assert!(bulk.set_floats_all(StateVar::RayType, &[0.0; 23]).is_err());
+    let uvs: Vec<[f32; 4]> = (0..n).map(|i| [i as f32, 0.5, 0.0, 1.0]).collect();
+    bulk.set_texture_coordinates(1, &uvs).expect("points");
+    for (i, uv) in uvs.iter().enumerate() {
+        let q = &bulk.quads()[i / 4];
+        let got = q
+            .point(i % 4)
+            .expect("lane")
+            .get(StateVar::TextureCoordinate);
+        let Value::Array(spaces) = got else {
+            panic!("texture coordinates: {got:?}");
+        };
+        assert_eq!(spaces[1], Value::Floats(uv.to_vec()), "point {i}");
+    }
+    assert!(bulk.set_texture_coordinates(1, &uvs[1..]).is_err());
+    assert!(bulk.set_texture_coordinates(99, &uvs).is_err());
     // Across all cores: the same values (the shader keeps no variables between points).
     let mut parallel = vec![0.0f32; n * 5];
     batched
@@ -672,6 +702,72 @@ fn uniform_control_flow_is_not_masked() {
                 quad[j],
                 unit.call(name, &lanes[j]).expect("single"),
                 "{name} lane {j}"
+            );
+        }
+    }
+}
+
+const UNIFORM_VALUES: &str = r#"
+shader Uniform_values {
+  input:
+    float ior = 1.5;
+    int n = 7;
+    Color3 tint = Color3(0.25, 0.5, 0.75);
+  output:
+    float result;
+    float late;
+  void main() {
+      // Uniform and worth computing once: two libm calls, one division, one spectrum conversion.
+      float k = pow(ior, 2.5) + sin(ior);
+      int q = 100 / n;
+      float lum = luminance(Spectrum(tint));
+      float x = state::position.x;
+      result = x * k + float(q) + lum;
+      late = 0.0;
+      if (x < 0.0) { return; }
+      // Uniform, but read after lanes may have returned: computed at four lanes, still the same.
+      late = k * 2.0 + float(q / 3) + x;
+  }
+};
+"#;
+
+#[test]
+fn uniform_values_are_computed_once_at_one_lane() {
+    let unit = Engine::new(EngineConfig::default())
+        .expect("engine")
+        .compile(UNIFORM_VALUES, "uniform.msl")
+        .expect("compiles");
+    let listing = unit
+        .disassemble_quad("Uniform_values::main")
+        .expect("listing");
+    // CLIF lines (the machine code's are `call *%rax` and `idivl`).
+    let count = |what: &str| listing.lines().filter(|l| l.contains(what)).count();
+    // `pow` and `sin` of the input are single libm calls (at four lanes they would be polynomials).
+    assert_eq!(count("= call fn"), 2, "two scalar libm calls:\n{listing}");
+    // `100 / n` is one division, `q / 3` (after the return) one per lane.
+    assert_eq!(count(" sdiv "), 5, "{listing}");
+    // The spectrum conversion and its luminance go through the runtime once each, not per lane.
+    assert_eq!(count("call_indirect"), 2, "{listing}");
+    // And the four lanes are what four single-point calls give, bit for bit, also where lanes return.
+    let mut quad = unit.instantiate("Uniform_values", &[]).expect("instance");
+    let mut single = unit.instantiate("Uniform_values", &[]).expect("instance");
+    let xs = [0.25f32, -0.5, 3.0, -2.0];
+    let mut state = QuadState::new();
+    for (j, x) in xs.iter().enumerate() {
+        state
+            .set_floats(j, StateVar::Position, &[*x, 0.0, 0.0])
+            .expect("lane");
+    }
+    quad.shade_quad(&state).expect("quad");
+    let mut point = StateBlock::new();
+    for (j, x) in xs.iter().enumerate() {
+        point.set_float3(StateVar::Position, [*x, 0.0, 0.0]);
+        single.shade(&point).expect("single");
+        for name in ["result", "late"] {
+            assert_eq!(
+                quad.get_lane(name, j),
+                single.get(name),
+                "{name} lane {j} (x = {x})"
             );
         }
     }

@@ -340,6 +340,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         {
             return Ok(self.fconst(value));
         }
+        // Four lanes with a constant integer exponent: products in `f64` (`vecmath::powi`).
+        if f == PreciseFn::Pow
+            && self.x4()
+            && let Some(y) = self.f32_constant(args[1])
+            && y == y.trunc()
+            && y.abs() <= crate::vecmath::POWI_MAX as f32
+        {
+            let mut e = Emit::new(self.b, self.width, self.env.features);
+            if let Some(v) = crate::vecmath::powi(&mut e, args[0], y as i32) {
+                return Ok(v);
+            }
+        }
         let mut e = Emit::new(self.b, self.width, self.env.features);
         // Four lanes: the vector polynomials (within the same 2 ulp), not four libm calls.
         if e.width == Width::X4

@@ -11,6 +11,8 @@ mod math;
 mod quad;
 mod texture;
 
+pub(in crate::lower) use quad::runs_at_four_lanes;
+
 use crate::error::{CodegenError, Result};
 use cranelift_module::Module;
 use metasl_ir::{Arg, Builtin, Expr, ExprId, Projection, Type};

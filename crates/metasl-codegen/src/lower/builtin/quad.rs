@@ -15,6 +15,28 @@ use crate::lower::Lower;
 use crate::lower::place::{Loc, LocBase};
 use crate::lower::values::{LaneValues, Val};
 
+/// Whether builtin `func` on arguments of types `tys` runs at four lanes in a quad kernel (its lowering
+/// is written for any width) rather than once per lane. The BSDF helpers on arrays run at four lanes
+/// only when their arrays are small enough to unroll, which [`Lower::quad_builtin`] decides; here they
+/// count as per lane.
+pub(in crate::lower) fn runs_at_four_lanes(func: Builtin, tys: &[Type]) -> bool {
+    use Builtin::*;
+    match func {
+        Pow => !tys.iter().all(|t| t.is_int_based()),
+        Abs | Sign | Min | Max | Clamp => true,
+        Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt | Atan2
+        | Sqrt | Ceil | Floor | Frac | Round | Saturate | Degrees | Radians | Step | Fmod
+        | Lerp | Smoothstep => true,
+        Isnan | Isfinite | All | Any | Modf | Sincos => true,
+        Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
+        | Refract | TransformToLocal | TransformFromLocal => true,
+        BsdfInvalidSample | BsdfCheckType => true,
+        // A colour's luminance is arithmetic; a spectrum's goes through the runtime.
+        Luminance => tys.first() != Some(&Type::Spectrum),
+        _ => false,
+    }
+}
+
 impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
     /// Builtin `func` in a quad kernel, on arguments evaluated at four lanes.
     pub(super) fn quad_builtin(
@@ -30,25 +52,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if let Tex1D | Tex2D | Tex3D | TexCube = func {
             return self.quad_texture(func, &vals);
         }
-        // Written for any width: at four lanes as they are.
-        let all_int = tys.iter().all(|t| t.is_int_based());
         let any_width = match func {
-            Pow => !all_int,
-            Abs | Sign | Min | Max | Clamp => true,
-            Acos | Asin | Atan | Cos | Sin | Tan | Exp | Exp2 | Log | Log2 | Log10 | Rsqrt
-            | Atan2 | Sqrt | Ceil | Floor | Frac | Round | Saturate | Degrees | Radians | Step
-            | Fmod | Lerp | Smoothstep => true,
-            Isnan | Isfinite | All | Any | Modf | Sincos => true,
-            Transpose | Cross | Dot | Length | Distance | Normalize | Faceforward | Reflect
-            | Refract | TransformToLocal | TransformFromLocal => true,
-            BsdfInvalidSample | BsdfCheckType => true,
-            // A colour's luminance is arithmetic; a spectrum's goes through the runtime.
-            Luminance => tys.first() != Some(&Type::Spectrum),
             // Arrays small enough to unroll: the scan at four lanes; others through the runtime.
             BsdfComponentSum | BsdfChooseComponent => {
                 vals.len() >= 2 && self.small_array_len(&vals[0], &vals[1]).is_some()
             }
-            _ => false,
+            _ => runs_at_four_lanes(func, &tys),
         };
         if any_width {
             let a = BuiltinArgs { vals, tys, locs, n };

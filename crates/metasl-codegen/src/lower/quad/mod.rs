@@ -199,7 +199,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 .flatten()
                 .collect(),
         };
-        let c = self.b.func.dfg.constants.insert(ConstantData::from(bytes));
+        let c = crate::width::unshared_constant(self.b, bytes);
         self.b.ins().vconst(ty, c)
     }
 
@@ -396,6 +396,67 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.width = width;
         self.exec_full = full;
         r
+    }
+
+    /// A uniform expression computed once at one lane and broadcast (`super::uniform::ScalarForm`), or
+    /// `None` when it is computed at four lanes.
+    pub(in crate::lower) fn quad_uniform_expr(&mut self, id: ExprId) -> Option<Result<Val>> {
+        let u = self.frame().uniform.clone()?;
+        let precise = self.env.options.math == crate::lower::MathMode::Precise;
+        let form = u.scalar_form(self.ir(), id, precise);
+        if !form.ok || !form.gain || form.reads_locals && !self.exec_full {
+            return None;
+        }
+        let (width, leaves) = (self.width, self.uniform_leaves);
+        self.width = Width::Scalar;
+        self.uniform_leaves = true;
+        let r = self.expr_inner(id);
+        self.width = width;
+        self.uniform_leaves = leaves;
+        Some(r.and_then(|v| {
+            let ty = self.node_ty(id).clone();
+            self.broadcast(v, &ty)
+        }))
+    }
+
+    /// Whether `id` is a leaf of a uniform expression lowered at one lane: a read of a variable or of
+    /// an element or field of a value in memory (`super::uniform::ScalarForm`).
+    pub(in crate::lower) fn is_uniform_leaf(&self, id: ExprId) -> bool {
+        let f = self.func();
+        let non_flat = |x: &ExprId| !is_flat(self.ir(), &f.exprs[x.index()].ty);
+        match &f.exprs[id.index()].kind {
+            metasl_ir::Expr::Load(_) | metasl_ir::Expr::ArrayLength { .. } => true,
+            metasl_ir::Expr::Index { base, .. } | metasl_ir::Expr::Field { base, .. } => {
+                non_flat(base)
+            }
+            _ => false,
+        }
+    }
+
+    /// A leaf of a uniform expression lowered at one lane: read at four lanes, lane 0 taken.
+    pub(in crate::lower) fn uniform_leaf(&mut self, id: ExprId) -> Result<Val> {
+        let (width, leaves) = (self.width, self.uniform_leaves);
+        self.width = Width::X4;
+        self.uniform_leaves = false;
+        let r = self.expr_inner(id);
+        self.width = width;
+        self.uniform_leaves = leaves;
+        let ty = self.node_ty(id).clone();
+        self.value_lane(&r?, &ty, 0)
+    }
+
+    /// A flat single-point value in every lane.
+    fn broadcast(&mut self, v: Val, ty: &Type) -> Result<Val> {
+        let Val::Lanes(lanes) = v else {
+            return Err(unsupported("a uniform value that is not flat"));
+        };
+        let kinds = flat_lanes(self.ir(), ty);
+        let mut out = LaneValues::with_capacity(lanes.len());
+        for (i, &x) in lanes.iter().enumerate() {
+            let k = kinds.get(i).copied().unwrap_or(kinds[0]);
+            out.push(self.widen(k, x));
+        }
+        Ok(Val::Lanes(out))
     }
 
     /// Fine `ddx` (axis x) or `ddy` of the four lanes of `v`.

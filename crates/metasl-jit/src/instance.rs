@@ -570,6 +570,37 @@ impl Instance {
         )
     }
 
+    /// [`Instance::run_quad`] on each quad of `quads` in turn, the context built once; `after(i, block)`
+    /// sees the quad block after quad `i`. For instances without per-point defaults (which
+    /// `shade_quad` refreshes before each quad).
+    pub(crate) fn run_quads(
+        &mut self,
+        main: FunctionId,
+        quads: &[crate::quad::QuadState],
+        after: impl FnMut(usize, &Buffer),
+    ) -> Result<(), CallError> {
+        let Some(first) = quads.first() else {
+            return Ok(());
+        };
+        // The first quad call compiles the kernel and makes the quad block; the others reuse both.
+        self.run_quad(main, first)?;
+        let mut after = after;
+        if let Some(block) = self.quad_block() {
+            after(0, block);
+        }
+        let parts = self.quad.as_mut().expect("made by run_quad");
+        self.unit.run_entry_each(
+            parts.entry,
+            &mut parts.args,
+            &mut parts.block,
+            quads[1..].iter().map(|q| q.blocks()),
+            &self.table.0,
+            &mut self.arrays,
+            parts.scratch,
+            |i, block| after(i + 1, block),
+        )
+    }
+
     /// The current value of a shader variable (output, input or member) by name.
     pub fn get(&self, name: &str) -> Option<Value> {
         let m = &self.unit.inner.module;

@@ -212,6 +212,38 @@ fn state_layout_cached() -> &'static metasl_codegen::layout::BlockLayout {
     LAYOUT.get_or_init(state_layout)
 }
 
+/// The outputs of quad `q` (`places`: each output's first float in the quad block and its number of
+/// floats) from the quad block into `out` at the quad's points (`stride` floats per point; points past
+/// the end of `out`, the last quad's unused lanes, are dropped).
+fn copy_outputs(
+    block: &Buffer,
+    places: &[(usize, usize)],
+    stride: usize,
+    q: usize,
+    out: &mut [f32],
+) {
+    let floats: &[f32] = bytemuck::cast_slice(&block.0);
+    let start = (q * QUAD * stride).min(out.len());
+    let end = ((q + 1) * QUAD * stride).min(out.len());
+    let values = &mut out[start..end];
+    let mut at = 0;
+    for &(word, lanes) in places {
+        // Checked to be in the block when the handle was made; zeros if not.
+        let words = floats
+            .get(QUAD * word..QUAD * (word + lanes))
+            .unwrap_or(&[]);
+        let (words, _) = words.as_chunks::<QUAD>();
+        if stride > 0 {
+            for (j, point) in values.chunks_mut(stride).enumerate() {
+                for k in 0..lanes {
+                    point[at + k] = words.get(k).map_or(0.0, |w| w[j]);
+                }
+            }
+        }
+        at += lanes;
+    }
+}
+
 impl Unit {
     /// Calls the global function `name` on four argument lists at once through its quad kernel (the
     /// overload is chosen by `lanes[0]`; every lane must fit it), with the state of `state`; returns
@@ -421,17 +453,31 @@ impl StateBatch {
                 ),
             });
         }
-        for (quad, points) in self.quads.iter_mut().zip(values.chunks(QUAD * n)) {
+        // One copy loop per width, so the transposition compiles to fixed strides.
+        match n {
+            1 => self.fill_n::<1>(word, values),
+            2 => self.fill_n::<2>(word, values),
+            3 => self.fill_n::<3>(word, values),
+            _ => self.fill_n::<4>(word, values),
+        }
+        Ok(())
+    }
+
+    fn fill_n<const N: usize>(&mut self, word: usize, values: &[f32]) {
+        let (points, _) = values.as_chunks::<N>();
+        for (quad, points) in self.quads.iter_mut().zip(points.chunks(QUAD)) {
             // As floats: lane `j` of float `w` is float `4 * w + j` (the buffer is 8-byte aligned).
             let q: &mut [f32] = bytemuck::cast_slice_mut(&mut quad.values.0);
-            let words = &mut q[QUAD * word..QUAD * (word + n)];
-            for (j, point) in points.chunks_exact(n).enumerate() {
-                for (k, &x) in point.iter().enumerate() {
-                    words[QUAD * k + j] = x;
+            let Some(words) = q.get_mut(QUAD * word..QUAD * (word + N)) else {
+                return;
+            };
+            let (words, _) = words.as_chunks_mut::<QUAD>();
+            for (j, point) in points.iter().enumerate() {
+                for k in 0..N {
+                    words[k][j] = point[k];
                 }
             }
         }
-        Ok(())
     }
 
     /// The quads (the last one's lanes past [`StateBatch::len`] are unused).
@@ -550,30 +596,42 @@ impl Instance {
         out: &mut [f32],
     ) -> Result<(), CallError> {
         let stride = self.check_outputs("shade_batch", Some(batch.len()), outputs, out)?;
-        // Where each output's floats start in the quad block (checked above to be this shader's).
-        let places: Vec<(usize, usize)> = outputs
+        let places = self.output_places(outputs);
+        self.shade_quads(batch.quads(), &places, stride, out)
+    }
+
+    /// Where each of `outputs` (handles of this shader) starts in the quad block, in floats, and its
+    /// number of floats.
+    fn output_places(&self, outputs: &[FloatOutput]) -> Vec<(usize, usize)> {
+        outputs
             .iter()
             .filter_map(|o| self.output_place(*o))
             .map(|(offset, lanes)| (offset / 4, lanes))
-            .collect();
-        for (q, quad) in batch.quads().iter().enumerate() {
-            self.shade_quad(quad)?;
-            let Some(block) = self.quad_block() else {
-                continue;
-            };
-            let floats: &[f32] = bytemuck::cast_slice(&block.0);
-            let lanes_here = (batch.len() - q * QUAD).min(QUAD);
-            for j in 0..lanes_here {
-                let mut at = (q * QUAD + j) * stride;
-                for &(word, lanes) in &places {
-                    for k in 0..lanes {
-                        out[at + k] = floats.get(QUAD * (word + k) + j).copied().unwrap_or(0.0);
-                    }
-                    at += lanes;
+            .collect()
+    }
+
+    /// Shades `quads` in turn, the outputs at `places` of quad `q` to `out` from point `4 * q` on.
+    fn shade_quads(
+        &mut self,
+        quads: &[QuadState],
+        places: &[(usize, usize)],
+        stride: usize,
+        out: &mut [f32],
+    ) -> Result<(), CallError> {
+        if self.has_refresh() {
+            // Per-point defaults are evaluated before each quad (`shade_quad`).
+            for (q, quad) in quads.iter().enumerate() {
+                self.shade_quad(quad)?;
+                if let Some(block) = self.quad_block() {
+                    copy_outputs(block, places, stride, q, out);
                 }
             }
+            return Ok(());
         }
-        Ok(())
+        let main = self.main_function()?;
+        self.run_quads(main, quads, |q, block| {
+            copy_outputs(block, places, stride, q, out)
+        })
     }
 
     /// [`Instance::shade_batch`] across all cores (rayon): runs of quads are spread over the threads, each
@@ -589,30 +647,14 @@ impl Instance {
         if stride == 0 || batch.is_empty() {
             return Ok(());
         }
+        let places = self.output_places(outputs);
         // Runs of 16 quads: enough work per task to pay for the split, few enough for the balance.
         const RUN: usize = 16;
         out.par_chunks_mut(RUN * QUAD * stride)
             .zip(batch.quads().par_chunks(RUN))
-            .enumerate()
             .try_for_each_init(
                 || self.clone(),
-                |instance, (r, (values, quads))| -> Result<(), CallError> {
-                    for (q, quad) in quads.iter().enumerate() {
-                        instance.shade_quad(quad)?;
-                        for j in 0..QUAD {
-                            let point = (r * RUN + q) * QUAD + j;
-                            if point >= batch.len() {
-                                break;
-                            }
-                            let mut at = (q * QUAD + j) * stride;
-                            for o in outputs {
-                                let lanes = o.lanes();
-                                at += instance.read_quad_output(*o, j, &mut values[at..at + lanes]);
-                            }
-                        }
-                    }
-                    Ok(())
-                },
+                |instance, (values, quads)| instance.shade_quads(quads, &places, stride, values),
             )
     }
 

@@ -414,6 +414,58 @@ impl Unit {
         }
     }
 
+    /// [`Unit::run_entry_at`] once per state of `states`, with the context built once (each call starts
+    /// with the unit's budget, as separate calls do); `after(i, instance)` runs after call `i` with the
+    /// instance block it wrote. Stops at the first error.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn run_entry_each(
+        &self,
+        entry: usize,
+        args: &mut Buffer,
+        instance: &mut Buffer,
+        states: impl Iterator<Item = StateBlocks>,
+        table: &MslRuntimeTable,
+        scratch: &mut Scratch,
+        scratch_need: usize,
+        mut after: impl FnMut(usize, &Buffer),
+    ) -> Result<(), CallError> {
+        let (scratch, scratch_size) = scratch.reserve(scratch_need);
+        let interrupt = self
+            .inner
+            .interrupt
+            .as_ref()
+            .map_or(std::ptr::null(), InterruptHandle::flag_ptr);
+        let mut ctx = CallContext {
+            runtime: table,
+            state: std::ptr::null(),
+            state_dx: std::ptr::null(),
+            state_dy: std::ptr::null(),
+            instance: instance.ptr(),
+            args: args.ptr(),
+            scratch,
+            scratch_size,
+            budget: self.budget,
+            interrupt,
+        };
+        // SAFETY: as in `run_entry_at`: `entry` is a finalized entry of this unit with the entry
+        // signature, alive while `self.inner` is; the context's blocks (argument, instance, and each
+        // state's, of the sizes the caller's kernel expects) and the scratch memory are borrowed for the
+        // whole loop, and nothing else touches them during a call (`after` runs between calls).
+        let f: extern "C" fn(*mut CallContext) -> u32 = unsafe { std::mem::transmute(entry) };
+        for (i, state) in states.enumerate() {
+            ctx.state = state.values;
+            ctx.state_dx = state.dx;
+            ctx.state_dy = state.dy;
+            ctx.budget = self.budget;
+            let status = f(&mut ctx);
+            if status != STATUS_OK {
+                return Err(status_error(status, self.budget));
+            }
+            after(i, instance);
+        }
+        Ok(())
+    }
+
     pub(crate) fn arg_block(
         &self,
         func: FunctionId,

@@ -1,6 +1,6 @@
 //! Times single-point shading against batched quad shading of one benchmark shader (minimum of
-//! interleaved rounds), for profiling the quad path with `perf`: `cargo run --release --example quad_profile -- [phong|marble|tiles]
-//! [quad] [precise]` (`quad`: only the batched loop, for a profile of it alone; `precise`: precise math,
+//! interleaved rounds), for profiling the quad path with `perf`: `cargo run --release --example quad_profile --
+//! [phong|marble|tiles|bsdf] [quad] [precise]` (`quad`: only the batched loop, for a profile of it alone; `precise`: precise math,
 //! fast otherwise).
 
 use metasl::jit::StateVar;
@@ -11,21 +11,32 @@ fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "phong".into());
     let flag = |name: &str| std::env::args().skip(2).any(|a| a == name);
     let quad_only = flag("quad");
-    let (src, shader, var) = match which.as_str() {
+    let (src, shader, var, output) = match which.as_str() {
         "tiles" => (
             include_str!("../benches/shaders/tiles.msl"),
             "Bench_tiles",
             StateVar::TextureCoordinate,
+            "result",
         ),
         "marble" => (
             include_str!("../benches/shaders/marble.msl"),
             "Bench_marble",
             StateVar::Position,
+            "result",
+        ),
+        // Random numbers in the coordinate's x and y, a component mask in z (the default normal and
+        // direction).
+        "bsdf" => (
+            include_str!("../benches/shaders/bsdf_select.msl"),
+            "Bench_bsdf_select",
+            StateVar::TextureCoordinate,
+            "selection",
         ),
         _ => (
             include_str!("../benches/shaders/phong.msl"),
             "Bench_phong",
             StateVar::Normal,
+            "result",
         ),
     };
     let engine = Engine::new(EngineConfig {
@@ -40,8 +51,8 @@ fn main() {
     let unit = engine.compile(src, "bench.msl").expect("compiles");
     let mut single = unit.instantiate(shader, &[]).expect("instance");
     let mut quad = unit.instantiate(shader, &[]).expect("instance");
-    let out1 = single.float_output("result").expect("output");
-    let out4 = quad.float_output("result").expect("output");
+    let out1 = single.float_output(output).expect("output");
+    let out4 = quad.float_output(output).expect("output");
     let n = 512;
     let pts: Vec<[f32; 3]> = (0..n)
         .map(|i| {
@@ -53,7 +64,11 @@ fn main() {
     let mut batch = StateBatch::new(n);
     let mut out = vec![0.0f32; 4 * n];
     // The host's points as arrays, one per state variable, for the bulk setters.
-    let uvs: Vec<[f32; 4]> = pts.iter().map(|p| [p[0], p[1], 0.0, 0.0]).collect();
+    let uvs: Vec<[f32; 4]> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| [p[0].abs(), p[1].fract(), (i % 8) as f32, 0.0])
+        .collect();
     let floats: Vec<f32> = pts.iter().flatten().copied().collect();
     // Rounds of the two loops interleaved, the minimum of each kept (the VM's noise only adds time).
     let rounds = if quad_only { 20_000 } else { 4_000 };
@@ -61,9 +76,9 @@ fn main() {
     for _ in 0..rounds {
         if !quad_only {
             let t = Instant::now();
-            for p in &pts {
+            for (i, p) in pts.iter().enumerate() {
                 if var == StateVar::TextureCoordinate {
-                    st.set_texture_coordinate(0, [p[0], p[1], 0.0, 0.0]);
+                    st.set_texture_coordinate(0, uvs[i]);
                 } else {
                     st.set_float3(var, *p);
                 }

@@ -233,10 +233,12 @@ fn copy_outputs(
             .get(QUAD * word..QUAD * (word + lanes))
             .unwrap_or(&[]);
         let (words, _) = words.as_chunks::<QUAD>();
-        if stride > 0 {
-            for (j, point) in values.chunks_mut(stride).enumerate() {
-                for k in 0..lanes {
-                    point[at + k] = words.get(k).map_or(0.0, |w| w[j]);
+        // Each float's four lanes in one load (the kernel stored them as one vector), then one store
+        // per point.
+        for (k, &w) in words.iter().enumerate() {
+            for (j, &x) in w.iter().enumerate() {
+                if let Some(d) = values.get_mut(j * stride + at + k) {
+                    *d = x;
                 }
             }
         }

@@ -314,7 +314,7 @@ fn dconst_bits(e: &mut Emit, ty: Type, bits: u64) -> Value {
     let bytes: Vec<u8> = std::iter::repeat_n(bits.to_le_bytes(), 2)
         .flatten()
         .collect();
-    let c = crate::width::unshared_constant(e.b, bytes);
+    let c = crate::width::pool_constant(e.b, bytes);
     e.b.ins().vconst(ty, c)
 }
 

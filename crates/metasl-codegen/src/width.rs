@@ -119,20 +119,16 @@ const ABS_MASK: i32 = i32::MAX; // 0x7fff_ffff
 /// 2^23: from here on every f32 is an integer.
 const TWO_POW_23: f32 = 8_388_608.0;
 
-/// A constant-pool entry of its own for one `vconst`, even when the pool already holds the same bytes.
+/// The constant-pool handle of `bytes` (one per distinct value: GVN then merges equal `vconst`s).
 ///
-/// x64 never folds a `vconst` into its user's memory operand, and GVN merges `vconst`s of the same
-/// handle into one value, which then stays in a register across the whole kernel: in a quad kernel
-/// with three `pow`s, most of the spills were such constants (stored to the stack once, reloaded at
-/// every use). A handle per use keeps each constant a separate load right before its one use.
-pub(crate) fn unshared_constant(
+/// A handle per use was tried (x64 never folds a `vconst` into its user's memory operand, and a merged
+/// constant stays live across the kernel, where phong's quad kernel spilled many), and rejected: the
+/// egraph hoists each copy out of loops all the same, and marble's quad kernel ran 27 % slower.
+pub(crate) fn pool_constant(
     b: &mut FunctionBuilder<'_>,
     bytes: Vec<u8>,
 ) -> cranelift_codegen::ir::Constant {
-    let pool = &mut b.func.dfg.constants;
-    let handle = cranelift_codegen::ir::Constant::from_u32(pool.len() as u32);
-    pool.set(handle, ConstantData::from(bytes));
-    handle
+    b.func.dfg.constants.insert(ConstantData::from(bytes))
 }
 
 /// A [`FunctionBuilder`] positioned in a block, plus the width and target features to emit at.
@@ -180,11 +176,11 @@ impl<'a, 'b> Emit<'a, 'b> {
         let bytes: Vec<u8> = std::iter::repeat_n(bits.to_le_bytes(), 4)
             .flatten()
             .collect();
-        unshared_constant(self.b, bytes)
+        pool_constant(self.b, bytes)
     }
 
     fn vconst_bits(&mut self, bits: u32) -> Value {
-        // A constant-pool load (beats iconst + movd + pshufd), one per use: see `unshared_constant`.
+        // A constant-pool load: beats iconst + movd + pshufd.
         let c = self.pool_splat(bits);
         self.b.ins().vconst(types::F32X4, c)
     }

@@ -332,6 +332,20 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         }
     }
 
+    /// `pow(x, y)` at four lanes for a constant integer exponent `y`: products in `f64`
+    /// (`vecmath::powi`, within 1 ulp in either math mode); `None` otherwise.
+    fn powi_x4(&mut self, x: Value, y: Value) -> Option<Value> {
+        if !self.x4() {
+            return None;
+        }
+        let y = self.f32_constant(y)?;
+        if y != y.trunc() || y.abs() > crate::vecmath::POWI_MAX as f32 {
+            return None;
+        }
+        let mut e = Emit::new(self.b, self.width, self.env.features);
+        crate::vecmath::powi(&mut e, x, y as i32)
+    }
+
     pub(in crate::lower) fn precise_call(&mut self, f: PreciseFn, args: &[Value]) -> Result<Value> {
         // Constant arguments (a literal such as `log(5.0)`, or an input compiled in by specialisation):
         // the value now, from the same C function the call would reach.
@@ -340,17 +354,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         {
             return Ok(self.fconst(value));
         }
-        // Four lanes with a constant integer exponent: products in `f64` (`vecmath::powi`).
         if f == PreciseFn::Pow
-            && self.x4()
-            && let Some(y) = self.f32_constant(args[1])
-            && y == y.trunc()
-            && y.abs() <= crate::vecmath::POWI_MAX as f32
+            && let Some(v) = self.powi_x4(args[0], args[1])
         {
-            let mut e = Emit::new(self.b, self.width, self.env.features);
-            if let Some(v) = crate::vecmath::powi(&mut e, args[0], y as i32) {
-                return Ok(v);
-            }
+            return Ok(v);
         }
         let mut e = Emit::new(self.b, self.width, self.env.features);
         // Four lanes: the vector polynomials (within the same 2 ulp), not four libm calls.
@@ -384,6 +391,12 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
             let mut out = LaneValues::with_capacity(n);
             for i in 0..n {
                 let lane: SmallVec<[Value; 2]> = args.iter().map(|a| a[i]).collect();
+                if f == Builtin::Pow
+                    && let Some(v) = self.powi_x4(lane[0], lane[1])
+                {
+                    out.push(v);
+                    continue;
+                }
                 out.push(
                     if self.env.options.math == MathMode::Fast && f != Builtin::Rsqrt {
                         let mut e = Emit::new(self.b, Width::X4, self.env.features);

@@ -199,7 +199,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
                 .flatten()
                 .collect(),
         };
-        let c = crate::width::unshared_constant(self.b, bytes);
+        let c = crate::width::pool_constant(self.b, bytes);
         self.b.ins().vconst(ty, c)
     }
 

@@ -1,11 +1,24 @@
 //! Times single-point shading against batched quad shading of one benchmark shader (minimum of
 //! interleaved rounds), for profiling the quad path with `perf`: `cargo run --release --example quad_profile --
-//! [phong|marble|tiles|bsdf] [quad] [precise]` (`quad`: only the batched loop, for a profile of it alone; `precise`: precise math,
+//! [phong|marble|tiles|bsdf|texture] [quad] [precise]` (`quad`: only the batched loop, for a profile of it alone; `precise`: precise math,
 //! fast otherwise).
 
-use metasl::jit::StateVar;
+use metasl::jit::{StateVar, Texture, TextureKind, TextureStore, Value};
 use metasl::{Engine, EngineConfig, MathMode, StateBatch, StateBlock};
 use std::time::Instant;
+
+const TEXTURED: &str = "shader Textured {
+  input:
+    texture2D tex;
+  output:
+    Color result;
+  void main() {
+      float2 uv = state::texture_coordinate[0].xy;
+      Color a = tex2D(tex, uv * 3.0);
+      Color b = tex2D(tex, uv.yx * 5.0 + float2(0.3, 0.1));
+      result = lerp(a, b, 0.25) * 1.5;
+  }
+};";
 
 fn main() {
     let which = std::env::args().nth(1).unwrap_or_else(|| "phong".into());
@@ -32,6 +45,8 @@ fn main() {
             StateVar::TextureCoordinate,
             "selection",
         ),
+        // Two bilinear lookups of a 64x64 texture and a little arithmetic.
+        "texture" => (TEXTURED, "Textured", StateVar::TextureCoordinate, "result"),
         _ => (
             include_str!("../benches/shaders/phong.msl"),
             "Bench_phong",
@@ -49,8 +64,31 @@ fn main() {
     })
     .expect("engine");
     let unit = engine.compile(src, "bench.msl").expect("compiles");
-    let mut single = unit.instantiate(shader, &[]).expect("instance");
-    let mut quad = unit.instantiate(shader, &[]).expect("instance");
+    let instance = || {
+        if which != "texture" {
+            return unit.instantiate(shader, &[]).expect("instance");
+        }
+        let texels: Vec<f32> = (0..64 * 64)
+            .flat_map(|i| {
+                let (x, y) = ((i % 64) as f32, (i / 64) as f32);
+                [
+                    (x * 0.3).sin().abs(),
+                    (y * 0.2).cos().abs(),
+                    ((x + y) % 7.0) / 7.0,
+                    1.0,
+                ]
+            })
+            .collect();
+        let texture =
+            Texture::from_rgba32f(TextureKind::Tex2D, 64, 64, 1, &texels, Default::default())
+                .expect("texture");
+        let mut store = TextureStore::new();
+        let handle = store.insert(texture);
+        unit.instantiate_with_textures(shader, &[("tex", Value::Texture(handle))], store)
+            .expect("instance")
+    };
+    let mut single = instance();
+    let mut quad = instance();
     let out1 = single.float_output(output).expect("output");
     let out4 = quad.float_output(output).expect("output");
     let n = 512;

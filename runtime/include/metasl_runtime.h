@@ -8,9 +8,10 @@
 
 #include <stdint.h>
 #include <stddef.h>
+typedef struct MslRuntimeTable MslRuntimeTable;
 
 // Version of this ABI. Bumped on every incompatible change of the table or the types.
-#define METASL_RUNTIME_ABI_VERSION 1
+#define METASL_RUNTIME_ABI_VERSION 2
 
 // Texture kind `texture1D` (for `msl_texture_store_create`/`_load`).
 #define MSL_TEXTURE_1D 1
@@ -114,37 +115,6 @@ typedef struct MslColor {
   float a;
 } MslColor;
 
-// A MetaSL `Spectrum`: [`METASL_SPECTRUM_SAMPLES`] values, 164 bytes, 4-byte aligned.
-//
-// `samples[i]` is the value at `380 + 10 i` nm; between samples a spectrum is linear.
-typedef struct MslSpectrum {
-  // The value at each sample wavelength, shortest wavelength first.
-  float samples[METASL_SPECTRUM_SAMPLES];
-} MslSpectrum;
-
-// A MetaSL `Color3`: linear RGB, 12 bytes, 4-byte aligned.
-typedef struct MslColor3 {
-  // Red, linear.
-  float r;
-  // Green, linear.
-  float g;
-  // Blue, linear.
-  float b;
-} MslColor3;
-
-// A MetaSL `float3` when it is passed by pointer (12 bytes, 4-byte aligned, no padding).
-//
-// Functions that only read a `float3` take it as three `float` arguments instead, because
-// code generators pass scalars in registers without building a struct in memory.
-typedef struct MslFloat3 {
-  // First component.
-  float x;
-  // Second component.
-  float y;
-  // Third component.
-  float z;
-} MslFloat3;
-
 // `tex1D`: `(ctx, tex, s, ds/dx, ds/dy, out)`.
 typedef void (*MslTex1dFn)(void*, uint32_t, float, float, float, struct MslColor*);
 
@@ -180,8 +150,52 @@ typedef MslTex3dFn MslTexCubeFn;
 // Level of detail: `(ctx, tex, ds/dx, dt/dx, dr/dx, ds/dy, dt/dy, dr/dy) -> lambda`.
 typedef float (*MslTexLodFn)(void*, uint32_t, float, float, float, float, float, float);
 
+// A MetaSL `Spectrum`: [`METASL_SPECTRUM_SAMPLES`] values, 164 bytes, 4-byte aligned.
+//
+// `samples[i]` is the value at `380 + 10 i` nm; between samples a spectrum is linear.
+typedef struct MslSpectrum {
+  // The value at each sample wavelength, shortest wavelength first.
+  float samples[METASL_SPECTRUM_SAMPLES];
+} MslSpectrum;
+
 // A function of one spectrum giving a float.
 typedef float (*MslSpectrumFloatFn)(const struct MslSpectrum*);
+
+// A MetaSL `Color3`: linear RGB, 12 bytes, 4-byte aligned.
+typedef struct MslColor3 {
+  // Red, linear.
+  float r;
+  // Green, linear.
+  float g;
+  // Blue, linear.
+  float b;
+} MslColor3;
+
+// A MetaSL `float3` when it is passed by pointer (12 bytes, 4-byte aligned, no padding).
+//
+// Functions that only read a `float3` take it as three `float` arguments instead, because
+// code generators pass scalars in registers without building a struct in memory.
+typedef struct MslFloat3 {
+  // First component.
+  float x;
+  // Second component.
+  float y;
+  // Third component.
+  float z;
+} MslFloat3;
+
+// Four texture lookups at once, one per lane of a quad kernel, in structure-of-arrays form:
+// `(table, kind, handles, args, out)`. `kind` is [`MSL_TEXTURE_1D`] .. [`MSL_TEXTURE_CUBE`], with
+// `d` = 1, 2, 3, 3 coordinates; `handles[j]` is lane `j`'s texture; `args` holds `3 * d` rows of four
+// lanes (`args[4 * k + j]`): the `d` coordinates, then their d/dx, then their d/dy, as the scalar
+// entry of the kind takes them; `out` gets four rows of four lanes, r, g, b, a (`out[4 * c + j]`).
+// The built-in [`msl_tex_x4`] makes the four lookups through `table`'s scalar entry of the kind, so
+// a host that replaces only the scalar entries gets its own lookups here too.
+typedef void (*MslTexX4Fn)(const struct MslRuntimeTable*,
+                           uint32_t,
+                           const uint32_t*,
+                           const float*,
+                           float*);
 
 // The runtime function table. Generated code receives a pointer to it in its call context
 // and calls every runtime function through it, so JIT code and precompiled libraries need
@@ -241,6 +255,8 @@ typedef struct MslRuntimeTable {
   float (*bsdf_component_sum)(const float*, const uint32_t*, uint32_t, uint32_t);
   // `bsdf_choose_component(pmf, types, len, inout select, allowed, out norm)`.
   int32_t (*bsdf_choose_component)(const float*, const uint32_t*, uint32_t, float*, uint32_t, float*);
+  // Four lookups of a quad kernel's lanes in one call ([`MslTexX4Fn`]).
+  MslTexX4Fn tex_x4;
 } MslRuntimeTable;
 
 #ifdef __cplusplus
@@ -300,6 +316,19 @@ void msl_tex_cube(void *ctx,
                   float dydy,
                   float dzdy,
                   struct MslColor *out);
+
+// Built-in four-lane lookup ([`MslTexX4Fn`]): lane after lane through `table`'s scalar entry
+// of `kind`. An unknown `kind` or a null `table` gives `Color(0)` in every lane.
+//
+// # Safety
+// `table` is null or a valid table whose texture entries may be called with its `host_context`;
+// `handles` is valid for 4 reads and `args` for `12 * d` (`d` the kind's coordinates) unless
+// `table` is null or `kind` unknown; `out` is null or valid for 16 writes.
+void msl_tex_x4(const struct MslRuntimeTable *table,
+                uint32_t kind,
+                const uint32_t *handles,
+                const float *args,
+                float *out);
 
 // Built-in level of detail (0 for unbound handles).
 //

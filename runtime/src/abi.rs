@@ -28,7 +28,7 @@ use crate::texture::{
 use crate::types::{METASL_SPECTRUM_SAMPLES, MslColor, MslColor3, MslFloat3, MslSpectrum};
 
 /// Version of this ABI. Bumped on every incompatible change of the table or the types.
-pub const METASL_RUNTIME_ABI_VERSION: u32 = 1;
+pub const METASL_RUNTIME_ABI_VERSION: u32 = 2;
 
 /// Texture kind `texture1D` (for `msl_texture_store_create`/`_load`).
 pub const MSL_TEXTURE_1D: u32 = 1;
@@ -76,6 +76,15 @@ pub type MslTex3dFn = unsafe extern "C" fn(
 pub type MslTexCubeFn = MslTex3dFn;
 /// Level of detail: `(ctx, tex, ds/dx, dt/dx, dr/dx, ds/dy, dt/dy, dr/dy) -> lambda`.
 pub type MslTexLodFn = unsafe extern "C" fn(*mut c_void, u32, f32, f32, f32, f32, f32, f32) -> f32;
+/// Four texture lookups at once, one per lane of a quad kernel, in structure-of-arrays form:
+/// `(table, kind, handles, args, out)`. `kind` is [`MSL_TEXTURE_1D`] .. [`MSL_TEXTURE_CUBE`], with
+/// `d` = 1, 2, 3, 3 coordinates; `handles[j]` is lane `j`'s texture; `args` holds `3 * d` rows of four
+/// lanes (`args[4 * k + j]`): the `d` coordinates, then their d/dx, then their d/dy, as the scalar
+/// entry of the kind takes them; `out` gets four rows of four lanes, r, g, b, a (`out[4 * c + j]`).
+/// The built-in [`msl_tex_x4`] makes the four lookups through `table`'s scalar entry of the kind, so
+/// a host that replaces only the scalar entries gets its own lookups here too.
+pub type MslTexX4Fn =
+    unsafe extern "C" fn(*const MslRuntimeTable, u32, *const u32, *const f32, *mut f32);
 /// A function of one spectrum giving a float.
 pub type MslSpectrumFloatFn = unsafe extern "C" fn(*const MslSpectrum) -> f32;
 
@@ -132,6 +141,8 @@ pub struct MslRuntimeTable {
     /// `bsdf_choose_component(pmf, types, len, inout select, allowed, out norm)`.
     pub bsdf_choose_component:
         unsafe extern "C" fn(*const f32, *const u32, u32, *mut f32, u32, *mut f32) -> i32,
+    /// Four lookups of a quad kernel's lanes in one call ([`MslTexX4Fn`]).
+    pub tex_x4: MslTexX4Fn,
 }
 
 impl MslRuntimeTable {
@@ -167,6 +178,7 @@ impl MslRuntimeTable {
             bsdf_check_type: msl_bsdf_check_type,
             bsdf_component_sum: msl_bsdf_component_sum,
             bsdf_choose_component: msl_bsdf_choose_component,
+            tex_x4: msl_tex_x4,
         }
     }
 
@@ -308,6 +320,127 @@ pub unsafe extern "C" fn msl_tex_cube(
     });
     // SAFETY: forwarded caller contract.
     unsafe { write(out, c) };
+}
+
+/// Built-in four-lane lookup ([`MslTexX4Fn`]): lane after lane through `table`'s scalar entry
+/// of `kind`. An unknown `kind` or a null `table` gives `Color(0)` in every lane.
+///
+/// # Safety
+/// `table` is null or a valid table whose texture entries may be called with its `host_context`;
+/// `handles` is valid for 4 reads and `args` for `12 * d` (`d` the kind's coordinates) unless
+/// `table` is null or `kind` unknown; `out` is null or valid for 16 writes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn msl_tex_x4(
+    table: *const MslRuntimeTable,
+    kind: u32,
+    handles: *const u32,
+    args: *const f32,
+    out: *mut f32,
+) {
+    if out.is_null() {
+        return;
+    }
+    // SAFETY: `out` is non-null and valid for 16 floats (caller contract).
+    let out = unsafe { std::slice::from_raw_parts_mut(out, 16) };
+    out.fill(0.0);
+    // SAFETY: null or valid (caller contract).
+    let Some(t) = (unsafe { table.as_ref() }) else {
+        return;
+    };
+    let dims = match kind {
+        MSL_TEXTURE_1D => 1,
+        MSL_TEXTURE_2D => 2,
+        MSL_TEXTURE_3D | MSL_TEXTURE_CUBE => 3,
+        _ => return,
+    };
+    // SAFETY: valid for 4 handles and 12 * dims floats (caller contract, for a known kind).
+    let (handles, args) = unsafe {
+        (
+            std::slice::from_raw_parts(handles, 4),
+            std::slice::from_raw_parts(args, 12 * dims),
+        )
+    };
+    let ctx = t.host_context;
+    // The built-in entries of the kind: the store is read directly, lane after lane.
+    let builtin = match kind {
+        MSL_TEXTURE_1D => std::ptr::fn_addr_eq(t.tex1d, msl_tex1d as MslTex1dFn),
+        MSL_TEXTURE_2D => std::ptr::fn_addr_eq(t.tex2d, msl_tex2d as MslTex2dFn),
+        MSL_TEXTURE_3D => std::ptr::fn_addr_eq(t.tex3d, msl_tex3d as MslTex3dFn),
+        _ => std::ptr::fn_addr_eq(t.tex_cube, msl_tex_cube as MslTexCubeFn),
+    };
+    if builtin {
+        // SAFETY: the built-in entries read `host_context` as a store or null (caller contract).
+        let Some(st) = (unsafe { store(ctx) }) else {
+            return;
+        };
+        for (j, &tex) in handles.iter().enumerate() {
+            let a = |k: usize| args[4 * k + j];
+            let h = TextureHandle(tex);
+            let c = match kind {
+                MSL_TEXTURE_1D => st.tex1d(h, a(0), a(1), a(2)),
+                MSL_TEXTURE_2D => st.tex2d(h, [a(0), a(1)], [a(2), a(3)], [a(4), a(5)]),
+                MSL_TEXTURE_3D => st.tex3d(
+                    h,
+                    [a(0), a(1), a(2)],
+                    [a(3), a(4), a(5)],
+                    [a(6), a(7), a(8)],
+                ),
+                _ => st.tex_cube(
+                    h,
+                    [a(0), a(1), a(2)],
+                    [a(3), a(4), a(5)],
+                    [a(6), a(7), a(8)],
+                ),
+            };
+            for (ch, v) in [c.r, c.g, c.b, c.a].into_iter().enumerate() {
+                out[4 * ch + j] = v;
+            }
+        }
+        return;
+    }
+    for (j, &tex) in handles.iter().enumerate() {
+        let a = |k: usize| args[4 * k + j];
+        let mut c = MslColor::ZERO;
+        // SAFETY: the table's entries may be called with its host context (caller contract), and `c`
+        // is a valid out pointer.
+        unsafe {
+            match kind {
+                MSL_TEXTURE_1D => (t.tex1d)(ctx, tex, a(0), a(1), a(2), &mut c),
+                MSL_TEXTURE_2D => (t.tex2d)(ctx, tex, a(0), a(1), a(2), a(3), a(4), a(5), &mut c),
+                MSL_TEXTURE_3D => (t.tex3d)(
+                    ctx,
+                    tex,
+                    a(0),
+                    a(1),
+                    a(2),
+                    a(3),
+                    a(4),
+                    a(5),
+                    a(6),
+                    a(7),
+                    a(8),
+                    &mut c,
+                ),
+                _ => (t.tex_cube)(
+                    ctx,
+                    tex,
+                    a(0),
+                    a(1),
+                    a(2),
+                    a(3),
+                    a(4),
+                    a(5),
+                    a(6),
+                    a(7),
+                    a(8),
+                    &mut c,
+                ),
+            }
+        }
+        for (ch, v) in [c.r, c.g, c.b, c.a].into_iter().enumerate() {
+            out[4 * ch + j] = v;
+        }
+    }
 }
 
 /// Built-in level of detail (0 for unbound handles).

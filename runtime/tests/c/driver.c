@@ -45,6 +45,15 @@ int main(void) {
                                               MSL_WRAP_REPEAT, MSL_FILTER_LINEAR, error, sizeof error);
     printf("load %u %s\n", missing, error);
 
+    /* Four lookups at once (a quad kernel's lanes), rows of four lanes: s, t, then zero derivatives. */
+    uint32_t handles[4] = {tex, tex, 0, tex};
+    float rows[24] = {0.25f, 0.5f, 0.5f, 0.75f, 0.75f, 0.5f, 0.5f, 0.25f};
+    float quad[16];
+    table.tex_x4(&table, MSL_TEXTURE_2D, handles, rows, quad);
+    printf("quad");
+    for (int i = 0; i < 16; i++) printf(" %.9g", quad[i]);
+    printf("\n");
+
     msl_texture_store_free(store);
     return 0;
 }

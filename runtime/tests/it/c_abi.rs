@@ -81,7 +81,7 @@ fn c_driver_uses_the_runtime_through_the_header() {
     assert!(output.status.success(), "driver failed: {:?}", output);
     let stdout = String::from_utf8(output.stdout).unwrap();
     let lines: Vec<&str> = stdout.lines().collect();
-    assert_eq!(lines.len(), 12, "{stdout}");
+    assert_eq!(lines.len(), 13, "{stdout}");
 
     // The same operations through the Rust API.
     let mut store = TextureStore::new();
@@ -137,6 +137,22 @@ fn c_driver_uses_the_runtime_through_the_header() {
     assert_eq!((chosen, select, norm), (2, 0.25, 0.75));
     assert_eq!(parse(lines[9], "choose"), [2.0, select, norm]);
     assert_eq!(lines[10], format!("check {}", bsdf::BSDF_TRANSMISSION));
+    // The four-lane entry: lane `j` is the scalar lookup of lane `j`'s handle and coordinates, as rows
+    // r, g, b, a of four lanes.
+    let lanes = [
+        (h, [0.25, 0.75]),
+        (h, [0.5, 0.5]),
+        (metasl_runtime::TextureHandle(0), [0.5, 0.5]),
+        (h, [0.75, 0.25]),
+    ];
+    let mut want = [0.0f32; 16];
+    for (j, (handle, uv)) in lanes.iter().enumerate() {
+        let c = store.tex2d(*handle, *uv, [0.0; 2], [0.0; 2]);
+        for (ch, v) in [c.r, c.g, c.b, c.a].into_iter().enumerate() {
+            want[4 * ch + j] = v;
+        }
+    }
+    assert_eq!(parse(lines[12], "quad"), want);
 
     assert!(lines[11].starts_with("load 0 "), "{}", lines[11]);
     assert!(

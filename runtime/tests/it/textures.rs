@@ -784,3 +784,146 @@ fn only_regular_files_within_the_size_limit_are_read() {
     assert!(err.to_string().contains("it is a folder"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The four-lane entry gives lane `j` what the scalar entry of the kind gives for lane `j`'s handle,
+/// coordinates and derivatives, through whatever scalar entries the table holds.
+#[test]
+#[allow(unsafe_code)] // The C ABI's entries are `unsafe extern "C"`.
+fn four_lane_lookups_are_the_scalar_lookups_of_each_lane() {
+    use metasl_runtime::MslRuntimeTable;
+    use metasl_runtime::abi::{
+        MSL_TEXTURE_1D, MSL_TEXTURE_2D, MSL_TEXTURE_3D, MSL_TEXTURE_CUBE, msl_tex_x4,
+    };
+    let mut store = TextureStore::new();
+    let linear = sampler(WrapMode::Repeat, FilterMode::LinearMipLinear);
+    let t1 = store
+        .insert(Texture::from_rgba32f(TextureKind::Tex1D, 16, 1, 1, &texels(16), linear).unwrap());
+    let t2 = store
+        .insert(Texture::from_rgba32f(TextureKind::Tex2D, 16, 8, 1, &texels(128), linear).unwrap());
+    let t3 = store
+        .insert(Texture::from_rgba32f(TextureKind::Tex3D, 4, 4, 4, &texels(64), linear).unwrap());
+    let tc = store
+        .insert(Texture::from_rgba32f(TextureKind::Cube, 4, 4, 6, &texels(96), linear).unwrap());
+    let table = MslRuntimeTable::builtin(&store);
+    // Per lane: coordinates and derivatives (minified in some lanes, so levels differ); lane 2 unbound.
+    let coord = |j: usize, k: usize| 0.13 + 0.29 * j as f32 - 0.17 * k as f32;
+    let deriv = |j: usize, k: usize| [0.0, 0.02, 0.3, 0.9][j] * (1.0 + k as f32);
+    for (kind, dims, handle) in [
+        (MSL_TEXTURE_1D, 1, t1),
+        (MSL_TEXTURE_2D, 2, t2),
+        (MSL_TEXTURE_3D, 3, t3),
+        (MSL_TEXTURE_CUBE, 3, tc),
+    ] {
+        let handles = [handle.0, handle.0, 0, handle.0];
+        let mut rows = vec![0.0f32; 12 * dims];
+        for j in 0..4 {
+            for k in 0..dims {
+                rows[4 * k + j] = coord(j, k);
+                rows[4 * (dims + k) + j] = deriv(j, k);
+                rows[4 * (2 * dims + k) + j] = -0.5 * deriv(j, k);
+            }
+        }
+        let mut out = [f32::NAN; 16];
+        // SAFETY: the table is the built-in one over a live store; the arrays have the sizes the
+        // entry reads and writes.
+        unsafe {
+            msl_tex_x4(
+                &table,
+                kind,
+                handles.as_ptr(),
+                rows.as_ptr(),
+                out.as_mut_ptr(),
+            )
+        };
+        for j in 0..4 {
+            let h = TextureHandle(handles[j]);
+            let c: Vec<f32> = (0..dims).map(|k| coord(j, k)).collect();
+            let dx: Vec<f32> = (0..dims).map(|k| deriv(j, k)).collect();
+            let dy: Vec<f32> = (0..dims).map(|k| -0.5 * deriv(j, k)).collect();
+            let want = match kind {
+                MSL_TEXTURE_1D => store.tex1d(h, c[0], dx[0], dy[0]),
+                MSL_TEXTURE_2D => store.tex2d(h, [c[0], c[1]], [dx[0], dx[1]], [dy[0], dy[1]]),
+                MSL_TEXTURE_3D => store.tex3d(
+                    h,
+                    [c[0], c[1], c[2]],
+                    [dx[0], dx[1], dx[2]],
+                    [dy[0], dy[1], dy[2]],
+                ),
+                _ => store.tex_cube(
+                    h,
+                    [c[0], c[1], c[2]],
+                    [dx[0], dx[1], dx[2]],
+                    [dy[0], dy[1], dy[2]],
+                ),
+            };
+            let got = [out[j], out[4 + j], out[8 + j], out[12 + j]];
+            assert_eq!(got, want.to_array(), "kind {kind} lane {j}");
+        }
+    }
+
+    // A host that replaces only the scalar entry gets its own lookups through the four-lane one.
+    unsafe extern "C" fn host_tex2d(
+        _ctx: *mut std::ffi::c_void,
+        tex: u32,
+        s: f32,
+        t: f32,
+        _dsdx: f32,
+        _dtdx: f32,
+        _dsdy: f32,
+        _dtdy: f32,
+        out: *mut MslColor,
+    ) {
+        // SAFETY: the caller passes a valid out pointer.
+        unsafe { out.write(MslColor::new(tex as f32, s, t, 1.0)) };
+    }
+    let mut host = MslRuntimeTable::with_host_context(std::ptr::null_mut());
+    host.tex2d = host_tex2d;
+    let rows: [f32; 24] = std::array::from_fn(|i| i as f32);
+    let mut out = [0.0f32; 16];
+    // SAFETY: the host's entry accepts any context; the arrays have the sizes the entry uses.
+    unsafe {
+        msl_tex_x4(
+            &host,
+            MSL_TEXTURE_2D,
+            [5, 6, 7, 8].as_ptr(),
+            rows.as_ptr(),
+            out.as_mut_ptr(),
+        )
+    };
+    assert_eq!(
+        out,
+        [
+            5.0, 6.0, 7.0, 8.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 1.0, 1.0, 1.0, 1.0
+        ]
+    );
+
+    // An unknown kind or a null table gives zeros; a null out pointer is a no-op.
+    let mut out = [1.0f32; 16];
+    // SAFETY: as above; the unknown kind and the null table read nothing.
+    unsafe {
+        msl_tex_x4(
+            &table,
+            99,
+            std::ptr::null(),
+            std::ptr::null(),
+            out.as_mut_ptr(),
+        );
+        assert_eq!(out, [0.0; 16]);
+        out = [1.0; 16];
+        msl_tex_x4(
+            std::ptr::null(),
+            MSL_TEXTURE_2D,
+            std::ptr::null(),
+            std::ptr::null(),
+            out.as_mut_ptr(),
+        );
+        assert_eq!(out, [0.0; 16]);
+        msl_tex_x4(
+            &table,
+            MSL_TEXTURE_2D,
+            std::ptr::null(),
+            std::ptr::null(),
+            std::ptr::null_mut(),
+        );
+    }
+}

@@ -1,13 +1,14 @@
 //! Builtins in quad kernels. Those whose lowering is written for any width run at four lanes; the
 //! others (runtime services, integer math, the BSDF helpers, results through `out` places) run their
 //! single-point lowering once per lane, so their results are the single-point ones bit for bit.
-//! Texture lookups get the derivatives of their coordinates across the quad, so the runtime picks the
-//! level of detail a GPU would.
+//! Texture lookups are one call of the runtime's four-lane entry (`MslRuntimeTable::tex_x4`) with the
+//! derivatives of their coordinates across the quad, so the runtime picks the level of detail a GPU
+//! would.
 
 use crate::error::Result;
 use cranelift_module::Module;
 use metasl_ir::{Axis, Builtin, Type};
-use smallvec::{SmallVec, smallvec};
+use smallvec::smallvec;
 
 use super::BuiltinArgs;
 use crate::layout::lane_count;
@@ -124,29 +125,51 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         self.value_from_lanes(&results, ty)
     }
 
-    /// A texture lookup in a quad kernel: per lane, with the coordinates' derivatives across the quad.
+    /// A texture lookup in a quad kernel, with the coordinates' derivatives across the quad: one call of
+    /// the runtime's four-lane entry (`MslRuntimeTable::tex_x4`), the lanes' handles, coordinates and
+    /// derivatives passed as rows of four lanes and the colour read back the same way, so no value is
+    /// moved between lanes and the kernel's registers are saved around one call instead of four.
     fn quad_texture(&mut self, func: Builtin, vals: &[Val]) -> Result<Val> {
+        use cranelift_codegen::ir::{InstBuilder, MemFlagsData, types};
+        let (kind, dims) = match func {
+            Builtin::Tex1D => (metasl_runtime::abi::MSL_TEXTURE_1D, 1),
+            Builtin::Tex2D => (metasl_runtime::abi::MSL_TEXTURE_2D, 2),
+            Builtin::Tex3D => (metasl_runtime::abi::MSL_TEXTURE_3D, 3),
+            _ => (metasl_runtime::abi::MSL_TEXTURE_CUBE, 3),
+        };
         let handle = vals[0].lanes()[0];
-        let coords = vals[1].lanes().to_vec();
-        let dx: Vec<_> = coords
-            .iter()
-            .map(|&c| self.quad_difference(Axis::X, c))
-            .collect();
-        let dy: Vec<_> = coords
-            .iter()
-            .map(|&c| self.quad_difference(Axis::Y, c))
-            .collect();
-        let mut results = Vec::with_capacity(4);
-        for j in 0..4u8 {
-            let h = self.lane_of(crate::layout::LaneKind::I32, handle, j);
-            let pick = |lw: &mut Self, v: &[_]| -> SmallVec<[_; 3]> {
-                v.iter().map(|&x| lw.b.ins().extractlane(x, j)).collect()
-            };
-            use cranelift_codegen::ir::InstBuilder;
-            let (c, x, y) = (pick(self, &coords), pick(self, &dx), pick(self, &dy));
-            let r = self.at_one_point(|lw| lw.texture_lookup(func, h, &c, Some((&x, &y))))?;
-            results.push(r);
+        let handles = if self.b.func.dfg.value_type(handle).is_vector() {
+            handle
+        } else {
+            self.b.ins().splat(types::I32X4, handle)
+        };
+        let coords = vals[1].lanes()[..dims].to_vec();
+        let mut rows = coords.clone();
+        for axis in [Axis::X, Axis::Y] {
+            for &c in &coords {
+                rows.push(self.quad_difference(axis, c));
+            }
         }
-        self.value_from_lanes(&results, &Type::Color)
+        let fl = MemFlagsData::trusted();
+        let handles_at = self.stack_alloc(16, 16)?;
+        self.b.ins().store(fl, handles, handles_at, 0);
+        let args_at = self.stack_alloc(16 * rows.len() as u32, 16)?;
+        for (k, &r) in rows.iter().enumerate() {
+            self.b.ins().store(fl, r, args_at, 16 * k as i32);
+        }
+        let out = self.stack_alloc(64, 16)?;
+        let kind = self.b.ins().iconst(types::I32, i64::from(kind));
+        let p = self.ptr;
+        self.call_runtime(
+            "tex_x4",
+            std::mem::offset_of!(metasl_runtime::MslRuntimeTable, tex_x4),
+            &[p, types::I32, p, p, p],
+            None,
+            &[self.runtime, kind, handles_at, args_at, out],
+        );
+        let rgba: LaneValues = (0..4)
+            .map(|c| self.b.ins().load(types::F32X4, fl, out, 16 * c))
+            .collect();
+        Ok(Val::Lanes(rgba))
     }
 }

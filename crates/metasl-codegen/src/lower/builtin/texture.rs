@@ -1,6 +1,6 @@
 //! Texture builtins: `tex1D`, `tex2D`, `tex3D`, `texCUBE`, called through the runtime table (the host
-//! may replace the texture system), with zero derivatives (mip level 0) in single-point code and the coordinates' derivatives
-//! across the quad in quad kernels (`quad.rs`).
+//! may replace the texture system), with zero derivatives (mip level 0) in single-point code; quad kernels
+//! call the four-lane entry with the coordinates' derivatives across the quad (`quad.rs`).
 
 use crate::error::Result;
 use cranelift_codegen::ir::{Value, types};

@@ -20,9 +20,10 @@
 //!   where a lane could still read it (`Lower::def_lane_var`), so lanes that are off compute values
 //!   nobody sees; conditions every executing lane agrees on stay real branches (`super::uniform`).
 //! - **Lanes one at a time.** What has no vector form (integer division, shifts by a per-lane count,
-//!   indexing with a per-lane index, the runtime's texture, spectrum and BSDF services, the builtins that
-//!   are not yet lowered at four lanes) is done for each lane in turn with the single-point lowering of the
-//!   same operation, so those results are the single-point ones bit for bit.
+//!   indexing with a per-lane index, the runtime's spectrum and BSDF services, the builtins that are not
+//!   yet lowered at four lanes) is done for each lane in turn with the single-point lowering of the same
+//!   operation, so those results are the single-point ones bit for bit. Texture lookups are one call of
+//!   the runtime's four-lane entry (`tex_x4`).
 //! - **Derivatives.** `ddx`/`ddy` are the fine differences across the quad: lane 1 - lane 0 for lanes 0
 //!   and 1, lane 3 - lane 2 for lanes 2 and 3 (x); lane 2 - lane 0 and lane 3 - lane 1 (y). Any expression
 //!   can be differentiated; texture lookups take their level of detail from the derivatives of their

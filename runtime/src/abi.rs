@@ -361,43 +361,6 @@ pub unsafe extern "C" fn msl_tex_x4(
         )
     };
     let ctx = t.host_context;
-    // The built-in entries of the kind: the store is read directly, lane after lane.
-    let builtin = match kind {
-        MSL_TEXTURE_1D => std::ptr::fn_addr_eq(t.tex1d, msl_tex1d as MslTex1dFn),
-        MSL_TEXTURE_2D => std::ptr::fn_addr_eq(t.tex2d, msl_tex2d as MslTex2dFn),
-        MSL_TEXTURE_3D => std::ptr::fn_addr_eq(t.tex3d, msl_tex3d as MslTex3dFn),
-        _ => std::ptr::fn_addr_eq(t.tex_cube, msl_tex_cube as MslTexCubeFn),
-    };
-    if builtin {
-        // SAFETY: the built-in entries read `host_context` as a store or null (caller contract).
-        let Some(st) = (unsafe { store(ctx) }) else {
-            return;
-        };
-        for (j, &tex) in handles.iter().enumerate() {
-            let a = |k: usize| args[4 * k + j];
-            let h = TextureHandle(tex);
-            let c = match kind {
-                MSL_TEXTURE_1D => st.tex1d(h, a(0), a(1), a(2)),
-                MSL_TEXTURE_2D => st.tex2d(h, [a(0), a(1)], [a(2), a(3)], [a(4), a(5)]),
-                MSL_TEXTURE_3D => st.tex3d(
-                    h,
-                    [a(0), a(1), a(2)],
-                    [a(3), a(4), a(5)],
-                    [a(6), a(7), a(8)],
-                ),
-                _ => st.tex_cube(
-                    h,
-                    [a(0), a(1), a(2)],
-                    [a(3), a(4), a(5)],
-                    [a(6), a(7), a(8)],
-                ),
-            };
-            for (ch, v) in [c.r, c.g, c.b, c.a].into_iter().enumerate() {
-                out[4 * ch + j] = v;
-            }
-        }
-        return;
-    }
     for (j, &tex) in handles.iter().enumerate() {
         let a = |k: usize| args[4 * k + j];
         let mut c = MslColor::ZERO;
@@ -407,34 +370,28 @@ pub unsafe extern "C" fn msl_tex_x4(
             match kind {
                 MSL_TEXTURE_1D => (t.tex1d)(ctx, tex, a(0), a(1), a(2), &mut c),
                 MSL_TEXTURE_2D => (t.tex2d)(ctx, tex, a(0), a(1), a(2), a(3), a(4), a(5), &mut c),
-                MSL_TEXTURE_3D => (t.tex3d)(
-                    ctx,
-                    tex,
-                    a(0),
-                    a(1),
-                    a(2),
-                    a(3),
-                    a(4),
-                    a(5),
-                    a(6),
-                    a(7),
-                    a(8),
-                    &mut c,
-                ),
-                _ => (t.tex_cube)(
-                    ctx,
-                    tex,
-                    a(0),
-                    a(1),
-                    a(2),
-                    a(3),
-                    a(4),
-                    a(5),
-                    a(6),
-                    a(7),
-                    a(8),
-                    &mut c,
-                ),
+                _ => {
+                    // 3D and cube lookups take the same arguments.
+                    let f = if kind == MSL_TEXTURE_3D {
+                        t.tex3d
+                    } else {
+                        t.tex_cube
+                    };
+                    f(
+                        ctx,
+                        tex,
+                        a(0),
+                        a(1),
+                        a(2),
+                        a(3),
+                        a(4),
+                        a(5),
+                        a(6),
+                        a(7),
+                        a(8),
+                        &mut c,
+                    )
+                }
             }
         }
         for (ch, v) in [c.r, c.g, c.b, c.a].into_iter().enumerate() {

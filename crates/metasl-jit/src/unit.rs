@@ -372,25 +372,9 @@ impl Unit {
         scratch: &mut Scratch,
         scratch_need: usize,
     ) -> Result<(), CallError> {
-        let (scratch, scratch_size) = scratch.reserve(scratch_need);
+        let scratch = scratch.reserve(scratch_need);
         let instance_ptr = instance.map_or(std::ptr::null_mut(), |b| b.ptr());
-        let interrupt = self
-            .inner
-            .interrupt
-            .as_ref()
-            .map_or(std::ptr::null(), InterruptHandle::flag_ptr);
-        let mut ctx = CallContext {
-            runtime: table,
-            state: state.values,
-            state_dx: state.dx,
-            state_dy: state.dy,
-            instance: instance_ptr,
-            args: args.ptr(),
-            scratch,
-            scratch_size,
-            budget: self.budget,
-            interrupt,
-        };
+        let mut ctx = self.context(table, state, instance_ptr, args.ptr(), scratch);
         // SAFETY: `entry` is the finalized address of an entry with signature `extern "C" fn(*mut
         // CallContext) -> u32` (declared with `entry_signature`, the host's default calling convention);
         // its code is alive while `self.inner` is (or, for a specialised `main`, while the calling
@@ -414,6 +398,33 @@ impl Unit {
         }
     }
 
+    /// The context of one call: every call starts with the unit's budget.
+    fn context(
+        &self,
+        table: &MslRuntimeTable,
+        state: StateBlocks,
+        instance: *mut u8,
+        args: *mut u8,
+        (scratch, scratch_size): (*mut u8, u64),
+    ) -> CallContext {
+        CallContext {
+            runtime: table,
+            state: state.values,
+            state_dx: state.dx,
+            state_dy: state.dy,
+            instance,
+            args,
+            scratch,
+            scratch_size,
+            budget: self.budget,
+            interrupt: self
+                .inner
+                .interrupt
+                .as_ref()
+                .map_or(std::ptr::null(), InterruptHandle::flag_ptr),
+        }
+    }
+
     /// [`Unit::run_entry_at`] once per state of `states`, with the context built once (each call starts
     /// with the unit's budget, as separate calls do); `after(i, instance)` runs after call `i` with the
     /// instance block it wrote. Stops at the first error.
@@ -429,34 +440,15 @@ impl Unit {
         scratch_need: usize,
         mut after: impl FnMut(usize, &Buffer),
     ) -> Result<(), CallError> {
-        let (scratch, scratch_size) = scratch.reserve(scratch_need);
-        let interrupt = self
-            .inner
-            .interrupt
-            .as_ref()
-            .map_or(std::ptr::null(), InterruptHandle::flag_ptr);
-        let mut ctx = CallContext {
-            runtime: table,
-            state: std::ptr::null(),
-            state_dx: std::ptr::null(),
-            state_dy: std::ptr::null(),
-            instance: instance.ptr(),
-            args: args.ptr(),
-            scratch,
-            scratch_size,
-            budget: self.budget,
-            interrupt,
-        };
+        let scratch = scratch.reserve(scratch_need);
         // SAFETY: as in `run_entry_at`: `entry` is a finalized entry of this unit with the entry
-        // signature, alive while `self.inner` is; the context's blocks (argument, instance, and each
-        // state's, of the sizes the caller's kernel expects) and the scratch memory are borrowed for the
-        // whole loop, and nothing else touches them during a call (`after` runs between calls).
+        // signature, alive while `self.inner` is; each call's context points to the argument and
+        // instance blocks (their pointers taken again before every call, after `after` has read the
+        // instance block), that call's state blocks, of the sizes the caller's kernel expects, and the
+        // scratch memory, all borrowed for the whole loop and touched by nothing else during a call.
         let f: extern "C" fn(*mut CallContext) -> u32 = unsafe { std::mem::transmute(entry) };
         for (i, state) in states.enumerate() {
-            ctx.state = state.values;
-            ctx.state_dx = state.dx;
-            ctx.state_dy = state.dy;
-            ctx.budget = self.budget;
+            let mut ctx = self.context(table, state, instance.ptr(), args.ptr(), scratch);
             let status = f(&mut ctx);
             if status != STATUS_OK {
                 return Err(status_error(status, self.budget));

@@ -51,7 +51,8 @@ pub(super) struct ScalarForm {
     pub(super) ok: bool,
     /// Its four-lane form would do something once per lane, or call a precise transcendental.
     pub(super) gain: bool,
-    /// A leaf reads a local (lane 0 is right only where all four lanes execute).
+    /// A leaf reads a local, or at an index computed from one (lane 0 is right only where all four lanes
+    /// execute).
     pub(super) reads_locals: bool,
 }
 
@@ -202,7 +203,15 @@ impl Uniformity {
         let non_flat = |x: &ExprId| !crate::layout::is_flat(ir, &f.exprs[x.index()].ty);
         let (gain, operands) = match &node.kind {
             Expr::Literal(_) => return leaf(false),
-            Expr::Load(p) => return leaf(matches!(p.root, PlaceRoot::Local(_))),
+            // Lane 0 of a local, or of an element at an index that may read one, is right only where
+            // all four lanes execute.
+            Expr::Load(p) => {
+                let computed_index = p.path.iter().any(|proj| {
+                    matches!(proj, Projection::Index(i)
+                        if !matches!(f.exprs[i.index()].kind, Expr::Literal(_)))
+                });
+                return leaf(matches!(p.root, PlaceRoot::Local(_)) || computed_index);
+            }
             // Elements and fields of memory values are reads too.
             Expr::Index { base, .. } | Expr::Field { base, .. } if non_flat(base) => {
                 return leaf(true);

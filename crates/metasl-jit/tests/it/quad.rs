@@ -712,6 +712,7 @@ shader Uniform_values {
   input:
     float ior = 1.5;
     int n = 7;
+    int m = 3;
     Color3 tint = Color3(0.25, 0.5, 0.75);
   output:
     float result;
@@ -723,10 +724,12 @@ shader Uniform_values {
       float lum = luminance(Spectrum(tint));
       float x = state::position.x;
       result = x * k + float(q) + lum;
+      // Reads a uniform local where all four lanes execute: once.
+      result += float(q % m);
       late = 0.0;
       if (x < 0.0) { return; }
       // Uniform, but read after lanes may have returned: computed at four lanes, still the same.
-      late = k * 2.0 + float(q / 3) + x;
+      late = k * 2.0 + float(q / m) + x;
   }
 };
 "#;
@@ -744,8 +747,10 @@ fn uniform_values_are_computed_once_at_one_lane() {
     let count = |what: &str| listing.lines().filter(|l| l.contains(what)).count();
     // `pow` and `sin` of the input are single libm calls (at four lanes they would be polynomials).
     assert_eq!(count("= call fn"), 2, "two scalar libm calls:\n{listing}");
-    // `100 / n` is one division, `q / 3` (after the return) one per lane.
-    assert_eq!(count(" sdiv "), 5, "{listing}");
+    // `100 / n` and `q % m` are one division each; `q / m` (after the return) is one per lane, of
+    // which Cranelift may merge lane 0's with the remainder's (four lanes of `100 / n` would be 7+).
+    assert!((4..=5).contains(&count(" sdiv ")), "{listing}");
+    assert_eq!(count(" srem "), 1, "{listing}");
     // The spectrum conversion and its luminance go through the runtime once each, not per lane.
     assert_eq!(count("call_indirect"), 2, "{listing}");
     // And the four lanes are what four single-point calls give, bit for bit, also where lanes return.

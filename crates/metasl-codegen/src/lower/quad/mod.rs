@@ -408,12 +408,7 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         if !form.ok || !form.gain || form.reads_locals && !self.exec_full {
             return None;
         }
-        let (width, leaves) = (self.width, self.uniform_leaves);
-        self.width = Width::Scalar;
-        self.uniform_leaves = true;
-        let r = self.expr_inner(id);
-        self.width = width;
-        self.uniform_leaves = leaves;
+        let r = self.expr_in_mode(id, Width::Scalar, true);
         Some(r.and_then(|v| {
             let ty = self.node_ty(id).clone();
             self.broadcast(v, &ty)
@@ -436,14 +431,18 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// A leaf of a uniform expression lowered at one lane: read at four lanes, lane 0 taken.
     pub(in crate::lower) fn uniform_leaf(&mut self, id: ExprId) -> Result<Val> {
-        let (width, leaves) = (self.width, self.uniform_leaves);
-        self.width = Width::X4;
-        self.uniform_leaves = false;
-        let r = self.expr_inner(id);
-        self.width = width;
-        self.uniform_leaves = leaves;
+        let r = self.expr_in_mode(id, Width::X4, false);
         let ty = self.node_ty(id).clone();
         self.value_lane(&r?, &ty, 0)
+    }
+
+    /// `id` lowered at `width`, with `uniform_leaves` set as given, then the mode restored.
+    fn expr_in_mode(&mut self, id: ExprId, width: Width, uniform_leaves: bool) -> Result<Val> {
+        let saved = (self.width, self.uniform_leaves);
+        (self.width, self.uniform_leaves) = (width, uniform_leaves);
+        let r = self.expr_inner(id);
+        (self.width, self.uniform_leaves) = saved;
+        r
     }
 
     /// A flat single-point value in every lane.

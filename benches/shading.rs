@@ -793,7 +793,9 @@ fn shade_image_once(inst: &Instance, out: &mut [f32]) {
 
 /// `Instance::shade_image` (quad kernels in rows of quads, rayon) on one thread and on every core of the
 /// machine, for the marble shader; and the bump shader with its `ddx`/`ddy` against the same shader with
-/// zero slopes. Ratios measured interleaved, as in `per_point`.
+/// zero slopes. Ratios measured interleaved, as in `per_point`, each round timing four images in a row
+/// per variant (a renderer shades image after image; a single image after the other variants' rounds also
+/// timed how fast this VM's idle second vCPU comes back, which made two cores look 1.2x one).
 fn bench_image(c: &mut Criterion) {
     let engine = Engine::new(EngineConfig {
         quad_derivatives: true,
@@ -824,10 +826,14 @@ fn bench_image(c: &mut Criterion) {
     one.install(|| shade_image_once(&marble, &mut one_out));
     all.install(|| shade_image_once(&marble, &mut out));
     assert_eq!(one_out, out, "marble image: one thread and {cores} differ");
+    // Seconds per image over four in a row.
+    const IN_A_ROW: usize = 4;
     let time = |f: &mut dyn FnMut()| {
         let t = Instant::now();
-        f();
-        t.elapsed().as_secs_f64()
+        for _ in 0..IN_A_ROW {
+            f();
+        }
+        t.elapsed().as_secs_f64() / IN_A_ROW as f64
     };
     let mut best = [f64::MAX; 4];
     for _ in 0..40 {

@@ -777,3 +777,88 @@ fn uniform_values_are_computed_once_at_one_lane() {
         }
     }
 }
+
+/// Uniform expressions of every shape the one-lane lowering takes (transcendentals, integer division
+/// and shifts, spectra, `?:` and `&&` on uniform conditions, swizzles, constructors, indices into a
+/// uniform vector and a uniform local array), each added to a varying value.
+const UNIFORM_SHAPES: &str = r#"
+shader Uniform_shapes {
+  input:
+    float a = 0.7;
+    float b = 2.3;
+    int n = 11;
+    int m = 3;
+    Color3 c3 = Color3(0.2, 0.5, 0.8);
+    float3 v = float3(1.0, -2.0, 3.0);
+  output:
+    float r0; float r1; float r2; float r3; float r4; float r5; float r6; float r7;
+    float r8; float r9; float r10; float r11; float r12;
+  void main() {
+      float x = state::position.x;
+      float t[3] = { a, b, 1.0 };
+      r0 = pow(a, b) + x;
+      r1 = sin(a) * cos(b) + atan2(a, b) + x;
+      r2 = exp(a) + log(b) + log2(b) / log10(a + 1.0) + x;
+      r3 = float(n / m) + float(n % m) + x;
+      r4 = float(n << m) + float(n >> (m - 1)) + x;
+      r5 = luminance(Spectrum(c3)) + x;
+      r6 = Color3(Spectrum(c3)).g + x;
+      r7 = (a > b ? sin(a) : cos(b)) + x;
+      r8 = (n > 2 && m < 5 ? pow(a, 3.5) : 0.0) + x;
+      r9 = float3(a, b, pow(a, b)).zyx.x + x;
+      r10 = v[n % 3] * sin(a) + x;
+      r11 = t[m % 3] * tan(a) + float(pow(n, 3)) + x;
+      r12 = exp2(-a * float(n)) * x;
+  }
+};
+"#;
+
+#[test]
+fn uniform_expressions_agree_with_single_point_calls() {
+    for math in [metasl_jit::MathMode::Precise, metasl_jit::MathMode::Fast] {
+        let unit = Engine::new(EngineConfig {
+            math,
+            ..Default::default()
+        })
+        .expect("engine")
+        .compile(UNIFORM_SHAPES, "shapes.msl")
+        .expect("compiles");
+        let mut quad = unit.instantiate("Uniform_shapes", &[]).expect("instance");
+        let mut single = unit.instantiate("Uniform_shapes", &[]).expect("instance");
+        let xs = [0.25f32, -0.5, 3.0, 1.0e3];
+        let mut state = QuadState::new();
+        for (j, x) in xs.iter().enumerate() {
+            state
+                .set_floats(j, StateVar::Position, &[*x, 0.0, 0.0])
+                .expect("lane");
+        }
+        quad.shade_quad(&state).expect("quad");
+        let mut point = StateBlock::new();
+        for (j, x) in xs.iter().enumerate() {
+            point.set_float3(StateVar::Position, [*x, 0.0, 0.0]);
+            single.shade(&point).expect("single");
+            for k in 0..13 {
+                let name = format!("r{k}");
+                let (q, s) = (lane_float(&quad, &name, j), single.get(&name));
+                let Some(Value::Float(s)) = s else {
+                    panic!("{name}: {s:?}");
+                };
+                // Precise mode: what is computed at one lane is libm's, as single-point code's, bit for
+                // bit. Fast mode computes uniform transcendentals at four lanes (no work to save), where
+                // the f32x4 polynomials differ from single-point libm calls within fast mode's bounds.
+                if math == metasl_jit::MathMode::Precise {
+                    assert_eq!(
+                        q.to_bits(),
+                        s.to_bits(),
+                        "{math:?} {name} lane {j}: {q} against {s}"
+                    );
+                } else {
+                    assert!(
+                        (q - s).abs() <= 1e-5 * s.abs().max(1.0),
+                        "{math:?} {name} lane {j}: {q} against {s}"
+                    );
+                }
+            }
+        }
+    }
+}

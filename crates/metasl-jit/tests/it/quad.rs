@@ -862,3 +862,109 @@ fn uniform_expressions_agree_with_single_point_calls() {
         }
     }
 }
+
+/// Exponents of `pow(x, n)` literals the quad kernels compute as `f64` products (`vecmath::powi`).
+const POWI_EXPONENTS: [i32; 12] = [-32, -7, -2, -1, 1, 2, 3, 5, 8, 13, 31, 32];
+
+/// Distance in representable `f32` values (0 for equal values and for two NaNs).
+fn ulps(a: f32, b: f32) -> u64 {
+    if a.is_nan() && b.is_nan() {
+        return 0;
+    }
+    let key = |x: f32| {
+        let b = x.to_bits() as i64;
+        if b < 0x8000_0000 { b } else { 0x8000_0000 - b }
+    };
+    key(a).abs_diff(key(b))
+}
+
+/// `pow(x, n)` with a literal integer exponent, in quad kernels: within 1 ulp of the `f64` reference
+/// (`f64::powf`, rounded once) over random bit patterns, moderate bases and the special values, and
+/// exactly C's `powf` (sign included) where that is 0, an infinity or 1, NaN where it is NaN; in both
+/// math modes.
+#[test]
+fn pow_with_a_constant_integer_exponent_is_within_one_ulp() {
+    let src: String = POWI_EXPONENTS
+        .iter()
+        .enumerate()
+        .map(|(i, n)| format!("float p{i}(float x) {{ return pow(x, {n}.0); }}\n"))
+        .collect();
+    let mut xs = vec![
+        0.0f32,
+        -0.0,
+        1.0,
+        -1.0,
+        0.5,
+        -2.0,
+        3.0,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+        f32::MAX,
+        -f32::MAX,
+        f32::MIN_POSITIVE,
+        1.0e-45,
+        -1.0e-45,
+        1.0 + f32::EPSILON,
+        1.0 - f32::EPSILON / 2.0,
+    ];
+    let mut seed = 0x9e37_79b9_u32;
+    for i in 0..3000 {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        xs.push(if i % 2 == 0 {
+            f32::from_bits(seed)
+        } else {
+            // Moderate bases, where most results are finite and normal.
+            (seed >> 8) as f32 / 16_777_216.0 * 8.0 - 4.0
+        });
+    }
+    while xs.len() % 4 != 0 {
+        xs.push(1.5);
+    }
+    for math in [metasl_jit::MathMode::Precise, metasl_jit::MathMode::Fast] {
+        let unit = Engine::new(EngineConfig {
+            math,
+            ..Default::default()
+        })
+        .expect("engine")
+        .compile(&src, "powi.msl")
+        .expect("compiles");
+        // The products, not a call: the path under test.
+        let listing = unit.disassemble_quad("p7").expect("listing");
+        assert!(!listing.contains("call"), "{listing}");
+        for (i, &n) in POWI_EXPONENTS.iter().enumerate() {
+            let name = format!("p{i}");
+            for quad in xs.chunks(4) {
+                let lanes = four(|j| vec![Value::Float(quad[j])]);
+                let got = unit
+                    .call_quad(&name, four(|j| &lanes[j][..]), &QuadState::new())
+                    .expect("quad call");
+                for (j, &x) in quad.iter().enumerate() {
+                    let Value::Float(g) = got[j].0 else {
+                        panic!("{name}: {:?}", got[j].0);
+                    };
+                    let reference = (f64::from(x)).powf(f64::from(n)) as f32;
+                    let libm = metasl_runtime::call_math("powf", &[x, n as f32]).expect("powf");
+                    if libm.is_nan() {
+                        assert!(
+                            g.is_nan(),
+                            "{math:?} pow({x:e}, {n}) = {g:e}, powf gives NaN"
+                        );
+                    } else if libm.is_infinite() || libm == 0.0 || libm == 1.0 {
+                        assert_eq!(
+                            g.to_bits(),
+                            libm.to_bits(),
+                            "{math:?} pow({x:e}, {n}) = {g:e}, powf gives {libm:e}"
+                        );
+                    }
+                    assert!(
+                        ulps(g, reference) <= 1,
+                        "{math:?} pow({x:e}, {n}) = {g:e}, reference {reference:e}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -237,38 +237,15 @@ fn lane_serial_quad<M: Module>(
         b.ins().store(fl, v, ctx, off as i32);
     }
     let field = |b: &mut FunctionBuilder, at: usize| b.ins().load(ptr, fl, quad_ctx, at as i32);
+    // (context field, block size, copied back after the call).
     let quad_blocks = [
-        (
-            field(b, offset_of!(CallContext, args)),
-            args_size,
-            offset_of!(CallContext, args),
-            true,
-        ),
-        (
-            field(b, offset_of!(CallContext, instance)),
-            instance_size,
-            offset_of!(CallContext, instance),
-            true,
-        ),
-        (
-            field(b, offset_of!(CallContext, state)),
-            state_size,
-            offset_of!(CallContext, state),
-            false,
-        ),
-        (
-            field(b, offset_of!(CallContext, state_dx)),
-            state_size,
-            offset_of!(CallContext, state_dx),
-            false,
-        ),
-        (
-            field(b, offset_of!(CallContext, state_dy)),
-            state_size,
-            offset_of!(CallContext, state_dy),
-            false,
-        ),
-    ];
+        (offset_of!(CallContext, args), args_size, true),
+        (offset_of!(CallContext, instance), instance_size, true),
+        (offset_of!(CallContext, state), state_size, false),
+        (offset_of!(CallContext, state_dx), state_size, false),
+        (offset_of!(CallContext, state_dy), state_size, false),
+    ]
+    .map(|(at, size, back)| (field(b, at), size, at, back));
     let mut blocks = Vec::new();
     for (quad, size, at, written) in quad_blocks {
         if size == 0 {

@@ -64,6 +64,16 @@ fn bad_lane(lane: usize) -> CallError {
     }
 }
 
+fn bad_space(space: usize) -> CallError {
+    CallError::BadArguments {
+        name: "texture_coordinate".into(),
+        why: format!(
+            "texture space {space} (there are {})",
+            metasl_ir::MAX_TEXTURE_SPACES
+        ),
+    }
+}
+
 /// The state of the four points of a quad, in the quad layout.
 #[derive(Clone)]
 pub struct QuadState {
@@ -161,8 +171,11 @@ impl QuadState {
         space: usize,
         uv: [f32; 4],
     ) -> Result<(), CallError> {
-        if lane >= QUAD || space >= metasl_ir::MAX_TEXTURE_SPACES as usize {
+        if lane >= QUAD {
             return Err(bad_lane(lane));
+        }
+        if space >= metasl_ir::MAX_TEXTURE_SPACES as usize {
+            return Err(bad_space(space));
         }
         let layout = state_layout_cached();
         let word = layout.offsets[StateVar::TextureCoordinate.index()] as usize / 4 + 4 * space;
@@ -430,13 +443,7 @@ impl StateBatch {
         uv: &[[f32; 4]],
     ) -> Result<(), CallError> {
         if space >= metasl_ir::MAX_TEXTURE_SPACES as usize {
-            return Err(CallError::BadArguments {
-                name: "texture_coordinate".into(),
-                why: format!(
-                    "texture space {space} (there are {})",
-                    metasl_ir::MAX_TEXTURE_SPACES
-                ),
-            });
+            return Err(bad_space(space));
         }
         let layout = state_layout_cached();
         let word = layout.offsets[StateVar::TextureCoordinate.index()] as usize / 4 + 4 * space;

@@ -148,6 +148,11 @@ impl Uniformity {
         if let Some(u) = self.memo.borrow().get(e.index()).copied().flatten() {
             return u;
         }
+        // Recursion follows the expression tree, as the lowering's does (`Lower::expr`).
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.expr_of(ir, e))
+    }
+
+    fn expr_of(&self, ir: &Module, e: ExprId) -> bool {
         let f = ir.function(self.func);
         let kind = &f.exprs[e.index()].kind;
         let u = match kind {
@@ -181,7 +186,10 @@ impl Uniformity {
         if let Some(s) = self.scalar.borrow().get(e.index()).copied().flatten() {
             return s;
         }
-        let s = self.scalar_form_of(ir, e, precise);
+        // Recursion follows the expression tree, as the lowering's does (`Lower::expr`).
+        let s = stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+            self.scalar_form_of(ir, e, precise)
+        });
         if let Some(m) = self.scalar.borrow_mut().get_mut(e.index()) {
             *m = Some(s);
         }
@@ -233,22 +241,8 @@ impl Uniformity {
                 }
                 let tys: Vec<metasl_ir::Type> =
                     vals.iter().map(|v| f.exprs[v.index()].ty.clone()).collect();
-                let transcendental = matches!(
-                    func,
-                    Builtin::Acos
-                        | Builtin::Asin
-                        | Builtin::Atan
-                        | Builtin::Atan2
-                        | Builtin::Cos
-                        | Builtin::Sin
-                        | Builtin::Tan
-                        | Builtin::Exp
-                        | Builtin::Exp2
-                        | Builtin::Log
-                        | Builtin::Log2
-                        | Builtin::Log10
-                        | Builtin::Pow
-                );
+                // In precise mode a transcendental is one libm call instead of the four-lane code.
+                let transcendental = super::builtin::libm_fn(*func).is_some();
                 let gain =
                     !super::builtin::runs_at_four_lanes(*func, &tys) || precise && transcendental;
                 (gain, vals)
@@ -307,6 +301,10 @@ impl Uniformity {
 
     /// Marks what `e` writes in control flow of uniformity `ctx`.
     fn effects(&mut self, ir: &Module, e: ExprId, ctx: bool) {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.effects_of(ir, e, ctx))
+    }
+
+    fn effects_of(&mut self, ir: &Module, e: ExprId, ctx: bool) {
         let f = ir.function(self.func);
         let kind = &f.exprs[e.index()].kind;
         match kind {
@@ -361,6 +359,10 @@ impl Uniformity {
     }
 
     fn walk(&mut self, ir: &Module, stmts: &[Stmt], ctx: bool) {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || self.walk_block(ir, stmts, ctx))
+    }
+
+    fn walk_block(&mut self, ir: &Module, stmts: &[Stmt], ctx: bool) {
         for s in stmts {
             match s {
                 Stmt::Expr(e) => self.effects(ir, *e, ctx),
@@ -413,6 +415,19 @@ impl Uniformity {
     /// uniformity `ctx`: its `break`s when `breaks` (not those of a nested loop or `switch`), its
     /// `continue`s when `continues` (a loop's: not those of a nested loop; a `switch` passes them on).
     fn exits_uniform(
+        &self,
+        ir: &Module,
+        stmts: &[Stmt],
+        ctx: bool,
+        breaks: bool,
+        continues: bool,
+    ) -> bool {
+        stacker::maybe_grow(64 * 1024, 1024 * 1024, || {
+            self.exits_uniform_in(ir, stmts, ctx, breaks, continues)
+        })
+    }
+
+    fn exits_uniform_in(
         &self,
         ir: &Module,
         stmts: &[Stmt],

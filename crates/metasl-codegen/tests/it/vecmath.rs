@@ -573,23 +573,14 @@ fn dense_sweep() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(61);
     let syms = symbols();
-    let fns = [
-        PreciseFn::Sin,
-        PreciseFn::Cos,
-        PreciseFn::Tan,
-        PreciseFn::Asin,
-        PreciseFn::Acos,
-        PreciseFn::Atan,
-        PreciseFn::Exp,
-        PreciseFn::Exp2,
-        PreciseFn::Log,
-        PreciseFn::Log2,
-        PreciseFn::Log10,
-    ];
+    let fns: Vec<PreciseFn> = PreciseFn::ALL
+        .into_iter()
+        .filter(|&f| f.symbol().arity == 1 && vecmath::supports(f))
+        .collect();
     let ops: Vec<MapOp> = fns.iter().map(|&f| MapOp::VecPrecise(f)).collect();
     for (isa, t) in targets() {
         let k = Kernels::compile(&t, &syms, &ops);
-        for f in fns {
+        for &f in &fns {
             let op = MapOp::VecPrecise(f);
             let (mut ulp, mut real, mut n) = (0, 0.0f64, 0u64);
             let mut bits = (0..=u32::MAX).step_by(stride as usize).peekable();

@@ -754,9 +754,30 @@ fn uniform_values_are_computed_once_at_one_lane() {
     // The spectrum conversion and its luminance go through the runtime once each, not per lane.
     assert_eq!(count("call_indirect"), 2, "{listing}");
     // And the four lanes are what four single-point calls give, bit for bit, also where lanes return.
-    let mut quad = unit.instantiate("Uniform_values", &[]).expect("instance");
-    let mut single = unit.instantiate("Uniform_values", &[]).expect("instance");
     let xs = [0.25f32, -0.5, 3.0, -2.0];
+    quad_and_points(&unit, "Uniform_values", xs, |j, quad, single| {
+        for name in ["result", "late"] {
+            assert_eq!(
+                quad.get_lane(name, j),
+                single.get(name),
+                "{name} lane {j} (x = {})",
+                xs[j]
+            );
+        }
+    });
+}
+
+/// Shades `shader` on a quad whose lanes have `state::position.x` = `xs[j]`, and each of those points
+/// alone on a second instance; `check(j, quad, single)` runs with the single-point instance just after it
+/// shaded point `j`.
+fn quad_and_points(
+    unit: &metasl_jit::Unit,
+    shader: &str,
+    xs: [f32; 4],
+    mut check: impl FnMut(usize, &metasl_jit::Instance, &metasl_jit::Instance),
+) {
+    let mut quad = unit.instantiate(shader, &[]).expect("instance");
+    let mut single = unit.instantiate(shader, &[]).expect("instance");
     let mut state = QuadState::new();
     for (j, x) in xs.iter().enumerate() {
         state
@@ -768,13 +789,7 @@ fn uniform_values_are_computed_once_at_one_lane() {
     for (j, x) in xs.iter().enumerate() {
         point.set_float3(StateVar::Position, [*x, 0.0, 0.0]);
         single.shade(&point).expect("single");
-        for name in ["result", "late"] {
-            assert_eq!(
-                quad.get_lane(name, j),
-                single.get(name),
-                "{name} lane {j} (x = {x})"
-            );
-        }
+        check(j, &quad, &single);
     }
 }
 
@@ -823,43 +838,35 @@ fn uniform_expressions_agree_with_single_point_calls() {
         .expect("engine")
         .compile(UNIFORM_SHAPES, "shapes.msl")
         .expect("compiles");
-        let mut quad = unit.instantiate("Uniform_shapes", &[]).expect("instance");
-        let mut single = unit.instantiate("Uniform_shapes", &[]).expect("instance");
-        let xs = [0.25f32, -0.5, 3.0, 1.0e3];
-        let mut state = QuadState::new();
-        for (j, x) in xs.iter().enumerate() {
-            state
-                .set_floats(j, StateVar::Position, &[*x, 0.0, 0.0])
-                .expect("lane");
-        }
-        quad.shade_quad(&state).expect("quad");
-        let mut point = StateBlock::new();
-        for (j, x) in xs.iter().enumerate() {
-            point.set_float3(StateVar::Position, [*x, 0.0, 0.0]);
-            single.shade(&point).expect("single");
-            for k in 0..13 {
-                let name = format!("r{k}");
-                let (q, s) = (lane_float(&quad, &name, j), single.get(&name));
-                let Some(Value::Float(s)) = s else {
-                    panic!("{name}: {s:?}");
-                };
-                // Precise mode: what is computed at one lane is libm's, as single-point code's, bit for
-                // bit. Fast mode computes uniform transcendentals at four lanes (no work to save), where
-                // the f32x4 polynomials differ from single-point libm calls within fast mode's bounds.
-                if math == metasl_jit::MathMode::Precise {
-                    assert_eq!(
-                        q.to_bits(),
-                        s.to_bits(),
-                        "{math:?} {name} lane {j}: {q} against {s}"
-                    );
-                } else {
-                    assert!(
-                        (q - s).abs() <= 1e-5 * s.abs().max(1.0),
-                        "{math:?} {name} lane {j}: {q} against {s}"
-                    );
+        quad_and_points(
+            &unit,
+            "Uniform_shapes",
+            [0.25, -0.5, 3.0, 1.0e3],
+            |j, quad, single| {
+                for k in 0..13 {
+                    let name = format!("r{k}");
+                    let (q, s) = (lane_float(quad, &name, j), single.get(&name));
+                    let Some(Value::Float(s)) = s else {
+                        panic!("{name}: {s:?}");
+                    };
+                    // Precise mode: what is computed at one lane is libm's, as single-point code's, bit for
+                    // bit. Fast mode computes uniform transcendentals at four lanes (no work to save), where
+                    // the f32x4 polynomials differ from single-point libm calls within fast mode's bounds.
+                    if math == metasl_jit::MathMode::Precise {
+                        assert_eq!(
+                            q.to_bits(),
+                            s.to_bits(),
+                            "{math:?} {name} lane {j}: {q} against {s}"
+                        );
+                    } else {
+                        assert!(
+                            (q - s).abs() <= 1e-5 * s.abs().max(1.0),
+                            "{math:?} {name} lane {j}: {q} against {s}"
+                        );
+                    }
                 }
-            }
-        }
+            },
+        );
     }
 }
 

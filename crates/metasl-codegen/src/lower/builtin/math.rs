@@ -450,23 +450,10 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
 
     /// One lane through libm (both modes; see [`Self::transcendental_lanes`]).
     pub(in crate::lower) fn libm_lane(&mut self, f: Builtin, args: &[Value]) -> Result<Value> {
-        let pf = match f {
-            Builtin::Sin => PreciseFn::Sin,
-            Builtin::Cos => PreciseFn::Cos,
-            Builtin::Tan => PreciseFn::Tan,
-            Builtin::Asin => PreciseFn::Asin,
-            Builtin::Acos => PreciseFn::Acos,
-            Builtin::Atan => PreciseFn::Atan,
-            Builtin::Atan2 => PreciseFn::Atan2,
-            Builtin::Exp => PreciseFn::Exp,
-            Builtin::Exp2 => PreciseFn::Exp2,
-            Builtin::Log => PreciseFn::Log,
-            Builtin::Log2 => PreciseFn::Log2,
-            Builtin::Log10 => PreciseFn::Log10,
-            Builtin::Pow => PreciseFn::Pow,
-            Builtin::Rsqrt => return Ok(self.rsqrt(args[0])),
-            _ => return Err(unsupported("precise math function")),
-        };
+        if f == Builtin::Rsqrt {
+            return Ok(self.rsqrt(args[0]));
+        }
+        let pf = libm_fn(f).ok_or_else(|| unsupported("precise math function"))?;
         self.precise_call(pf, args)
     }
 
@@ -535,6 +522,26 @@ impl<'a, 'b, 'c, M: Module> Lower<'a, 'b, 'c, M> {
         let negv = self.b.ins().select(is1, one, negv);
         self.b.ins().select(neg, negv, pos)
     }
+}
+
+/// The libm function precise mode calls for the float transcendental `f` (`None` for other builtins).
+pub(in crate::lower) fn libm_fn(f: Builtin) -> Option<PreciseFn> {
+    Some(match f {
+        Builtin::Sin => PreciseFn::Sin,
+        Builtin::Cos => PreciseFn::Cos,
+        Builtin::Tan => PreciseFn::Tan,
+        Builtin::Asin => PreciseFn::Asin,
+        Builtin::Acos => PreciseFn::Acos,
+        Builtin::Atan => PreciseFn::Atan,
+        Builtin::Atan2 => PreciseFn::Atan2,
+        Builtin::Exp => PreciseFn::Exp,
+        Builtin::Exp2 => PreciseFn::Exp2,
+        Builtin::Log => PreciseFn::Log,
+        Builtin::Log2 => PreciseFn::Log2,
+        Builtin::Log10 => PreciseFn::Log10,
+        Builtin::Pow => PreciseFn::Pow,
+        _ => return None,
+    })
 }
 
 /// Fast-mode `f` at the width of `e` (the polynomials of [`fastmath`]).

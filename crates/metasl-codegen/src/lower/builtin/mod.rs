@@ -11,6 +11,7 @@ mod math;
 mod quad;
 mod texture;
 
+pub(in crate::lower) use math::libm_fn;
 pub(in crate::lower) use quad::runs_at_four_lanes;
 
 use crate::error::{CodegenError, Result};
